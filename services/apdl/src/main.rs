@@ -1,0 +1,35 @@
+//! `apdl`: the scanner's one command line. Each subcommand is a thin adapter over a library.
+
+mod commands;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(name = "apdl", version, about = "Control software for the lidar's two-axis scanning mechanism")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Reproduce the paper's simulation study offline (or one run of it).
+    Simulate(commands::simulate::Args),
+    /// Print the fixed-time settling bounds T_r, T_s, T_c of a gain set.
+    Bounds(commands::bounds::Args),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => commands::simulate::run(a),
+        Command::Bounds(a) => commands::bounds::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,329 @@
+//! Gains and their validation. Every rule names the field it checks.
+
+use serde::{Deserialize, Serialize};
+
+/// A configuration value breaks a rule.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{field}: {rule}")]
+pub struct ConfigError {
+    pub field: String,
+    pub rule: String,
+}
+
+/// `Err` naming `field` and `rule` unless `ok`.
+pub fn ensure(ok: bool, field: &str, rule: &str) -> Result<(), ConfigError> {
+    if ok { Ok(()) } else { Err(ConfigError { field: field.to_owned(), rule: rule.to_owned() }) }
+}
+
+fn positive(v: &[f64; 2], field: &str) -> Result<(), ConfigError> {
+    for (i, x) in v.iter().enumerate() {
+        ensure(x.is_finite(), &format!("{field}[{i}]"), "must be a finite number")?;
+        ensure(*x > 0.0, &format!("{field}[{i}]"), "must be > 0")?;
+    }
+    Ok(())
+}
+
+fn non_negative(v: &[f64; 2], field: &str) -> Result<(), ConfigError> {
+    for (i, x) in v.iter().enumerate() {
+        ensure(x.is_finite(), &format!("{field}[{i}]"), "must be a finite number")?;
+        ensure(*x >= 0.0, &format!("{field}[{i}]"), "must be >= 0")?;
+    }
+    Ok(())
+}
+
+fn odd(v: u32, field: &str) -> Result<(), ConfigError> {
+    ensure(v > 0 && v % 2 == 1, field, "must be a positive odd integer")
+}
+
+/// The controllers this core implements.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    Rnfttsm,
+    Nfttsm,
+    Sofntsm,
+    Pd,
+}
+
+impl ControllerKind {
+    pub const ALL: [ControllerKind; 4] = [Self::Rnfttsm, Self::Nfttsm, Self::Sofntsm, Self::Pd];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Rnfttsm => "rnfttsm",
+            Self::Nfttsm => "nfttsm",
+            Self::Sofntsm => "sofntsm",
+            Self::Pd => "pd",
+        }
+    }
+
+    /// The paper's gains for this controller (Section 5), with the choices it leaves open.
+    pub fn paper_gains(self) -> Gains {
+        match self {
+            Self::Rnfttsm => Gains::Rnfttsm(FixedTimeGains::paper_rnfttsm()),
+            Self::Nfttsm => Gains::Nfttsm(FixedTimeGains::paper_nfttsm()),
+            Self::Sofntsm => Gains::Sofntsm(SofntsmGains::default()),
+            Self::Pd => Gains::Pd(PdGains::default()),
+        }
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for ControllerKind {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| ConfigError {
+            field: "controller".into(),
+            rule: format!("unknown controller `{s}`; expected one of rnfttsm, nfttsm, sofntsm, pd"),
+        })
+    }
+}
+
+/// Surface (4.1), reaching law (4.22) and saturation (4.21) gains shared by RNFTTSM and
+/// NFTTSM. Per-axis arrays are `[azimuth, pitch]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FixedTimeGains {
+    /// β = diag(β1, β2) of the surface (4.1); the sliding phase ends within 1/β (4.18).
+    pub beta: [f64; 2],
+    /// k1 of the reaching law (4.22), paired with σ^(p/q).
+    pub k1: [f64; 2],
+    /// k2 of the reaching law (4.22), paired with σ^(m/n).
+    pub k2: [f64; 2],
+    /// Exponent m/n > 1 of the reaching law; positive odd integers.
+    pub m: u32,
+    pub n: u32,
+    /// Exponent p/q < 1 of the reaching law; positive odd integers.
+    pub p: u32,
+    pub q: u32,
+    /// Saturation level h of Γ (4.20, 4.21), rad/s². Remark 1: h > 2β²(|e1max| + 1)².
+    pub h: [f64; 2],
+    /// Gain of the sgn(σ) term, rad/s²: δ̄ (TDDO error bound, 4.44) for RNFTTSM, the
+    /// constant bound Ξ on |d| (4.23) for NFTTSM. The paper gives neither value.
+    pub switching_gain: [f64; 2],
+}
+
+impl FixedTimeGains {
+    /// The paper's k1 = 0.5, k2 = 1, m = 5, n = 3, p = 1, q = 9, β = 8 (Section 5).
+    ///
+    /// h = 200 rad/s² is our choice (the paper gives none). Remark 1 then holds on σ = 0
+    /// for |e1| <= 0.25 rad, which is where the state meets the surface in the study. A
+    /// larger h is worse in discrete time: off the surface, near e1 = 0, Γ has gain
+    /// β|e1|^-½ on e2, above the sampled loop's limit 2/T once |e1| < (βT/2)², so each
+    /// zero crossing of e1 kicks the torque towards M0·h (README, Results; h = 1000 slows
+    /// settling from IC 5 to 3.9 s).
+    fn paper_surface(switching_gain: [f64; 2]) -> Self {
+        Self { beta: [8.0; 2], k1: [0.5; 2], k2: [1.0; 2], m: 5, n: 3, p: 1, q: 9, h: [200.0; 2], switching_gain }
+    }
+
+    /// δ̄ = 0.4 rad/s² is our choice (the paper gives none): from the study at 1 kHz, the
+    /// smallest value with every initial state settled within 1.5 s; 0.2 settles in up to
+    /// 1.58 s, 1.0 doubles the steady-state chattering (README, Results).
+    pub fn paper_rnfttsm() -> Self {
+        Self::paper_surface([0.4; 2])
+    }
+
+    /// Ξ = [1.5, 3.0] rad/s² is our choice: it bounds |d| = |M0⁻¹ F_d| of the study after
+    /// the transient (the 20 % model error and (5.6)), so (2.17) holds there.
+    pub fn paper_nfttsm() -> Self {
+        Self::paper_surface([1.5, 3.0])
+    }
+
+    /// Largest |e1| for which Remark 1's condition h > 2β²(|e1| + 1)² holds, per axis.
+    pub fn saturation_covers_rad(&self) -> [f64; 2] {
+        let c = |i: usize| ((self.h[i] / (2.0 * self.beta[i] * self.beta[i])).sqrt() - 1.0).max(0.0);
+        [c(0), c(1)]
+    }
+
+    pub fn validate(&self, switching_name: &str) -> Result<Vec<String>, ConfigError> {
+        positive(&self.beta, "beta")?;
+        positive(&self.k1, "k1")?;
+        positive(&self.k2, "k2")?;
+        odd(self.m, "m")?;
+        odd(self.n, "n")?;
+        odd(self.p, "p")?;
+        odd(self.q, "q")?;
+        ensure(self.m > self.n, "m", "must be greater than n (exponent m/n > 1)")?;
+        ensure(self.p < self.q, "p", "must be less than q (exponent p/q < 1)")?;
+        positive(&self.h, "h")?;
+        non_negative(&self.switching_gain, switching_name)?;
+        let mut warnings = Vec::new();
+        for i in 0..2 {
+            let bound = 2.0 * self.beta[i] * self.beta[i];
+            if self.h[i] <= bound {
+                warnings.push(format!(
+                    "h[{i}] = {} is at or below 2*beta^2 = {bound}: Remark 1 fails for every e1 != 0",
+                    self.h[i]
+                ));
+            }
+        }
+        Ok(warnings)
+    }
+}
+
+/// Adaptive SOFNTSM baseline. A reconstruction: the paper cites Yi and Zhai (ISA Trans.
+/// 90, 2019) but does not give the law, and that text was not available. See
+/// [`crate::control::sofntsm`] for the law these gains feed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SofntsmGains {
+    /// Weight α of sig^γ1(e1) in the surface s = e1 + α sig^γ1(e1) + λ sig^γ2(e2).
+    pub alpha: [f64; 2],
+    /// Exponent γ1 > γ2.
+    pub gamma1: f64,
+    /// Weight λ of sig^γ2(e2).
+    pub lambda: [f64; 2],
+    /// Exponent 1 < γ2 < 2.
+    pub gamma2: f64,
+    /// Super-twisting proportional gain on sig^½(s), rad/s² per √(rad).
+    pub k_proportional: [f64; 2],
+    /// Initial super-twisting integral gain, rad/s³ per rad.
+    pub k_integral_initial: [f64; 2],
+    /// Adaptation rate of the integral gain, k̇ = rate |s| outside the dead zone.
+    pub adaptation_rate: [f64; 2],
+    /// No adaptation while |s| is below this, rad.
+    pub dead_zone_rad: [f64; 2],
+    /// Upper limit of the adapted integral gain.
+    pub k_integral_max: [f64; 2],
+}
+
+impl Default for SofntsmGains {
+    /// Our tuning (README, Results): λ = 0.2 with k_P = 100 settles the study within 1 s;
+    /// λ = 0.02 stalls the reaching phase (ṡ carries λγ2|e2|^(γ2-1)), k_P = 20 is too soft.
+    fn default() -> Self {
+        Self {
+            alpha: [1.0; 2],
+            gamma1: 2.0,
+            lambda: [0.2; 2],
+            gamma2: 1.5,
+            k_proportional: [100.0; 2],
+            k_integral_initial: [50.0; 2],
+            adaptation_rate: [500.0; 2],
+            dead_zone_rad: [1e-4; 2],
+            k_integral_max: [2000.0; 2],
+        }
+    }
+}
+
+impl SofntsmGains {
+    pub fn validate(&self) -> Result<Vec<String>, ConfigError> {
+        positive(&self.alpha, "alpha")?;
+        positive(&self.lambda, "lambda")?;
+        ensure(self.gamma2.is_finite() && self.gamma2 > 1.0 && self.gamma2 < 2.0, "gamma2", "must be in (1, 2)")?;
+        ensure(self.gamma1.is_finite() && self.gamma1 > self.gamma2, "gamma1", "must be finite and greater than gamma2")?;
+        positive(&self.k_proportional, "k_proportional")?;
+        non_negative(&self.k_integral_initial, "k_integral_initial")?;
+        non_negative(&self.adaptation_rate, "adaptation_rate")?;
+        non_negative(&self.dead_zone_rad, "dead_zone_rad")?;
+        positive(&self.k_integral_max, "k_integral_max")?;
+        for i in 0..2 {
+            ensure(
+                self.k_integral_initial[i] <= self.k_integral_max[i],
+                &format!("k_integral_initial[{i}]"),
+                "must not exceed k_integral_max",
+            )?;
+        }
+        Ok(Vec::new())
+    }
+}
+
+/// Computed-torque PD: θ̈_cmd = θ̈_d - kd e2 - kp e1, τ = M0 θ̈_cmd + C0 θ̇ + G0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PdGains {
+    /// 1/s².
+    pub kp: [f64; 2],
+    /// 1/s.
+    pub kd: [f64; 2],
+}
+
+impl Default for PdGains {
+    /// ω_n = 20 rad/s, critically damped: as stiff as a 1 kHz loop carries comfortably.
+    fn default() -> Self {
+        Self { kp: [400.0; 2], kd: [40.0; 2] }
+    }
+}
+
+impl PdGains {
+    pub fn validate(&self) -> Result<Vec<String>, ConfigError> {
+        positive(&self.kp, "kp")?;
+        positive(&self.kd, "kd")?;
+        Ok(Vec::new())
+    }
+}
+
+/// A complete gain set for one controller, tagged by its name.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "controller", rename_all = "lowercase")]
+pub enum Gains {
+    Rnfttsm(FixedTimeGains),
+    Nfttsm(FixedTimeGains),
+    Sofntsm(SofntsmGains),
+    Pd(PdGains),
+}
+
+impl Gains {
+    pub fn kind(&self) -> ControllerKind {
+        match self {
+            Self::Rnfttsm(_) => ControllerKind::Rnfttsm,
+            Self::Nfttsm(_) => ControllerKind::Nfttsm,
+            Self::Sofntsm(_) => ControllerKind::Sofntsm,
+            Self::Pd(_) => ControllerKind::Pd,
+        }
+    }
+
+    /// Checks every rule; `Ok` carries warnings that do not make the set unusable.
+    pub fn validate(&self) -> Result<Vec<String>, ConfigError> {
+        match self {
+            Self::Rnfttsm(g) => g.validate("switching_gain (delta_bar)"),
+            Self::Nfttsm(g) => g.validate("switching_gain (xi)"),
+            Self::Sofntsm(g) => g.validate(),
+            Self::Pd(g) => g.validate(),
+        }
+    }
+
+    /// The fixed-time gains, for the sliding-mode controllers that have them.
+    pub fn fixed_time(&self) -> Option<&FixedTimeGains> {
+        match self {
+            Self::Rnfttsm(g) | Self::Nfttsm(g) => Some(g),
+            _ => None,
+        }
+    }
+}
+
+/// Where the TDDO (4.37) takes ẋ2(t - T_L) from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AccelerationSource {
+    /// The plant's measured θ̈ (Assumption 3).
+    #[default]
+    Measured,
+    /// (θ̇_k - θ̇_{k-1}) / T: what a drive with angle and velocity only can offer.
+    VelocityDifference,
+}
+
+/// Everything a controller instance needs besides its gains.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerOptions {
+    /// Commanded torque is clipped to ±this, N m, so it is always finite.
+    pub torque_limit_nm: [f64; 2],
+    pub acceleration_source: AccelerationSource,
+}
+
+impl Default for ControllerOptions {
+    fn default() -> Self {
+        Self { torque_limit_nm: [1.0e4; 2], acceleration_source: AccelerationSource::Measured }
+    }
+}
+
+impl ControllerOptions {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        positive(&self.torque_limit_nm, "torque_limit_nm")
+    }
+}

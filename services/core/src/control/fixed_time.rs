@@ -1,0 +1,104 @@
+//! RNFTTSM (4.41 to 4.44) and NFTTSM (4.19, 4.20, 4.23): one type, with or without TDDO.
+
+use super::{Controller, ControlOutput, GainSwapError, StepInput, accept_gains, finish, input_is_finite, rejected_output};
+use super::surface::{gamma_saturated, reaching, regular_term, sigma};
+use super::tddo::Tddo;
+use crate::config::{ControllerKind, ControllerOptions, FixedTimeGains, Gains};
+use crate::plant::RigidBodyModel;
+use crate::Axes;
+
+/// The fixed-time terminal sliding mode controller of Section 4.
+///
+/// Symbols: β = `gains.beta`, k1, k2, m, n, p, q, h as named, δ̄ (RNFTTSM) or Ξ (NFTTSM)
+/// = `gains.switching_gain`, f and g of (2.16) from the nominal `model`.
+#[derive(Debug, Clone)]
+pub struct FixedTimeSlidingMode {
+    gains: FixedTimeGains,
+    options: ControllerOptions,
+    model: RigidBodyModel,
+    /// Some for RNFTTSM, None for NFTTSM.
+    tddo: Option<Tddo>,
+}
+
+impl FixedTimeSlidingMode {
+    pub fn rnfttsm(gains: FixedTimeGains, options: ControllerOptions, model: RigidBodyModel) -> Self {
+        Self { gains, options, model, tddo: Some(Tddo::default()) }
+    }
+
+    pub fn nfttsm(gains: FixedTimeGains, options: ControllerOptions, model: RigidBodyModel) -> Self {
+        Self { gains, options, model, tddo: None }
+    }
+}
+
+impl Controller for FixedTimeSlidingMode {
+    fn kind(&self) -> ControllerKind {
+        if self.tddo.is_some() { ControllerKind::Rnfttsm } else { ControllerKind::Nfttsm }
+    }
+
+    fn gains(&self) -> Gains {
+        if self.tddo.is_some() { Gains::Rnfttsm(self.gains) } else { Gains::Nfttsm(self.gains) }
+    }
+
+    fn set_gains(&mut self, gains: &Gains) -> Result<(), GainSwapError> {
+        accept_gains(self.kind(), gains)?;
+        if let Some(g) = gains.fixed_time() {
+            self.gains = *g;
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, input: &StepInput) -> ControlOutput {
+        if !input_is_finite(input) {
+            if let Some(t) = self.tddo.as_mut() {
+                t.reset();
+            }
+            return rejected_output();
+        }
+        let m = &input.measurement;
+        let r = &input.reference;
+        let g = &self.gains;
+        let Some(ss) = self.model.state_space(&m.theta_rad, &m.theta_dot_rad_s) else {
+            return rejected_output();
+        };
+        let (f, m0) = (ss.drift, ss.mass); // f and g⁻¹ = M0 of (2.16)
+        let e1 = m.theta_rad - r.theta_rad;
+        let e2 = m.theta_dot_rad_s - r.theta_dot_rad_s;
+        let p_over_q = g.p as f64 / g.q as f64;
+        let m_over_n = g.m as f64 / g.n as f64;
+
+        let mut s = Axes::zeros();
+        let mut nominal = Axes::zeros();
+        let mut robust = Axes::zeros();
+        for i in 0..2 {
+            s[i] = sigma(e1[i], e2[i], g.beta[i]); // (4.1)
+            // Bracket of u_eq (4.20, 4.42). Erratum: -θ̈_d added; ė2 = ẋ2 - θ̈_d, and the
+            // paper's u_eq omits it (PAPER-NOTES). A tracking controller needs it.
+            nominal[i] = f[i] + regular_term(e1[i], e2[i], g.beta[i])
+                + gamma_saturated(e1[i], e2[i], g.beta[i], g.h[i])
+                - r.theta_ddot_rad_s2[i];
+            // Bracket of u_re (4.23 with Ξ, 4.44 with δ̄).
+            robust[i] = reaching(s[i], g.k1[i], g.k2[i], p_over_q, m_over_n, g.switching_gain[i]);
+        }
+        let d_hat = match self.tddo.as_mut() {
+            Some(t) => t.estimate(&self.model, self.options.acceleration_source, m, input.period_s), // (4.37)
+            None => Axes::zeros(),
+        };
+        let out = ControlOutput {
+            u_eq_nm: -(m0 * nominal),  // (4.20), (4.42)
+            u_tddo_nm: -(m0 * d_hat),  // (4.43)
+            u_re_nm: -(m0 * robust),   // (4.23), (4.44)
+            sigma: s,
+            d_hat_rad_s2: d_hat,
+            e1_rad: e1,
+            e2_rad_s: e2,
+            ..ControlOutput::default()
+        };
+        finish(out, &self.options.torque_limit_nm) // (4.19), (4.41)
+    }
+
+    fn reset(&mut self) {
+        if let Some(t) = self.tddo.as_mut() {
+            t.reset();
+        }
+    }
+}

@@ -1,0 +1,66 @@
+//! Computed-torque PD: the baseline most users would run.
+
+use super::{Controller, ControlOutput, GainSwapError, StepInput, accept_gains, finish, input_is_finite, rejected_output};
+use crate::config::{ControllerKind, ControllerOptions, Gains, PdGains};
+use crate::plant::RigidBodyModel;
+use crate::Axes;
+
+/// τ = M0 (θ̈_d - kd e2 - kp e1) + C0 θ̇ + G0. No disturbance estimate.
+#[derive(Debug, Clone)]
+pub struct ComputedTorquePd {
+    gains: PdGains,
+    options: ControllerOptions,
+    model: RigidBodyModel,
+}
+
+impl ComputedTorquePd {
+    pub fn new(gains: PdGains, options: ControllerOptions, model: RigidBodyModel) -> Self {
+        Self { gains, options, model }
+    }
+}
+
+impl Controller for ComputedTorquePd {
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::Pd
+    }
+
+    fn gains(&self) -> Gains {
+        Gains::Pd(self.gains)
+    }
+
+    fn set_gains(&mut self, gains: &Gains) -> Result<(), GainSwapError> {
+        accept_gains(self.kind(), gains)?;
+        if let Gains::Pd(g) = gains {
+            self.gains = *g;
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, input: &StepInput) -> ControlOutput {
+        if !input_is_finite(input) {
+            return rejected_output();
+        }
+        let m = &input.measurement;
+        let r = &input.reference;
+        let Some(ss) = self.model.state_space(&m.theta_rad, &m.theta_dot_rad_s) else {
+            return rejected_output();
+        };
+        let e1 = m.theta_rad - r.theta_rad;
+        let e2 = m.theta_dot_rad_s - r.theta_dot_rad_s;
+        let kp = Axes::from(self.gains.kp);
+        let kd = Axes::from(self.gains.kd);
+        let feedback = -kd.component_mul(&e2) - kp.component_mul(&e1);
+        let out = ControlOutput {
+            u_eq_nm: ss.mass * (r.theta_ddot_rad_s2 - ss.drift),
+            u_re_nm: ss.mass * feedback,
+            // The PD's error surface e2 + (kp/kd) e1, reported in the σ slot.
+            sigma: e2 + kp.component_div(&kd).component_mul(&e1),
+            e1_rad: e1,
+            e2_rad_s: e2,
+            ..ControlOutput::default()
+        };
+        finish(out, &self.options.torque_limit_nm)
+    }
+
+    fn reset(&mut self) {}
+}

@@ -1,0 +1,28 @@
+//! Control core for the two-axis scanning mechanism of an atmospheric pollution
+//! detection lidar (Kang, Yang, Chen, Lü, Zhao, J. Syst. Sci. Complex. 2023).
+//!
+//! Pure computation: no IO, clock, lock or IPC. Processes wire it to the world.
+//!
+//! * [`plant`]: the rigid-body model (2.10 to 2.14), kinematics (2.2), the Newton-Euler
+//!   recursion (2.3 to 2.9), the disturbance (5.6) and a fixed-step simulator.
+//! * [`control`]: RNFTTSM with its TDDO, NFTTSM, adaptive SOFNTSM and computed-torque PD
+//!   behind one [`control::Controller`] trait.
+//! * [`reference`]: desired trajectories with their first and second derivatives.
+//! * [`bounds`]: the fixed-time settling bounds of Theorems 1 and 2.
+//! * [`closed_loop`]: controller and plant sampled together under zero-order hold.
+
+pub mod bounds;
+pub mod closed_loop;
+pub mod config;
+pub mod control;
+pub mod math;
+pub mod plant;
+pub mod record;
+pub mod reference;
+
+/// Two-axis vector: index 0 is azimuth (theta1, ARP), index 1 is pitch (theta2, PRP).
+pub type Axes = nalgebra::Vector2<f64>;
+/// 2x2 matrix over the two joints.
+pub type Mat2 = nalgebra::Matrix2<f64>;
+/// Joint state `[theta1, theta2, theta1_dot, theta2_dot]`, as the paper's x(0).
+pub type State4 = nalgebra::Vector4<f64>;

@@ -1,0 +1,11 @@
+//! The scanning mechanism as a plant: dynamics, kinematics, disturbance and simulation.
+
+pub mod disturbance;
+pub mod kinematics;
+pub mod model;
+pub mod newton_euler;
+pub mod simulator;
+
+pub use disturbance::{Disturbance, Sinusoid};
+pub use model::{RigidBodyModel, StateSpace};
+pub use simulator::{Measurement, PlantConfig, Simulator};

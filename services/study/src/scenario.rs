@@ -1,0 +1,175 @@
+//! Study configuration and the runs themselves.
+
+use apdl_core::closed_loop::{self, LoopSample};
+use apdl_core::config::{ConfigError, ControllerKind, ControllerOptions, Gains, ensure};
+use apdl_core::control;
+use apdl_core::plant::{PlantConfig, Simulator};
+use apdl_core::reference::PaperReference;
+use apdl_core::State4;
+use serde::{Deserialize, Serialize};
+
+/// The five initial states x(0) = [θ1, θ2, θ̇1, θ̇2] of Section 5.
+pub const PAPER_INITIAL_STATES: [[f64; 4]; 5] = [
+    [0.2, 2.1, 0.0, -0.1],
+    [0.8, 3.0, 0.5, 0.5],
+    [1.2, 0.2, -0.4, 1.4],
+    [1.5, 1.3, 0.1, 6.0],
+    [-0.4, 2.3, -0.2, -3.0],
+];
+
+/// Everything the study needs; `apdl simulate --config FILE.toml` reads one of these.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StudyConfig {
+    /// Control rate, Hz.
+    pub control_rate_hz: f64,
+    /// Simulated time per run, s.
+    pub duration_s: f64,
+    /// |e1| below which an axis counts as settled, rad.
+    pub tolerance_rad: f64,
+    /// The simulated plant (model error, disturbance, integration step).
+    pub plant: PlantConfig,
+    /// Torque limit and TDDO acceleration source, shared by all controllers.
+    pub options: ControllerOptions,
+    /// One gain set per controller to run, in this order.
+    pub controllers: Vec<Gains>,
+    /// Initial states x(0) = [θ1, θ2, θ̇1, θ̇2].
+    pub initial_states: Vec<[f64; 4]>,
+}
+
+impl Default for StudyConfig {
+    fn default() -> Self {
+        Self {
+            control_rate_hz: 1000.0,
+            duration_s: 10.0,
+            tolerance_rad: 1e-3,
+            plant: PlantConfig::paper(),
+            options: ControllerOptions::default(),
+            controllers: ControllerKind::ALL.iter().map(|k| k.paper_gains()).collect(),
+            initial_states: PAPER_INITIAL_STATES.to_vec(),
+        }
+    }
+}
+
+impl StudyConfig {
+    /// Checks the whole configuration; `Ok` carries warnings.
+    pub fn validate(&self) -> Result<Vec<String>, ConfigError> {
+        ensure(self.control_rate_hz.is_finite() && self.control_rate_hz > 0.0, "control_rate_hz", "must be finite and > 0")?;
+        ensure(self.duration_s.is_finite() && self.duration_s > 0.0, "duration_s", "must be finite and > 0")?;
+        ensure(self.tolerance_rad.is_finite() && self.tolerance_rad > 0.0, "tolerance_rad", "must be finite and > 0")?;
+        ensure(
+            self.plant.integration_step_s <= self.period_s(),
+            "plant.integration_step_s",
+            "must not exceed the control period",
+        )?;
+        self.plant.validate()?;
+        self.options.validate()?;
+        ensure(!self.controllers.is_empty(), "controllers", "must name at least one controller")?;
+        ensure(!self.initial_states.is_empty(), "initial_states", "must hold at least one state")?;
+        for (i, x) in self.initial_states.iter().enumerate() {
+            ensure(x.iter().all(|v| v.is_finite()), &format!("initial_states[{i}]"), "every value must be finite")?;
+        }
+        let mut warnings = Vec::new();
+        for g in &self.controllers {
+            for w in g.validate()? {
+                warnings.push(format!("{}: {w}", g.kind()));
+            }
+        }
+        Ok(warnings)
+    }
+
+    pub fn period_s(&self) -> f64 {
+        1.0 / self.control_rate_hz
+    }
+
+    pub fn steps(&self) -> u64 {
+        (self.duration_s * self.control_rate_hz).round() as u64
+    }
+
+    /// The runs to make: every configured controller (or only `controller`) from every
+    /// initial state (or only number `initial`, 1-based).
+    pub fn jobs(&self, controller: Option<ControllerKind>, initial: Option<usize>) -> Result<Vec<(Gains, usize)>, ConfigError> {
+        if let Some(k) = initial {
+            ensure(
+                (1..=self.initial_states.len()).contains(&k),
+                "initial",
+                &format!("must be 1..={}", self.initial_states.len()),
+            )?;
+        }
+        let gains: Vec<Gains> = match controller {
+            Some(kind) => vec![self.gains_for(kind)],
+            None => self.controllers.clone(),
+        };
+        let states: Vec<usize> = match initial {
+            Some(k) => vec![k],
+            None => (1..=self.initial_states.len()).collect(),
+        };
+        Ok(gains.iter().flat_map(|g| states.iter().map(move |i| (*g, *i))).collect())
+    }
+
+    /// Gains for `kind`: the configured set if there is one, else the paper's.
+    pub fn gains_for(&self, kind: ControllerKind) -> Gains {
+        self.controllers.iter().find(|g| g.kind() == kind).copied().unwrap_or_else(|| kind.paper_gains())
+    }
+}
+
+/// One run: a controller from one initial state, every control period recorded.
+#[derive(Debug, Clone)]
+pub struct Run {
+    pub controller: ControllerKind,
+    /// 1-based index into the configured initial states, as the paper numbers them.
+    pub initial: usize,
+    pub initial_state: [f64; 4],
+    pub period_s: f64,
+    pub samples: Vec<LoopSample>,
+}
+
+impl Run {
+    pub fn time_s(&self, s: &LoopSample) -> f64 {
+        s.step as f64 * self.period_s
+    }
+}
+
+/// Runs `gains` from initial state number `initial` (1-based) for `steps` periods.
+pub fn run_one(config: &StudyConfig, gains: &Gains, initial: usize, steps: u64) -> Result<Run, ConfigError> {
+    let x0 = *config
+        .initial_states
+        .get(initial.wrapping_sub(1))
+        .ok_or_else(|| ConfigError { field: "initial".into(), rule: format!("must be 1..={}", config.initial_states.len()) })?;
+    let mut controller = control::build(gains, &config.options, &config.plant.nominal)?;
+    let mut plant = Simulator::new(&config.plant, State4::from(x0));
+    let mut samples = Vec::with_capacity(steps as usize);
+    closed_loop::run(controller.as_mut(), &mut plant, &PaperReference, config.period_s(), steps, |s| samples.push(*s));
+    Ok(Run { controller: gains.kind(), initial, initial_state: x0, period_s: config.period_s(), samples })
+}
+
+/// Runs `jobs` (gain set, 1-based initial state) spread over the machine's cores.
+/// `progress` is called once per finished run. Results come back in the order of `jobs`.
+pub fn run_study(config: &StudyConfig, jobs: &[(Gains, usize)], progress: &(dyn Fn() + Sync)) -> Result<Vec<Run>, ConfigError> {
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).min(jobs.len());
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let steps = config.steps();
+    let mut results: Vec<Option<Result<Run, ConfigError>>> = (0..jobs.len()).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..workers)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut done = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some((g, ic)) = jobs.get(i) else { break };
+                        done.push((i, run_one(config, g, *ic, steps)));
+                        progress();
+                    }
+                    done
+                })
+            })
+            .collect();
+        for h in handles {
+            for (i, r) in h.join().expect("study worker panicked") {
+                results[i] = Some(r);
+            }
+        }
+    });
+    results.into_iter().map(|r| r.expect("every job ran")).collect()
+}
