@@ -1,1 +1,32 @@
-fn main(){}
+//! One controller step of each kind, and one plant period, at the paper's operating point.
+
+use std::hint::black_box;
+
+use apdl_core::config::{ControllerKind, ControllerOptions};
+use apdl_core::control::{self, StepInput};
+use apdl_core::plant::{PlantConfig, Simulator};
+use apdl_core::reference::{PaperReference, Trajectory};
+use apdl_core::{Axes, State4};
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn steps(c: &mut Criterion) {
+    let cfg = PlantConfig::paper();
+    let plant = Simulator::new(&cfg, State4::new(0.2, 2.1, 0.0, -0.1));
+    let input = StepInput { measurement: plant.measure(), reference: PaperReference.sample(0.3), period_s: 1e-3 };
+    for kind in ControllerKind::ALL {
+        let mut ctrl = control::build(&kind.paper_gains(), &ControllerOptions::default(), &cfg.nominal).unwrap();
+        let name = if kind == ControllerKind::Rnfttsm { "controller step/rnfttsm+tddo".to_owned() } else { format!("controller step/{kind}") };
+        c.bench_function(&name, |b| b.iter(|| ctrl.step(black_box(&input))));
+    }
+    let mut sim = plant.clone();
+    let mut k = 0u64;
+    c.bench_function("plant period/1 ms, 10 RK4 steps", |b| {
+        b.iter(|| {
+            k += 1;
+            sim.advance_to(black_box(&Axes::new(1.0, -20.0)), k as f64 * 1e-3);
+        })
+    });
+}
+
+criterion_group!(benches, steps);
+criterion_main!(benches);
