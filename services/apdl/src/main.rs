@@ -17,6 +17,12 @@ enum Command {
     Simulate(commands::simulate::Args),
     /// Print the fixed-time settling bounds T_r, T_s, T_c of a gain set.
     Bounds(commands::bounds::Args),
+    /// Start the plant and the controller (separate processes) and watch them.
+    Up(commands::up::Args),
+    /// Run the plant process: the simulated scanner, paced in real time or in lockstep.
+    Plant(commands::plant::Args),
+    /// Run the controller process.
+    Controller(commands::controller::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -24,6 +30,9 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Bounds(a) => commands::bounds::run(a),
+        Command::Up(a) => commands::up::run(a),
+        Command::Plant(a) => commands::plant::run(a),
+        Command::Controller(a) => commands::controller::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

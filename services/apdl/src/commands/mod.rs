@@ -1,5 +1,9 @@
 pub mod bounds;
+pub mod controller;
+pub mod hard_loop;
+pub mod plant;
 pub mod simulate;
+pub mod up;
 
 use std::path::Path;
 

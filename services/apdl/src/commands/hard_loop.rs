@@ -1,0 +1,147 @@
+//! Options shared by `apdl plant`, `apdl controller` and `apdl up`.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use apdl_core::config::ControllerKind;
+use apdl_link::Unit;
+use apdl_runtime::WaitMode;
+use apdl_study::scenario::PAPER_INITIAL_STATES;
+
+use super::parse_pair;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LoopScenario {
+    /// Start at rest at azimuth 0, pitch 0.5 rad and hold there.
+    Hold,
+    /// The paper's reference (5.5) from initial state `--initial K`.
+    Paper,
+}
+
+/// Where the station starts at rest in the `hold` scenario.
+pub const HOLD_START: [f64; 4] = [0.0, 0.5, 0.0, 0.0];
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct LoopArgs {
+    /// Station name; every shared-memory service lives under apdl/<unit>/.
+    #[arg(long, default_value = "apdl-1", value_parser = parse_unit)]
+    pub unit: Unit,
+    /// Control rate, Hz.
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate: f64,
+    /// Stop after this much plant time, e.g. `60s`.
+    #[arg(long = "for", value_parser = humantime::parse_duration)]
+    pub duration: Option<Duration>,
+    /// Advance one period per torque command, as fast as the pair can go (deterministic).
+    #[arg(long)]
+    pub lockstep: bool,
+    #[arg(long, value_enum, default_value = "hold")]
+    pub scenario: LoopScenario,
+    /// With `--scenario paper`: initial state number K (1-based).
+    #[arg(long, default_value_t = 1)]
+    pub initial: usize,
+    /// How this process waits for its peer and its deadlines: `event` (sleeps) or `spin`
+    /// (owns a core). `apdl up` sets it per process from `--spin`.
+    #[arg(long, default_value = "event")]
+    pub wait: WaitMode,
+    /// How the peer process waits: with `event` this process wakes it after each send
+    /// (one more system call); with `spin` it does not need to.
+    #[arg(long, default_value = "event")]
+    pub peer_wait: WaitMode,
+    /// Torque applied (plant) or commanded (controller) when the peer is silent, N m.
+    #[arg(long, value_parser = parse_pair, default_value = "0,0")]
+    pub safe_torque: [f64; 2],
+    /// Periods of silence before the safe torque.
+    #[arg(long, default_value_t = 5)]
+    pub timeout_periods: u64,
+    /// Write the loop statistics here as JSON at exit.
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
+}
+
+fn parse_unit(s: &str) -> Result<Unit, String> {
+    Unit::new(s).map_err(|e| e.to_string())
+}
+
+impl LoopArgs {
+    pub fn validate(&self) -> anyhow::Result<()> {
+        anyhow::ensure!(self.rate.is_finite() && self.rate > 0.0 && self.rate <= 100_000.0, "--rate must be in (0, 100000] Hz");
+        anyhow::ensure!(
+            (1..=PAPER_INITIAL_STATES.len()).contains(&self.initial),
+            "--initial must be 1..={}",
+            PAPER_INITIAL_STATES.len()
+        );
+        anyhow::ensure!(self.safe_torque.iter().all(|v| v.is_finite()), "--safe-torque must be finite");
+        anyhow::ensure!(self.timeout_periods >= 1, "--timeout-periods must be at least 1");
+        Ok(())
+    }
+
+    pub fn cycles(&self) -> Option<u64> {
+        self.duration.map(|d| (d.as_secs_f64() * self.rate).round() as u64)
+    }
+
+    pub fn initial_state(&self) -> [f64; 4] {
+        match self.scenario {
+            LoopScenario::Hold => HOLD_START,
+            LoopScenario::Paper => PAPER_INITIAL_STATES[self.initial - 1],
+        }
+    }
+
+    /// The same options as command-line words, for child processes.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = vec![
+            "--unit".into(),
+            self.unit.as_str().into(),
+            "--rate".into(),
+            self.rate.to_string(),
+            "--scenario".into(),
+            match self.scenario {
+                LoopScenario::Hold => "hold".into(),
+                LoopScenario::Paper => "paper".into(),
+            },
+            "--initial".into(),
+            self.initial.to_string(),
+            "--safe-torque".into(),
+            format!("{},{}", self.safe_torque[0], self.safe_torque[1]),
+            "--timeout-periods".into(),
+            self.timeout_periods.to_string(),
+        ];
+        if let Some(d) = self.duration {
+            a.push("--for".into());
+            a.push(format!("{}ns", d.as_nanos()));
+        }
+        if self.lockstep {
+            a.push("--lockstep".into());
+        }
+        a
+    }
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct ControllerChoice {
+    /// rnfttsm, nfttsm, sofntsm or pd (the paper's gains).
+    #[arg(long, default_value = "rnfttsm")]
+    pub controller: ControllerKind,
+    /// A gain set in TOML (`controller = "rnfttsm"`, ...), instead of the paper's.
+    #[arg(long)]
+    pub gains: Option<PathBuf>,
+}
+
+impl ControllerChoice {
+    pub fn to_args(&self) -> Vec<String> {
+        let mut a = vec!["--controller".into(), self.controller.name().into()];
+        if let Some(g) = &self.gains {
+            a.push("--gains".into());
+            a.push(g.display().to_string());
+        }
+        a
+    }
+}
+
+pub fn write_summary(path: &Option<PathBuf>, value: &impl serde::Serialize) -> anyhow::Result<()> {
+    if let Some(p) = path {
+        std::fs::write(p, serde_json::to_string_pretty(value)? + "\n")
+            .map_err(|e| anyhow::anyhow!("writing {}: {e}", p.display()))?;
+    }
+    Ok(())
+}

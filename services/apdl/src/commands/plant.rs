@@ -1,0 +1,45 @@
+//! `apdl plant`: the simulated plant process.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use apdl_core::State4;
+use apdl_core::plant::PlantConfig;
+use apdl_plant::{PlantLoopConfig, SimulatedDriver};
+use apdl_runtime::Shutdown;
+
+use super::hard_loop::{LoopArgs, write_summary};
+use super::read_toml;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub common: LoopArgs,
+    /// The simulated plant (model error, disturbance, actuator limit) in TOML; default Section 5.
+    #[arg(long)]
+    pub plant_config: Option<PathBuf>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    a.common.validate()?;
+    let plant: PlantConfig = match &a.plant_config {
+        Some(p) => read_toml(p)?,
+        None => PlantConfig::paper(),
+    };
+    plant.validate().context("invalid plant configuration")?;
+    let shutdown = Shutdown::on_signals()?;
+    let config = PlantLoopConfig {
+        unit: a.common.unit.clone(),
+        rate_hz: a.common.rate,
+        lockstep: a.common.lockstep,
+        cycles: a.common.cycles(),
+        torque_timeout_periods: a.common.timeout_periods,
+        safe_torque_nm: a.common.safe_torque,
+        wait: a.common.wait,
+        peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
+        ..PlantLoopConfig::default()
+    };
+    let mut driver = SimulatedDriver::new(&plant, State4::from(a.common.initial_state()));
+    let summary = apdl_plant::run(&config, &mut driver, &shutdown)?;
+    write_summary(&a.common.summary, &summary)
+}

@@ -1,0 +1,241 @@
+//! `apdl up`: starts the plant and the controller as separate processes of this binary,
+//! shows a live status line, records telemetry, and stops them all on Ctrl-C.
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use apdl_core::closed_loop::LoopSample;
+use apdl_core::control::ControlOutput;
+use apdl_core::plant::Measurement;
+use apdl_core::record;
+use apdl_core::reference::Reference;
+use apdl_link::controller_to_bridge::Telemetry;
+use apdl_link::{faults, services};
+use apdl_runtime::Shutdown;
+use serde_json::{Value, json};
+
+use super::hard_loop::{ControllerChoice, LoopArgs};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub common: LoopArgs,
+    #[command(flatten)]
+    pub choice: ControllerChoice,
+    /// Record every telemetry sample to this CSV (the columns of `apdl simulate --record`).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
+    /// The simulated plant in TOML; passed to `apdl plant`.
+    #[arg(long)]
+    pub plant_config: Option<PathBuf>,
+    /// Which process busy-waits (and so owns one of the cores): none, plant, controller or
+    /// both. Spinning the plant gives it microsecond deadlines; spinning the controller
+    /// cuts its wake-up from ~30 us to ~1 us.
+    #[arg(long, value_enum, default_value = "none")]
+    pub spin: Spin,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Spin {
+    None,
+    Plant,
+    Controller,
+    Both,
+}
+
+fn wait_word(spins: bool) -> &'static str {
+    if spins { "spin" } else { "event" }
+}
+
+struct Children {
+    plant: Child,
+    controller: Child,
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for c in [&mut self.plant, &mut self.controller] {
+            if matches!(c.try_wait(), Ok(None)) {
+                apdl_runtime::process::terminate(c.id());
+                let _ = c.wait();
+            }
+        }
+    }
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    a.common.validate()?;
+    super::controller::gains_of(&a.choice)?;
+    let shutdown = Shutdown::on_signals()?;
+    let scratch = std::env::temp_dir().join(format!("apdl-up-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch)?;
+    let plant_summary = scratch.join("plant.json");
+    let controller_summary = scratch.join("controller.json");
+
+    // Subscribe before anything runs, so the recording misses nothing.
+    let node = services::node(&format!("apdl-up-{}-{}", a.common.unit.as_str(), std::process::id()))?;
+    let telemetry = services::telemetry_receiver(&node, &a.common.unit)?;
+    let mut recorder = match &a.record {
+        Some(p) => {
+            let mut w = std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?);
+            writeln!(w, "{}", record::CSV_HEADER)?;
+            Some(w)
+        }
+        None => None,
+    };
+
+    let exe = std::env::current_exe()?;
+    let mut controller_cmd = Command::new(&exe);
+    let spin_controller = matches!(a.spin, Spin::Controller | Spin::Both);
+    let spin_plant = matches!(a.spin, Spin::Plant | Spin::Both);
+    controller_cmd
+        .arg("controller")
+        .args(a.common.to_args())
+        .args(a.choice.to_args())
+        .args(["--wait", wait_word(spin_controller), "--peer-wait", wait_word(spin_plant)])
+        .arg("--summary")
+        .arg(&controller_summary);
+    let mut plant_cmd = Command::new(&exe);
+    plant_cmd.arg("plant").args(a.common.to_args()).args(["--wait", wait_word(spin_plant), "--peer-wait", wait_word(spin_controller)]).arg("--summary").arg(&plant_summary);
+    if let Some(p) = &a.plant_config {
+        plant_cmd.arg("--plant-config").arg(p);
+    }
+    let controller = controller_cmd.spawn().context("starting the controller")?;
+    let plant = plant_cmd.spawn().context("starting the plant")?;
+    let mut children = Children { plant, controller };
+
+    let status = std::io::stderr().is_terminal();
+    let mut line = String::with_capacity(256);
+    let mut last_status = Instant::now();
+    let mut seen_since = 0u64;
+    let mut last = Telemetry::default();
+    let mut plant_exit = None;
+    while plant_exit.is_none() {
+        if shutdown.requested() {
+            apdl_runtime::process::terminate(children.plant.id());
+        }
+        std::thread::sleep(Duration::from_millis(1));
+        seen_since += drain(&telemetry, &mut recorder, &mut line, &mut last)?;
+        if status && last_status.elapsed() >= Duration::from_millis(250) {
+            let rate = seen_since as f64 / last_status.elapsed().as_secs_f64();
+            eprint!("\r{}", status_line(&last, rate));
+            last_status = Instant::now();
+            seen_since = 0;
+        }
+        plant_exit = children.plant.try_wait()?;
+        if let Some(c) = children.controller.try_wait()? {
+            if !shutdown.requested() && plant_exit.is_none() {
+                eprintln!("\ncontroller exited ({c}); stopping the plant");
+            }
+            apdl_runtime::process::terminate(children.plant.id());
+        }
+    }
+    // The last samples, then the controller.
+    std::thread::sleep(Duration::from_millis(20));
+    drain(&telemetry, &mut recorder, &mut line, &mut last)?;
+    apdl_runtime::process::terminate(children.controller.id());
+    let controller_exit = children.controller.wait()?;
+    if status {
+        eprintln!("\r{}", status_line(&last, 0.0));
+    }
+    if let Some(w) = recorder.as_mut() {
+        w.flush()?;
+    }
+    let plant_exit = plant_exit.expect("loop ends when the plant exits");
+    anyhow::ensure!(plant_exit.success() || shutdown.requested(), "the plant failed: {plant_exit}");
+    anyhow::ensure!(controller_exit.success() || shutdown.requested(), "the controller failed: {controller_exit}");
+
+    let read = |p: &PathBuf| -> Value { std::fs::read(p).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or(Value::Null) };
+    let (p, c) = (read(&plant_summary), read(&controller_summary));
+    let _ = std::fs::remove_dir_all(&scratch);
+    let mut fault_list = Vec::new();
+    for (source, s) in [("plant", &p), ("controller", &c)] {
+        for f in s["faults"].as_array().into_iter().flatten() {
+            fault_list.push(json!({ "source": source, "fault": f[0], "at_s": f[1] }));
+        }
+    }
+    let merged = json!({
+        "rate_hz": a.common.rate,
+        "cycles": p["cycles"],
+        "deadline_misses": p["deadline_misses"],
+        "latency_us": p["latency_us"],
+        "jitter_us": p["jitter_us"],
+        "compute_us": c["compute_us"],
+        "torque_timeout_periods": p["torque_timeout_periods"],
+        "stale_periods": c["stale_periods"],
+        "faults": fault_list,
+    });
+    eprintln!(
+        "cycles {} | deadline misses {} | latency p50/p99 {}/{} us | jitter p99 {} us | compute p99 {} us",
+        merged["cycles"], merged["deadline_misses"], merged["latency_us"]["p50"], merged["latency_us"]["p99"], merged["jitter_us"]["p99"], merged["compute_us"]["p99"]
+    );
+    if let Some(path) = &a.common.summary {
+        std::fs::write(path, serde_json::to_string_pretty(&merged)? + "\n").with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Reads all waiting telemetry; returns how many samples.
+fn drain(
+    rx: &services::Receiver<Telemetry>,
+    recorder: &mut Option<std::io::BufWriter<std::fs::File>>,
+    line: &mut String,
+    last: &mut Telemetry,
+) -> anyhow::Result<u64> {
+    let mut n = 0;
+    while let Some(t) = rx.try_next()? {
+        n += 1;
+        if let Some(w) = recorder.as_mut()
+            && t.faults & faults::STALE_STATE == 0
+        {
+            line.clear();
+            record::csv_line(line, t.t_s, &sample_of(&t));
+            w.write_all(line.as_bytes())?;
+        }
+        *last = t;
+    }
+    Ok(n)
+}
+
+/// Telemetry in the shape of one offline loop sample, for the shared CSV format.
+pub fn sample_of(t: &Telemetry) -> LoopSample {
+    LoopSample {
+        step: t.seq,
+        measurement: Measurement { t_s: t.t_s, theta_rad: t.theta_rad.into(), theta_dot_rad_s: t.theta_dot_rad_s.into(), ..Measurement::default() },
+        reference: Reference {
+            theta_rad: t.theta_ref_rad.into(),
+            theta_dot_rad_s: t.theta_dot_ref_rad_s.into(),
+            theta_ddot_rad_s2: t.theta_ddot_ref_rad_s2.into(),
+        },
+        output: ControlOutput {
+            torque_nm: t.torque_nm.into(),
+            u_eq_nm: t.u_eq_nm.into(),
+            u_tddo_nm: t.u_tddo_nm.into(),
+            u_re_nm: t.u_re_nm.into(),
+            sigma: t.sigma.into(),
+            d_hat_rad_s2: t.d_hat_rad_s2.into(),
+            e1_rad: t.e1_rad.into(),
+            e2_rad_s: t.e2_rad_s.into(),
+            flags: 0,
+        },
+    }
+}
+
+fn status_line(t: &Telemetry, rate_hz: f64) -> String {
+    let fault_names: Vec<&str> = faults::names(t.faults).collect();
+    format!(
+        "t={:8.3}s az={:+.4} pitch={:+.4} rad | e1 {:+.1e} {:+.1e} | {:6.0} Hz | latency {:6.1} us | misses {} | {}   ",
+        t.t_s,
+        t.theta_rad[0],
+        t.theta_rad[1],
+        t.e1_rad[0],
+        t.e1_rad[1],
+        rate_hz,
+        t.latency_ns as f64 / 1000.0,
+        t.deadline_misses,
+        if fault_names.is_empty() { "ok".to_owned() } else { fault_names.join(",") }
+    )
+}

@@ -1,0 +1,67 @@
+//! Commands from the bridge, applied between cycles.
+
+use apdl_core::Axes;
+use apdl_core::control::Controller;
+use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, Mode};
+
+/// What commands can change.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandState {
+    pub mode: Mode,
+    /// Set by a HoldAngles command: track this instead of the configured reference.
+    pub hold_angles: Option<Axes>,
+    pub gains_version: u64,
+    pub last_command_id: u64,
+    pub rejected: u64,
+    /// The controller's memory must be cleared before the next step (leaving ESTOP).
+    pub reset_pending: bool,
+}
+
+impl Default for CommandState {
+    fn default() -> Self {
+        Self { mode: Mode::Run, hold_angles: None, gains_version: 1, last_command_id: 0, rejected: 0, reset_pending: false }
+    }
+}
+
+/// Applies one command. Invalid commands change nothing and are counted.
+pub fn apply(cmd: &ControllerCommand, controller: &mut dyn Controller, state: &mut CommandState, theta_now: Axes) {
+    let ok = match cmd.kind {
+        k if k == CommandKind::HoldAngles as u32 => {
+            let a = Axes::from(cmd.angles_rad);
+            let ok = a.iter().all(|v| v.is_finite());
+            if ok {
+                state.hold_angles = Some(a);
+                if state.mode == Mode::Hold {
+                    state.mode = Mode::Run;
+                }
+            }
+            ok
+        }
+        k if k == CommandKind::Gains as u32 => match cmd.gains.decode() {
+            Ok(g) => controller.set_gains(&g).is_ok(),
+            Err(_) => false,
+        },
+        k if k == CommandKind::Mode as u32 => match Mode::from_u32(cmd.mode) {
+            Some(m) => {
+                if state.mode == Mode::Estop && m != Mode::Estop {
+                    state.reset_pending = true;
+                }
+                if m == Mode::Hold {
+                    state.hold_angles = Some(theta_now);
+                }
+                state.mode = m;
+                true
+            }
+            None => false,
+        },
+        _ => false,
+    };
+    if ok {
+        state.last_command_id = cmd.id;
+        if cmd.kind == CommandKind::Gains as u32 {
+            state.gains_version += 1;
+        }
+    } else {
+        state.rejected += 1;
+    }
+}

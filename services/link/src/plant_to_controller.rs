@@ -1,0 +1,44 @@
+//! Plant -> controller: the measured state, once per period.
+
+use iceoryx2::prelude::*;
+
+/// One sample of the sensors.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("apdl.PlantState.v1")]
+#[repr(C)]
+pub struct PlantState {
+    /// Period number k, from 0.
+    pub seq: u64,
+    /// Plant time t_k = k T, s.
+    pub plant_time_s: f64,
+    /// Monotonic clock when the plant published this sample, ns (for latency).
+    pub published_ns: u64,
+    pub theta_rad: [f64; 2],
+    pub theta_dot_rad_s: [f64; 2],
+    /// Measured acceleration, when `has_acceleration` is 1.
+    pub theta_ddot_rad_s2: [f64; 2],
+    /// The torque really applied over the last period, N m.
+    pub applied_torque_nm: [f64; 2],
+    /// [`crate::faults`] bits.
+    pub faults: u32,
+    pub has_acceleration: u32,
+    /// Control period the plant runs at, s.
+    pub period_s: f64,
+    /// State-to-torque latency of the previous period, ns (0 if it was missed).
+    pub last_latency_ns: u64,
+    /// Deadline misses so far.
+    pub deadline_misses: u64,
+}
+
+impl PlantState {
+    /// The core's view of this sample.
+    pub fn measurement(&self) -> apdl_core::plant::Measurement {
+        apdl_core::plant::Measurement {
+            t_s: self.plant_time_s,
+            theta_rad: self.theta_rad.into(),
+            theta_dot_rad_s: self.theta_dot_rad_s.into(),
+            theta_ddot_rad_s2: if self.has_acceleration != 0 { self.theta_ddot_rad_s2.into() } else { Default::default() },
+            applied_torque_nm: self.applied_torque_nm.into(),
+        }
+    }
+}

@@ -1,0 +1,243 @@
+//! Service names under the unit prefix, and the one place that opens each service, so that
+//! every process asks for the same quality of service.
+
+use std::fmt::Debug;
+
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use crate::bridge_to_controller::ControllerCommand;
+use crate::controller_to_bridge::Telemetry;
+use crate::controller_to_plant::TorqueCommand;
+use crate::plant_to_controller::PlantState;
+
+/// The iceoryx2 service flavour: inter-process, single-threaded ports.
+pub type Ipc = ipc::Service;
+
+/// A shared-memory operation failed; the message says which service and why.
+#[derive(Debug, thiserror::Error)]
+#[error("{what}: {detail}")]
+pub struct LinkError {
+    pub what: String,
+    pub detail: String,
+}
+
+fn err(what: impl Into<String>, detail: impl Debug) -> LinkError {
+    LinkError { what: what.into(), detail: format!("{detail:?}") }
+}
+
+/// One station's name; every service lives under `apdl/<unit>/`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Unit(String);
+
+impl Unit {
+    /// 1 to 48 characters of `a-z`, `0-9`, `-` and `_`.
+    pub fn new(name: &str) -> Result<Self, LinkError> {
+        let ok = !name.is_empty()
+            && name.len() <= 48
+            && name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_');
+        if ok { Ok(Self(name.to_owned())) } else { Err(err("unit", format!("`{name}` must be 1-48 of a-z 0-9 - _"))) }
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// `apdl/<unit>/<leaf>`.
+    pub fn service(&self, leaf: &str) -> String {
+        format!("apdl/{}/{leaf}", self.0)
+    }
+}
+
+impl Default for Unit {
+    fn default() -> Self {
+        Self("apdl-1".into())
+    }
+}
+
+/// Removes what processes killed with SIGKILL left behind in shared memory; returns how
+/// many dead nodes were cleaned.
+pub fn clean_dead_nodes() -> usize {
+    let mut cleaned = 0;
+    let _ = Node::<Ipc>::list(Config::global_config(), |state| {
+        if let NodeState::<Ipc>::Dead(view) = state
+            && view.try_remove_stale_resources().is_ok()
+        {
+            cleaned += 1;
+        }
+        CallbackProgression::Continue
+    });
+    cleaned
+}
+
+/// A node for one process, after cleaning up dead nodes. Signals are the process's own
+/// business (iceoryx2's handler is disabled).
+pub fn node(name: &str) -> Result<Node<Ipc>, LinkError> {
+    // iceoryx2 warns that it runs without a config file; that is intended.
+    set_log_level(LogLevel::Error);
+    clean_dead_nodes();
+    let node_name = NodeName::new(name).map_err(|e| err(format!("node name {name}"), e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Ipc>()
+        .map_err(|e| err(format!("node {name}"), e))
+}
+
+/// Quality of service of one publish-subscribe service.
+struct Qos {
+    buffer: usize,
+}
+
+fn open<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    name: &str,
+    qos: Qos,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, LinkError> {
+    let service_name = ServiceName::new(name).map_err(|e| err(format!("service name {name}"), e))?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<T>()
+        .max_publishers(4)
+        .max_subscribers(8)
+        .max_nodes(16)
+        .history_size(0)
+        .subscriber_max_buffer_size(qos.buffer)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| err(format!("service {name}"), e))
+}
+
+fn event(node: &Node<Ipc>, name: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, LinkError> {
+    let service_name = ServiceName::new(name).map_err(|e| err(format!("service name {name}"), e))?;
+    node.service_builder(&service_name)
+        .event()
+        .max_notifiers(8)
+        .max_listeners(8)
+        .max_nodes(16)
+        .open_or_create()
+        .map_err(|e| err(format!("event {name}"), e))
+}
+
+/// A publisher with its wake-up notifier.
+pub struct Sender<T: Debug + ZeroCopySend + 'static> {
+    pub publisher: Publisher<Ipc, T, ()>,
+    pub notifier: Notifier<Ipc>,
+}
+
+/// A subscriber with its wake-up listener.
+pub struct Receiver<T: Debug + ZeroCopySend + 'static> {
+    pub subscriber: Subscriber<Ipc, T, ()>,
+    pub listener: Listener<Ipc>,
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Debug for Sender<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Sender")
+    }
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Debug for Receiver<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Receiver")
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
+    /// Publishes `value` (loan, write, send) and, if `wake`, notifies listeners.
+    #[inline]
+    pub fn send(&self, value: T, wake: bool) -> Result<(), LinkError> {
+        let sample = self.publisher.loan_uninit().map_err(|e| err("loan", e))?;
+        sample.write_payload(value).send().map_err(|e| err("send", e))?;
+        if wake {
+            self.notifier.notify().map_err(|e| err("notify", e))?;
+        }
+        Ok(())
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
+    /// The next sample, if any.
+    #[inline]
+    pub fn try_next(&self) -> Result<Option<T>, LinkError> {
+        Ok(self.subscriber.receive().map_err(|e| err("receive", e))?.map(|s| *s))
+    }
+
+    /// The newest of all waiting samples, if any (older ones are dropped).
+    #[inline]
+    pub fn newest(&self) -> Result<Option<T>, LinkError> {
+        let mut last = None;
+        while let Some(v) = self.try_next()? {
+            last = Some(v);
+        }
+        Ok(last)
+    }
+
+    /// Blocks until a notification, a signal or `timeout`, then drains the notifications.
+    #[inline]
+    pub fn wait(&self, timeout: std::time::Duration) -> Result<(), LinkError> {
+        // A zero socket timeout would mean "forever": below 10 µs, poll instead.
+        if timeout < std::time::Duration::from_micros(10) {
+            return self.listener.try_wait(|_| {}).map(|_| ()).map_err(|e| err("wait", e));
+        }
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(err("wait", e)),
+        }
+    }
+}
+
+fn sender<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, leaf: &str, buffer: usize) -> Result<Sender<T>, LinkError> {
+    let topic = unit.service(leaf);
+    let ps = open::<T>(node, &topic, Qos { buffer })?;
+    let ev = event(node, &format!("{topic}/ready"))?;
+    Ok(Sender {
+        publisher: ps.publisher_builder().create().map_err(|e| err(format!("publisher {topic}"), e))?,
+        notifier: ev.notifier_builder().create().map_err(|e| err(format!("notifier {topic}"), e))?,
+    })
+}
+
+fn receiver<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, leaf: &str, buffer: usize) -> Result<Receiver<T>, LinkError> {
+    let topic = unit.service(leaf);
+    let ps = open::<T>(node, &topic, Qos { buffer })?;
+    let ev = event(node, &format!("{topic}/ready"))?;
+    Ok(Receiver {
+        subscriber: ps.subscriber_builder().create().map_err(|e| err(format!("subscriber {topic}"), e))?,
+        listener: ev.listener_builder().create().map_err(|e| err(format!("listener {topic}"), e))?,
+    })
+}
+
+/// Buffer depths: state and torque keep a few (the newest counts), commands and telemetry
+/// more, so a reader that looks every 10 ms still sees every sample at 10 kHz... almost:
+/// telemetry readers that fall further behind lose the oldest (safe overflow).
+const STATE_BUFFER: usize = 4;
+const TORQUE_BUFFER: usize = 4;
+const COMMAND_BUFFER: usize = 64;
+const TELEMETRY_BUFFER: usize = 1024;
+
+pub fn state_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<PlantState>, LinkError> {
+    sender(node, unit, "state", STATE_BUFFER)
+}
+pub fn state_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<PlantState>, LinkError> {
+    receiver(node, unit, "state", STATE_BUFFER)
+}
+pub fn torque_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<TorqueCommand>, LinkError> {
+    sender(node, unit, "torque", TORQUE_BUFFER)
+}
+pub fn torque_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<TorqueCommand>, LinkError> {
+    receiver(node, unit, "torque", TORQUE_BUFFER)
+}
+pub fn command_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<ControllerCommand>, LinkError> {
+    sender(node, unit, "command", COMMAND_BUFFER)
+}
+pub fn command_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<ControllerCommand>, LinkError> {
+    receiver(node, unit, "command", COMMAND_BUFFER)
+}
+pub fn telemetry_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<Telemetry>, LinkError> {
+    sender(node, unit, "telemetry", TELEMETRY_BUFFER)
+}
+pub fn telemetry_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<Telemetry>, LinkError> {
+    receiver(node, unit, "telemetry", TELEMETRY_BUFFER)
+}

@@ -1,0 +1,9 @@
+//! The plant side of the hard loop: `read -> publish state -> wait for torque -> write`,
+//! once per period, with a watchdog that applies the safe torque when the controller is
+//! silent.
+
+pub mod driver;
+pub mod run;
+
+pub use driver::{PlantDriver, SimulatedDriver};
+pub use run::{PlantLoopConfig, PlantSummary, run};

@@ -1,0 +1,230 @@
+//! The plant loop.
+
+use std::time::Duration;
+
+use apdl_core::Axes;
+use apdl_link::controller_to_plant::TorqueCommand;
+use apdl_link::plant_to_controller::PlantState;
+use apdl_link::services::{self, LinkError, Receiver, Sender, Unit};
+use apdl_link::faults;
+use apdl_runtime::{Histogram, PercentileSummary, Shutdown, WaitMode, monotonic_ns, sleep_until_ns};
+use serde::Serialize;
+
+use crate::PlantDriver;
+
+/// How the plant loop runs.
+#[derive(Debug, Clone)]
+pub struct PlantLoopConfig {
+    pub unit: Unit,
+    pub rate_hz: f64,
+    /// Advance exactly one period per torque command, as fast as the pair can go.
+    pub lockstep: bool,
+    /// Stop after this many periods (None: until a signal).
+    pub cycles: Option<u64>,
+    /// No torque for this many periods -> safe torque and TORQUE_TIMEOUT.
+    pub torque_timeout_periods: u64,
+    pub safe_torque_nm: [f64; 2],
+    /// Real time: how long after the start of a period the torque may still arrive, as a
+    /// fraction of the period. Later counts as a deadline miss (the last command is held).
+    pub torque_budget: f64,
+    pub wait: WaitMode,
+    /// Whether the peer blocks on events (then every send also notifies).
+    pub peer_waits_on_events: bool,
+}
+
+impl Default for PlantLoopConfig {
+    fn default() -> Self {
+        Self {
+            unit: Unit::default(),
+            rate_hz: 1000.0,
+            lockstep: false,
+            cycles: None,
+            torque_timeout_periods: 5,
+            safe_torque_nm: [0.0; 2],
+            torque_budget: 0.5,
+            wait: WaitMode::Event,
+            peer_waits_on_events: true,
+        }
+    }
+}
+
+/// What the plant measured, written as JSON at exit.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlantSummary {
+    pub rate_hz: f64,
+    pub cycles: u64,
+    pub deadline_misses: u64,
+    /// From publishing a state to receiving the torque that answers it.
+    pub latency_us: PercentileSummary,
+    /// Wake-up time minus the period's deadline (real time only).
+    pub jitter_us: PercentileSummary,
+    /// Periods with the safe torque applied because the controller was silent.
+    pub torque_timeout_periods: u64,
+    /// Fault episodes, in order: ("torque-timeout", plant time s).
+    pub faults: Vec<(String, f64)>,
+}
+
+struct Ports {
+    state: Sender<PlantState>,
+    torque: Receiver<TorqueCommand>,
+}
+
+/// Runs the loop until `cycles`, a signal, or a link error.
+pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Shutdown) -> Result<PlantSummary, LinkError> {
+    let node = services::node(&format!("apdl-plant-{}", config.unit.as_str()))?;
+    let ports = Ports { state: services::state_sender(&node, &config.unit)?, torque: services::torque_receiver(&node, &config.unit)? };
+    let period_s = 1.0 / config.rate_hz;
+    let period_ns = (1e9 / config.rate_hz).round() as u64;
+    let budget_ns = (config.torque_budget * period_ns as f64) as u64;
+    let wake = config.peer_waits_on_events;
+    if !config.lockstep {
+        apdl_runtime::clock::set_timer_slack_ns(1);
+    }
+    let mut latency = Histogram::new();
+    let mut jitter = Histogram::new();
+    let mut summary = PlantSummary {
+        rate_hz: config.rate_hz,
+        cycles: 0,
+        deadline_misses: 0,
+        latency_us: PercentileSummary::default(),
+        jitter_us: PercentileSummary::default(),
+        torque_timeout_periods: 0,
+        faults: Vec::new(),
+    };
+    let safe = Axes::from(config.safe_torque_nm);
+    let mut command = safe;
+    let mut last_answered: Option<u64> = None;
+    let mut fault_bits = 0u32;
+    let mut last_latency_ns = 0u64;
+    // First deadline a little ahead, so the controller's first wake is not a miss.
+    let start_ns = monotonic_ns() + 2 * period_ns;
+    let mut k: u64 = 0;
+    while config.cycles.is_none_or(|n| k < n) && !shutdown.requested() {
+        let deadline_ns = start_ns + k * period_ns;
+        if !config.lockstep {
+            match config.wait {
+                // Spinning owns a core but wakes within a microsecond; sleeping here
+                // overshoots by tens of microseconds, and on a busy VM by milliseconds.
+                WaitMode::Spin => {
+                    while monotonic_ns() < deadline_ns {
+                        std::hint::spin_loop();
+                    }
+                }
+                WaitMode::Event => sleep_until_ns(deadline_ns),
+            }
+            jitter.record_ns(monotonic_ns().saturating_sub(deadline_ns));
+        }
+        let m = driver.read();
+        let mut state = PlantState {
+            seq: k,
+            plant_time_s: m.t_s,
+            published_ns: 0,
+            theta_rad: m.theta_rad.into(),
+            theta_dot_rad_s: m.theta_dot_rad_s.into(),
+            theta_ddot_rad_s2: m.theta_ddot_rad_s2.into(),
+            applied_torque_nm: m.applied_torque_nm.into(),
+            faults: fault_bits,
+            has_acceleration: u32::from(driver.has_acceleration()),
+            period_s,
+            last_latency_ns,
+            deadline_misses: summary.deadline_misses,
+        };
+        state.published_ns = monotonic_ns();
+        ports.state.send(state, wake)?;
+        let answer = if config.lockstep {
+            wait_lockstep(&ports, &mut state, config.wait, wake, shutdown)?
+        } else {
+            wait_until(&ports, k, deadline_ns + budget_ns, config.wait)?
+        };
+        match answer {
+            Some(cmd) => {
+                last_latency_ns = monotonic_ns().saturating_sub(state.published_ns);
+                latency.record_ns(last_latency_ns);
+                command = Axes::from(cmd.torque_nm);
+                last_answered = Some(k);
+            }
+            None if !shutdown.requested() => {
+                last_latency_ns = 0;
+                summary.deadline_misses += 1;
+            }
+            None => break,
+        }
+        // Watchdog: a silent controller gets the safe torque after N periods.
+        let silent = last_answered.map_or(k + 1, |a| k - a);
+        if silent >= config.torque_timeout_periods {
+            if fault_bits & faults::TORQUE_TIMEOUT == 0 {
+                summary.faults.push(("torque-timeout".into(), m.t_s));
+            }
+            fault_bits |= faults::TORQUE_TIMEOUT;
+            command = safe;
+            summary.torque_timeout_periods += 1;
+        } else {
+            fault_bits &= !faults::TORQUE_TIMEOUT;
+        }
+        driver.write(&command, (k + 1) as f64 * period_s);
+        k += 1;
+    }
+    // Say goodbye, so the controller does not take the silence for a fault.
+    let m = driver.read();
+    let goodbye = PlantState {
+        seq: k,
+        plant_time_s: m.t_s,
+        published_ns: monotonic_ns(),
+        faults: fault_bits | faults::PLANT_STOPPED,
+        period_s,
+        ..PlantState::default()
+    };
+    ports.state.send(goodbye, wake)?;
+    summary.cycles = k;
+    summary.latency_us = latency.summary();
+    summary.jitter_us = jitter.summary();
+    Ok(summary)
+}
+
+/// Real time: the torque answering `seq`, if it comes before `until_ns`.
+fn wait_until(ports: &Ports, seq: u64, until_ns: u64, mode: WaitMode) -> Result<Option<TorqueCommand>, LinkError> {
+    loop {
+        while let Some(cmd) = ports.torque.try_next()? {
+            if cmd.seq == seq {
+                return Ok(Some(cmd));
+            }
+        }
+        let now = monotonic_ns();
+        if now >= until_ns {
+            return Ok(None);
+        }
+        match mode {
+            WaitMode::Spin => std::hint::spin_loop(),
+            WaitMode::Event => ports.torque.wait(Duration::from_nanos(until_ns - now))?,
+        }
+    }
+}
+
+/// Lockstep: waits as long as it takes, re-sending the state every 20 ms so that a
+/// controller that starts (or restarts) late still gets it.
+fn wait_lockstep(ports: &Ports, state: &mut PlantState, mode: WaitMode, wake: bool, shutdown: &Shutdown) -> Result<Option<TorqueCommand>, LinkError> {
+    let resend_ns = 20_000_000;
+    loop {
+        let until = monotonic_ns() + resend_ns;
+        loop {
+            while let Some(cmd) = ports.torque.try_next()? {
+                if cmd.seq == state.seq {
+                    return Ok(Some(cmd));
+                }
+            }
+            if shutdown.requested() {
+                return Ok(None);
+            }
+            let now = monotonic_ns();
+            if now >= until {
+                break;
+            }
+            match mode {
+                WaitMode::Event => ports.torque.wait(Duration::from_nanos(until - now))?,
+                WaitMode::Spin => std::hint::spin_loop(),
+            }
+        }
+        state.published_ns = monotonic_ns();
+        ports.state.send(*state, wake)?;
+    }
+}

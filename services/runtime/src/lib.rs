@@ -1,0 +1,12 @@
+//! Real-time plumbing shared by the loop processes. Nothing here allocates after setup.
+
+pub mod clock;
+pub mod histogram;
+pub mod process;
+pub mod shutdown;
+pub mod wait;
+
+pub use clock::{monotonic_ns, sleep_until_ns};
+pub use histogram::{Histogram, PercentileSummary};
+pub use shutdown::Shutdown;
+pub use wait::WaitMode;
