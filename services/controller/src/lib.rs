@@ -5,4 +5,4 @@
 pub mod commands;
 pub mod run;
 
-pub use run::{ControllerLoopConfig, ControllerSummary, ReferenceSource, run};
+pub use run::{ControllerLoopConfig, ControllerSummary, ReferenceSource, run, run_observed};

@@ -71,6 +71,15 @@ fn percentiles(s: PercentileSummary) -> Percentiles {
 
 /// Runs until a signal, `cycles`, or a link error.
 pub fn run(config: &ControllerLoopConfig, shutdown: &Shutdown) -> Result<ControllerSummary, LinkError> {
+    run_observed(config, shutdown, |_| {})
+}
+
+/// [`run`], calling `after_cycle(cycles)` after each computed cycle (for tests).
+pub fn run_observed(
+    config: &ControllerLoopConfig,
+    shutdown: &Shutdown,
+    mut after_cycle: impl FnMut(u64),
+) -> Result<ControllerSummary, LinkError> {
     let mut controller = control::build(&config.gains, &config.options, &config.model)
         .map_err(|e| LinkError { what: "gains".into(), detail: e.to_string() })?;
     let node = services::node(&format!("apdl-controller-{}", config.unit.as_str()))?;
@@ -197,6 +206,7 @@ pub fn run(config: &ControllerLoopConfig, shutdown: &Shutdown) -> Result<Control
             telemetry.compute = percentiles(compute.summary());
         }
         telemetry_tx.send(telemetry, false)?;
+        after_cycle(summary.cycles);
     }
     summary.compute_us = compute.summary();
     summary.commands_rejected = cmd_state.rejected;

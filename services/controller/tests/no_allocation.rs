@@ -1,0 +1,145 @@
+//! The controller's steady-state loop allocates nothing: real iceoryx2, a plant loop in
+//! another thread (lockstep, event wake-ups, no spinning), a per-thread counting allocator
+//! armed after warm-up.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use apdl_controller::{ControllerLoopConfig, ReferenceSource, run_observed};
+use apdl_core::State4;
+use apdl_core::config::{ControllerKind, ControllerOptions};
+use apdl_core::plant::{PlantConfig, RigidBodyModel};
+use apdl_link::Unit;
+use apdl_plant::{PlantLoopConfig, SimulatedDriver};
+use apdl_runtime::{Shutdown, WaitMode};
+
+struct Counting;
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<usize> = const { Cell::new(0) };
+}
+
+fn note() {
+    let _ = ARMED.try_with(|a| {
+        if a.get() {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+            // APDL_ALLOC_TRACE=1 prints where the first allocations come from.
+            if COUNT.with(Cell::get) < 6 {
+                a.set(false);
+                if std::env::var_os("APDL_ALLOC_TRACE").is_some() {
+                    eprintln!("{}", std::backtrace::Backtrace::force_capture());
+                }
+                a.set(true);
+            }
+        }
+    });
+}
+
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn plant_thread(unit: Unit, cycles: u64, stop: Shutdown) -> std::thread::JoinHandle<apdl_plant::PlantSummary> {
+    std::thread::spawn(move || {
+        let cfg = PlantLoopConfig { unit, lockstep: true, cycles: Some(cycles), ..PlantLoopConfig::default() };
+        let mut driver = SimulatedDriver::new(&PlantConfig::paper(), State4::new(0.2, 2.1, 0.0, -0.1));
+        apdl_plant::run(&cfg, &mut driver, &stop).unwrap()
+    })
+}
+
+const CYCLES: u64 = 3000;
+const WARM_UP: u64 = 200;
+
+/// Allocations of the controller loop over its steady state (cycles 200 to 3000).
+fn controller_loop_allocations() -> usize {
+    let unit = Unit::new(&format!("alloc-c-{}", std::process::id())).unwrap();
+    let shutdown = Shutdown::manual();
+    let plant = plant_thread(unit.clone(), CYCLES, shutdown.clone());
+    let config = ControllerLoopConfig {
+        unit,
+        rate_hz: 1000.0,
+        gains: ControllerKind::Rnfttsm.paper_gains(),
+        options: ControllerOptions::default(),
+        model: RigidBodyModel::paper(),
+        reference: ReferenceSource::Paper,
+        stale_periods: 5,
+        safe_torque_nm: [0.0; 2],
+        wait: WaitMode::Event,
+        peer_waits_on_events: true,
+        cycles: Some(CYCLES),
+    };
+    COUNT.with(|c| c.set(0));
+    // Armed from cycle 200 to the last cycle: start-up and tear-down are not the loop.
+    let summary = run_observed(&config, &shutdown, |n| {
+        ARMED.with(|a| a.set((WARM_UP..CYCLES).contains(&n)));
+    })
+    .unwrap();
+    ARMED.with(|a| a.set(false));
+    shutdown.request();
+    assert_eq!(plant.join().unwrap().cycles, CYCLES);
+    assert_eq!(summary.cycles, CYCLES);
+    COUNT.with(Cell::get)
+}
+
+/// The same iceoryx2 traffic with no controller: per state, one torque and one telemetry
+/// sample sent through the same ports.
+fn bare_relay_allocations() -> usize {
+    use apdl_link::controller_to_bridge::Telemetry;
+    use apdl_link::controller_to_plant::TorqueCommand;
+    use apdl_link::services;
+    let unit = Unit::new(&format!("alloc-r-{}", std::process::id())).unwrap();
+    let shutdown = Shutdown::manual();
+    let plant = plant_thread(unit.clone(), CYCLES, shutdown.clone());
+    let node = services::node(&format!("relay-{}", std::process::id())).unwrap();
+    let state = services::state_receiver(&node, &unit).unwrap();
+    let torque = services::torque_sender(&node, &unit).unwrap();
+    let commands = services::command_receiver(&node, &unit).unwrap();
+    let telemetry = services::telemetry_sender(&node, &unit).unwrap();
+    COUNT.with(|c| c.set(0));
+    let mut n = 0;
+    while n < CYCLES {
+        while commands.try_next().unwrap().is_some() {}
+        let Some(s) = state.newest().unwrap() else {
+            state.wait(std::time::Duration::from_millis(1)).unwrap();
+            continue;
+        };
+        torque.send(TorqueCommand { seq: s.seq, ..TorqueCommand::default() }, true).unwrap();
+        telemetry.send(Telemetry { seq: s.seq, ..Telemetry::default() }, false).unwrap();
+        n += 1;
+        ARMED.with(|a| a.set((WARM_UP..CYCLES).contains(&n)));
+    }
+    ARMED.with(|a| a.set(false));
+    shutdown.request();
+    plant.join().unwrap();
+    COUNT.with(Cell::get)
+}
+
+/// iceoryx2 0.10 allocates an `Rc` in every `Publisher::loan_uninit` for `ipc::Service`
+/// (`port/details/chunk_mut_shared_state.rs`), so no loop that publishes with it is free
+/// of allocation. What is ours to prove: the controller loop adds none. It must allocate
+/// exactly what the bare relay allocates (both measured here, same traffic).
+#[test]
+fn the_controller_loop_adds_no_allocation_to_iceoryx2s_own() {
+    let relay = bare_relay_allocations();
+    let ours = controller_loop_allocations();
+    let steady = (CYCLES - WARM_UP) as usize;
+    eprintln!("allocations over {steady} steady cycles: controller loop {ours}, bare iceoryx2 relay {relay}");
+    assert!(relay > 0, "iceoryx2 no longer allocates per send: make this test demand zero");
+    // A lockstep re-send (a state re-published after 20 ms without answer) costs one loan.
+    assert!(ours <= relay + 2, "the controller loop allocates beyond iceoryx2: {ours} vs {relay}");
+}
