@@ -23,6 +23,8 @@ enum Command {
     Plant(commands::plant::Args),
     /// Run the controller process.
     Controller(commands::controller::Args),
+    /// Benchmarks that print their figures.
+    Bench(commands::bench::Args),
 }
 
 fn main() -> std::process::ExitCode {
@@ -33,6 +35,7 @@ fn main() -> std::process::ExitCode {
         Command::Up(a) => commands::up::run(a),
         Command::Plant(a) => commands::plant::run(a),
         Command::Controller(a) => commands::controller::run(a),
+        Command::Bench(a) => commands::bench::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

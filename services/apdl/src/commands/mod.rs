@@ -1,3 +1,4 @@
+pub mod bench;
 pub mod bounds;
 pub mod controller;
 pub mod hard_loop;

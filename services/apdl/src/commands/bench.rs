@@ -1,0 +1,150 @@
+//! `apdl bench link`: the pair's state-to-torque round trip against a bare iceoryx2
+//! ping-pong of the same payloads, measured in the same run.
+
+use std::process::Command;
+use std::time::Duration;
+
+use anyhow::Context;
+use apdl_link::controller_to_plant::TorqueCommand;
+use apdl_link::plant_to_controller::PlantState;
+use apdl_link::{Unit, services};
+use apdl_runtime::{Histogram, PercentileSummary, Shutdown, WaitMode, monotonic_ns};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    what: What,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum What {
+    /// Round trip of the plant/controller pair vs a bare ping-pong.
+    Link {
+        /// Control rate of the pair, Hz.
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        /// How long the pair runs.
+        #[arg(long = "for", value_parser = humantime::parse_duration, default_value = "10s")]
+        duration: Duration,
+        /// Round trips of the bare ping-pong.
+        #[arg(long, default_value_t = 20_000)]
+        pings: u64,
+        /// `spin` (both sides busy-poll: the fastest) or `event` (both sleep on events).
+        #[arg(long, default_value = "spin")]
+        wait: WaitMode,
+    },
+    /// The echo side of the bare ping-pong (started by `bench link`).
+    #[command(hide = true)]
+    Pong {
+        #[arg(long)]
+        unit: String,
+        #[arg(long)]
+        wait: WaitMode,
+    },
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    match a.what {
+        What::Link { rate, duration, pings, wait } => link(rate, duration, pings, wait),
+        What::Pong { unit, wait } => pong(&Unit::new(&unit)?, wait),
+    }
+}
+
+fn wait_word(w: WaitMode) -> &'static str {
+    match w {
+        WaitMode::Spin => "spin",
+        WaitMode::Event => "event",
+    }
+}
+
+fn link(rate: f64, duration: Duration, pings: u64, wait: WaitMode) -> anyhow::Result<()> {
+    let exe = std::env::current_exe()?;
+    let pid = std::process::id();
+    // 1. Bare ping-pong: this process publishes a PlantState and waits for a
+    //    TorqueCommand from an echo process, nothing else.
+    let unit = Unit::new(&format!("bench-pp-{pid}"))?;
+    let mut echo = Command::new(&exe).args(["bench", "pong", "--unit", unit.as_str(), "--wait", wait_word(wait)]).spawn()?;
+    let node = services::node(&format!("bench-ping-{pid}"))?;
+    let tx = services::state_sender(&node, &unit)?;
+    let rx = services::torque_receiver(&node, &unit)?;
+    let wake = wait == WaitMode::Event;
+    let mut bare = Histogram::new();
+    let mut seq = 0u64;
+    // Warm-up until the echo answers.
+    loop {
+        tx.send(PlantState { seq, ..PlantState::default() }, wake)?;
+        std::thread::sleep(Duration::from_millis(5));
+        if rx.newest()?.is_some_and(|c| c.seq == seq) {
+            break;
+        }
+        seq += 1;
+    }
+    for _ in 0..pings {
+        seq += 1;
+        let t0 = monotonic_ns();
+        tx.send(PlantState { seq, published_ns: t0, ..PlantState::default() }, wake)?;
+        loop {
+            if let Some(c) = rx.try_next()?
+                && c.seq == seq
+            {
+                break;
+            }
+            match wait {
+                WaitMode::Spin => std::hint::spin_loop(),
+                WaitMode::Event => rx.wait(Duration::from_millis(10))?,
+            }
+        }
+        bare.record_ns(monotonic_ns() - t0);
+        // Pace like a loop would, so the two measurements see the same machine.
+        let until = t0 + (1e9 / rate) as u64;
+        while monotonic_ns() < until {
+            std::hint::spin_loop();
+        }
+    }
+    apdl_runtime::process::terminate(echo.id());
+    let _ = echo.wait();
+
+    // 2. The pair, through `apdl up`.
+    let summary = std::env::temp_dir().join(format!("apdl-bench-{pid}.json"));
+    let spin = if wait == WaitMode::Spin { "both" } else { "none" };
+    let status = Command::new(&exe)
+        .args(["up", "--rate", &rate.to_string(), "--for", &format!("{}ms", duration.as_millis()), "--spin", spin])
+        .args(["--unit", &format!("bench-up-{pid}"), "--summary"])
+        .arg(&summary)
+        .status()?;
+    anyhow::ensure!(status.success(), "apdl up failed: {status}");
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).context("reading the pair's summary")?)?;
+    let _ = std::fs::remove_file(&summary);
+    let pair = PercentileSummary {
+        p50: s["latency_us"]["p50"].as_f64().unwrap_or(f64::NAN),
+        p99: s["latency_us"]["p99"].as_f64().unwrap_or(f64::NAN),
+        p999: s["latency_us"]["p999"].as_f64().unwrap_or(f64::NAN),
+        max: s["latency_us"]["max"].as_f64().unwrap_or(f64::NAN),
+    };
+    let b = bare.summary();
+    println!("round trip, microseconds ({} wait, {} Hz)", wait_word(wait), rate);
+    println!("  {:<26} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");
+    println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("bare ping-pong ({pings})"), b.p50, b.p99, b.p999, b.max);
+    println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("plant-controller ({})", s["cycles"]), pair.p50, pair.p99, pair.p999, pair.max);
+    println!("  {:<26} {:>9.2} {:>9.2} {:>9.2} {:>9.2}", "ratio", pair.p50 / b.p50, pair.p99 / b.p99, pair.p999 / b.p999, pair.max / b.max);
+    println!("  pair deadline misses: {} of {} cycles", s["deadline_misses"], s["cycles"]);
+    Ok(())
+}
+
+fn pong(unit: &Unit, wait: WaitMode) -> anyhow::Result<()> {
+    let shutdown = Shutdown::on_signals()?;
+    let node = services::node(&format!("bench-pong-{}", std::process::id()))?;
+    let rx = services::state_receiver(&node, unit)?;
+    let tx = services::torque_sender(&node, unit)?;
+    let wake = wait == WaitMode::Event;
+    while !shutdown.requested() {
+        match rx.try_next()? {
+            Some(s) => tx.send(TorqueCommand { seq: s.seq, ..TorqueCommand::default() }, wake)?,
+            None => match wait {
+                WaitMode::Spin => std::hint::spin_loop(),
+                WaitMode::Event => rx.wait(Duration::from_millis(10))?,
+            },
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,279 @@
+//! The hard loop with the real processes and real iceoryx2 shared memory. Every test has
+//! its own unit (so its own services), waits on events (no spinning) and asserts in plant
+//! periods, never in wall-clock limits (only generous timeouts that mean "it hung").
+
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus};
+use std::time::{Duration, Instant};
+
+use apdl_core::config::FixedTimeGains;
+use apdl_core::config::Gains;
+use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPayload, Mode};
+use apdl_link::controller_to_bridge::Telemetry;
+use apdl_link::plant_to_controller::PlantState;
+use apdl_link::{Unit, faults, services};
+
+const HUNG: Duration = Duration::from_secs(20);
+
+fn unit(name: &str) -> String {
+    format!("t{}-{name}", std::process::id())
+}
+
+struct Proc(Child);
+
+impl Proc {
+    fn start(args: &[&str]) -> Self {
+        Self(Command::new(env!("CARGO_BIN_EXE_apdl")).args(args).spawn().expect("spawn apdl"))
+    }
+    fn sigkill(&mut self) {
+        apdl_runtime::process::kill(self.0.id());
+        let _ = self.0.wait();
+    }
+    fn sigterm(mut self) -> ExitStatus {
+        apdl_runtime::process::terminate(self.0.id());
+        let deadline = Instant::now() + HUNG;
+        loop {
+            if let Some(s) = self.0.try_wait().unwrap() {
+                return s;
+            }
+            assert!(Instant::now() < deadline, "did not stop on SIGTERM");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if matches!(self.0.try_wait(), Ok(None)) {
+            self.sigkill();
+        }
+    }
+}
+
+/// Reads samples until `pred` holds; panics if it does not within `HUNG`.
+fn until<T: Copy + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
+    rx: &services::Receiver<T>,
+    what: &str,
+    mut pred: impl FnMut(&T) -> bool,
+) -> T {
+    let deadline = Instant::now() + HUNG;
+    loop {
+        while let Some(s) = rx.try_next().unwrap() {
+            if pred(&s) {
+                return s;
+            }
+        }
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        rx.wait(Duration::from_millis(20)).unwrap();
+    }
+}
+
+fn newest_seq(rx: &services::Receiver<PlantState>) -> u64 {
+    let mut last = None;
+    let deadline = Instant::now() + HUNG;
+    while last.is_none() {
+        last = rx.newest().unwrap().map(|s| s.seq);
+        assert!(Instant::now() < deadline);
+        if last.is_none() {
+            rx.wait(Duration::from_millis(20)).unwrap();
+        }
+    }
+    last.unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("apdl-hl-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn e1_columns(path: &PathBuf) -> Vec<(f64, f64, f64)> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[0], v[5], v[6])
+        })
+        .collect()
+}
+
+/// `apdl up --lockstep` is the simulation: the same e1 at every step, for each controller.
+#[test]
+fn lockstep_loop_reproduces_the_offline_simulation() {
+    let dir = scratch("lockstep");
+    for controller in ["rnfttsm", "nfttsm", "sofntsm", "pd"] {
+        let a = dir.join(format!("{controller}-up.csv"));
+        let b = dir.join(format!("{controller}-sim.csv"));
+        let u = unit(&format!("ls-{controller}"));
+        let up = Command::new(env!("CARGO_BIN_EXE_apdl"))
+            .args(["up", "--lockstep", "--scenario", "paper", "--initial", "1", "--for", "6s", "--controller", controller, "--unit", &u, "--record"])
+            .arg(&a)
+            .output()
+            .unwrap();
+        assert!(up.status.success(), "{}", String::from_utf8_lossy(&up.stderr));
+        let sim = Command::new(env!("CARGO_BIN_EXE_apdl"))
+            .args(["simulate", "--scenario", "paper", "--initial", "1", "--for", "6s", "--controller", controller, "--record"])
+            .arg(&b)
+            .output()
+            .unwrap();
+        assert!(sim.status.success());
+        let (ra, rb) = (e1_columns(&a), e1_columns(&b));
+        assert_eq!(ra.len(), 6000, "{controller}: the recording has every step");
+        assert_eq!(rb.len(), 6000);
+        let mut worst: f64 = 0.0;
+        for (x, y) in ra.iter().zip(&rb) {
+            assert_eq!(x.0, y.0, "{controller}: same step times");
+            worst = worst.max((x.1 - y.1).abs()).max((x.2 - y.2).abs());
+        }
+        assert!(worst <= 1e-9, "{controller}: e1 differs by {worst} rad");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Killing the controller (SIGKILL) makes the plant apply the safe torque within 5
+/// periods; a new controller takes over without restarting the plant or cleaning up.
+#[test]
+fn plant_applies_safe_torque_when_the_controller_dies_and_recovers() {
+    let u = unit("kill-ctrl");
+    let rate = ["--rate", "200", "--unit", &u];
+    let plant = Proc::start(&[&["plant"][..], &rate].concat());
+    let mut controller = Proc::start(&[&["controller"][..], &rate].concat());
+    let node = services::node(&format!("obs-{}", u)).unwrap();
+    let states = services::state_receiver(&node, &Unit::new(&u).unwrap()).unwrap();
+    // Holding pitch 0.5 rad against gravity takes about -10.5 N m.
+    let mut steady = 0;
+    until(&states, "a controlled plant", |s| {
+        steady = if s.faults == 0 && s.applied_torque_nm[1].abs() > 5.0 { steady + 1 } else { 0 };
+        steady >= 20
+    });
+    let seen = newest_seq(&states);
+    controller.sigkill();
+    let timeout = until(&states, "the torque timeout", |s| s.faults & faults::TORQUE_TIMEOUT != 0);
+    // The 5th silent period raises it; it is published with the next state. The newest
+    // state we had seen may lag the plant by a period or two.
+    assert!(timeout.seq <= seen + 5 + 3, "timeout at period {} after {seen}", timeout.seq);
+    assert_eq!(timeout.applied_torque_nm, [0.0, 0.0], "safe torque applied");
+
+    let controller2 = Proc::start(&[&["controller"][..], &rate].concat());
+    let back = until(&states, "recovery", |s| s.faults & faults::TORQUE_TIMEOUT == 0 && s.applied_torque_nm[1].abs() > 5.0);
+    assert!(back.seq > timeout.seq);
+    assert!(controller2.sigterm().success());
+    assert!(plant.sigterm().success());
+}
+
+/// Killing the plant makes the controller report stale state and command the safe torque;
+/// a new plant is picked up without restarting the controller.
+#[test]
+fn controller_reports_stale_state_when_the_plant_dies_and_recovers() {
+    let u = unit("kill-plant");
+    let rate = ["--rate", "200", "--unit", &u];
+    let controller = Proc::start(&[&["controller"][..], &rate].concat());
+    let mut plant = Proc::start(&[&["plant"][..], &rate].concat());
+    let node = services::node(&format!("obs-{}", u)).unwrap();
+    let unit = Unit::new(&u).unwrap();
+    let telemetry = services::telemetry_receiver(&node, &unit).unwrap();
+    let torques = services::torque_receiver(&node, &unit).unwrap();
+    until(&telemetry, "running telemetry", |t| t.faults == 0 && t.cycles > 20);
+    plant.sigkill();
+    let stale = until(&telemetry, "stale state", |t| t.faults & faults::STALE_STATE != 0);
+    assert!(stale.stale_periods >= 1);
+    until(&torques, "the safe torque", |c| c.faults & faults::STALE_STATE != 0 && c.torque_nm == [0.0, 0.0]);
+
+    let plant2 = Proc::start(&[&["plant"][..], &rate].concat());
+    let resumed = until(&telemetry, "recovery", |t| t.faults & faults::STALE_STATE == 0 && t.cycles > stale.cycles + 10);
+    assert!(resumed.seq < stale.seq, "the new plant counts from 0 again");
+    assert!(plant2.sigterm().success());
+    assert!(controller.sigterm().success());
+}
+
+/// SIGTERM ends both processes cleanly, writes their summaries and leaves no node behind.
+#[test]
+fn sigterm_ends_cleanly_and_releases_shared_memory() {
+    let u = unit("term");
+    let dir = scratch("term");
+    let ps = dir.join("plant.json");
+    let cs = dir.join("controller.json");
+    let plant = Proc::start(&["plant", "--rate", "500", "--unit", &u, "--summary", ps.to_str().unwrap()]);
+    let controller = Proc::start(&["controller", "--rate", "500", "--unit", &u, "--summary", cs.to_str().unwrap()]);
+    let node = services::node(&format!("obs-{}", u)).unwrap();
+    let telemetry = services::telemetry_receiver(&node, &Unit::new(&u).unwrap()).unwrap();
+    until(&telemetry, "running telemetry", |t| t.cycles > 100);
+    assert!(controller.sigterm().success());
+    assert!(plant.sigterm().success());
+    let p: serde_json::Value = serde_json::from_slice(&std::fs::read(&ps).unwrap()).unwrap();
+    let c: serde_json::Value = serde_json::from_slice(&std::fs::read(&cs).unwrap()).unwrap();
+    assert!(p["cycles"].as_u64().unwrap() > 100);
+    assert!(p["latency_us"]["p50"].as_f64().unwrap() > 0.0);
+    assert!(c["cycles"].as_u64().unwrap() > 100);
+    drop(telemetry);
+    drop(node);
+    let mut ours = Vec::new();
+    let _ = iceoryx2::prelude::Node::<iceoryx2::prelude::ipc::Service>::list(iceoryx2::prelude::Config::global_config(), |state| {
+        let name = format!("{state:?}");
+        if name.contains(&u) {
+            ours.push(name);
+        }
+        iceoryx2::prelude::CallbackProgression::Continue
+    });
+    assert!(ours.is_empty(), "nodes left behind: {ours:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn command(id: u64, kind: CommandKind) -> ControllerCommand {
+    ControllerCommand { id, kind: kind as u32, ..ControllerCommand::default() }
+}
+
+/// Gains, modes and setpoints arrive between cycles; an invalid gain set is refused and
+/// changes nothing.
+#[test]
+fn commands_are_taken_between_cycles_and_invalid_gains_change_nothing() {
+    let u = unit("cmd");
+    let rate = ["--rate", "200", "--unit", &u];
+    let plant = Proc::start(&[&["plant"][..], &rate].concat());
+    let controller = Proc::start(&[&["controller"][..], &rate].concat());
+    let node = services::node(&format!("obs-{}", u)).unwrap();
+    let unit = Unit::new(&u).unwrap();
+    let telemetry = services::telemetry_receiver(&node, &unit).unwrap();
+    let commands = services::command_sender(&node, &unit).unwrap();
+    until(&telemetry, "running telemetry", |t| t.cycles > 20);
+
+    let mut bad = FixedTimeGains::paper_rnfttsm();
+    bad.q = 2;
+    let mut c = command(1, CommandKind::Gains);
+    c.gains = GainsPayload::encode(&Gains::Rnfttsm(bad));
+    commands.send(c, false).unwrap();
+    let t = until(&telemetry, "the refusal", |t| t.commands_rejected == 1);
+    assert_eq!(t.gains_version, 1);
+
+    let mut good = FixedTimeGains::paper_rnfttsm();
+    good.beta = [6.0, 6.0];
+    let mut c = command(2, CommandKind::Gains);
+    c.gains = GainsPayload::encode(&Gains::Rnfttsm(good));
+    commands.send(c, false).unwrap();
+    let t = until(&telemetry, "the new gains", |t| t.gains_version == 2);
+    assert_eq!(t.last_command_id, 2);
+
+    let mut c = command(3, CommandKind::Mode);
+    c.mode = Mode::Estop as u32;
+    commands.send(c, false).unwrap();
+    let t = until(&telemetry, "estop", |t| t.faults & faults::ESTOP != 0);
+    assert_eq!(t.torque_nm, [0.0, 0.0]);
+    let mut c = command(4, CommandKind::HoldAngles);
+    c.angles_rad = [0.1, f64::NAN];
+    commands.send(c, false).unwrap();
+    until(&telemetry, "the NaN refusal", |t| t.commands_rejected == 2);
+    let mut c = command(5, CommandKind::Mode);
+    c.mode = Mode::Run as u32;
+    commands.send(c, false).unwrap();
+    let mut c = command(6, CommandKind::HoldAngles);
+    c.angles_rad = [0.1, 0.6];
+    commands.send(c, false).unwrap();
+    let t: Telemetry = until(&telemetry, "the new setpoint", |t| t.last_command_id == 6 && t.faults & faults::ESTOP == 0);
+    assert_eq!(t.theta_ref_rad, [0.1, 0.6]);
+    until(&telemetry, "the setpoint reached", |t| (t.theta_rad[0] - 0.1).abs() < 1e-3 && (t.theta_rad[1] - 0.6).abs() < 1e-3);
+    assert!(controller.sigterm().success());
+    assert!(plant.sigterm().success());
+}
