@@ -209,9 +209,10 @@ fn receiver<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, le
     })
 }
 
-/// Buffer depths: state and torque keep a few (the newest counts), commands and telemetry
-/// more, so a reader that looks every 10 ms still sees every sample at 10 kHz... almost:
-/// telemetry readers that fall further behind lose the oldest (safe overflow).
+/// Buffer depths. State and torque: a few (only the newest counts). Commands: a burst.
+/// Telemetry: 1024 samples, so a reader that looks every few milliseconds misses nothing
+/// even in lockstep; one that falls further behind loses the oldest (safe overflow), and
+/// the loop never waits for it.
 const STATE_BUFFER: usize = 4;
 const TORQUE_BUFFER: usize = 4;
 const COMMAND_BUFFER: usize = 64;
