@@ -1,6 +1,6 @@
 //! RNFTTSM (4.41 to 4.44) and NFTTSM (4.19, 4.20, 4.23): one type, with or without TDDO.
 
-use super::{Controller, ControlOutput, GainSwapError, StepInput, accept_gains, finish, input_is_finite, rejected_output};
+use super::{Controller, ControlOutput, GainSwapError, StepInput, Tracking, accept_gains, finish, rejected_output, tracking};
 use super::surface::{gamma_saturated, reaching, regular_term, sigma};
 use super::tddo::Tddo;
 use crate::config::{ControllerKind, ControllerOptions, FixedTimeGains, Gains};
@@ -48,21 +48,17 @@ impl Controller for FixedTimeSlidingMode {
     }
 
     fn step(&mut self, input: &StepInput) -> ControlOutput {
-        if !input_is_finite(input) {
+        let Some(Tracking { ss, e1, e2 }) = tracking(&self.model, input) else {
+            // The observer's history is no longer the last period's.
             if let Some(t) = self.tddo.as_mut() {
                 t.reset();
             }
             return rejected_output();
-        }
+        };
         let m = &input.measurement;
         let r = &input.reference;
         let g = &self.gains;
-        let Some(ss) = self.model.state_space(&m.theta_rad, &m.theta_dot_rad_s) else {
-            return rejected_output();
-        };
         let (f, m0) = (ss.drift, ss.mass); // f and g⁻¹ = M0 of (2.16)
-        let e1 = m.theta_rad - r.theta_rad;
-        let e2 = m.theta_dot_rad_s - r.theta_dot_rad_s;
         let p_over_q = g.p as f64 / g.q as f64;
         let m_over_n = g.m as f64 / g.n as f64;
 

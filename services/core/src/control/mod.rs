@@ -118,6 +118,24 @@ pub(crate) fn input_is_finite(input: &StepInput) -> bool {
         && input.period_s > 0.0
 }
 
+/// The model terms and tracking errors every controller starts from:
+/// e1 = θ - θ_d, e2 = θ̇ - θ̇_d (Section 2.2). `None` for an input that cannot be trusted.
+pub(crate) struct Tracking {
+    pub ss: crate::plant::StateSpace,
+    pub e1: Axes,
+    pub e2: Axes,
+}
+
+pub(crate) fn tracking(model: &RigidBodyModel, input: &StepInput) -> Option<Tracking> {
+    if !input_is_finite(input) {
+        return None;
+    }
+    let m = &input.measurement;
+    let r = &input.reference;
+    let ss = model.state_space(&m.theta_rad, &m.theta_dot_rad_s)?;
+    Some(Tracking { ss, e1: m.theta_rad - r.theta_rad, e2: m.theta_dot_rad_s - r.theta_dot_rad_s })
+}
+
 /// The output for an input that cannot be trusted: zero torque, flagged.
 pub(crate) fn rejected_output() -> ControlOutput {
     ControlOutput { flags: flags::NONFINITE_INPUT, ..ControlOutput::default() }

@@ -1,6 +1,6 @@
 //! Computed-torque PD: the baseline most users would run.
 
-use super::{Controller, ControlOutput, GainSwapError, StepInput, accept_gains, finish, input_is_finite, rejected_output};
+use super::{Controller, ControlOutput, GainSwapError, StepInput, Tracking, accept_gains, finish, rejected_output, tracking};
 use crate::config::{ControllerKind, ControllerOptions, Gains, PdGains};
 use crate::plant::RigidBodyModel;
 use crate::Axes;
@@ -37,16 +37,10 @@ impl Controller for ComputedTorquePd {
     }
 
     fn step(&mut self, input: &StepInput) -> ControlOutput {
-        if !input_is_finite(input) {
-            return rejected_output();
-        }
-        let m = &input.measurement;
-        let r = &input.reference;
-        let Some(ss) = self.model.state_space(&m.theta_rad, &m.theta_dot_rad_s) else {
+        let Some(Tracking { ss, e1, e2 }) = tracking(&self.model, input) else {
             return rejected_output();
         };
-        let e1 = m.theta_rad - r.theta_rad;
-        let e2 = m.theta_dot_rad_s - r.theta_dot_rad_s;
+        let r = &input.reference;
         let kp = Axes::from(self.gains.kp);
         let kd = Axes::from(self.gains.kd);
         let feedback = -kd.component_mul(&e2) - kp.component_mul(&e1);

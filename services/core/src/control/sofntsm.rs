@@ -15,7 +15,7 @@
 //! u = M0 (θ̈_d + v_eq + v_st) + C0 θ̇ + G0. -z is reported as the disturbance estimate:
 //! the integral of the super-twisting term converges to -d.
 
-use super::{Controller, ControlOutput, GainSwapError, StepInput, accept_gains, finish, input_is_finite, rejected_output};
+use super::{Controller, ControlOutput, GainSwapError, StepInput, Tracking, accept_gains, finish, rejected_output, tracking};
 use crate::config::{ControllerKind, ControllerOptions, Gains, SofntsmGains};
 use crate::math::{sgn, sig};
 use crate::plant::RigidBodyModel;
@@ -60,18 +60,12 @@ impl Controller for AdaptiveSofntsm {
     }
 
     fn step(&mut self, input: &StepInput) -> ControlOutput {
-        if !input_is_finite(input) {
-            return rejected_output();
-        }
-        let m = &input.measurement;
-        let r = &input.reference;
-        let Some(ss) = self.model.state_space(&m.theta_rad, &m.theta_dot_rad_s) else {
+        let Some(Tracking { ss, e1, e2 }) = tracking(&self.model, input) else {
             return rejected_output();
         };
+        let r = &input.reference;
         let g = &self.gains;
         let dt = input.period_s;
-        let e1 = m.theta_rad - r.theta_rad;
-        let e2 = m.theta_dot_rad_s - r.theta_dot_rad_s;
         let mut s = Axes::zeros();
         let mut v_eq = Axes::zeros();
         let mut v_st = Axes::zeros();
