@@ -271,8 +271,15 @@ fn commands_are_taken_between_cycles_and_invalid_gains_change_nothing() {
     let mut c = command(6, CommandKind::HoldAngles);
     c.angles_rad = [0.1, 0.6];
     commands.send(c, false).unwrap();
-    let t: Telemetry = until(&telemetry, "the new setpoint", |t| t.last_command_id == 6 && t.faults & faults::ESTOP == 0);
-    assert_eq!(t.theta_ref_rad, [0.1, 0.6]);
+    let mut prev: Telemetry = until(&telemetry, "the new setpoint", |t| t.last_command_id == 6 && t.faults & faults::ESTOP == 0);
+    // The reference moves there without a step: at most 1 rad/s over one 5 ms period.
+    until(&telemetry, "the reference at the setpoint", |t| {
+        for i in 0..2 {
+            assert!((t.theta_ref_rad[i] - prev.theta_ref_rad[i]).abs() <= 1.0 * 0.005 + 1e-9, "{prev:?} -> {t:?}");
+        }
+        prev = *t;
+        (t.theta_ref_rad[0] - 0.1).abs() < 1e-9 && (t.theta_ref_rad[1] - 0.6).abs() < 1e-9
+    });
     until(&telemetry, "the setpoint reached", |t| (t.theta_rad[0] - 0.1).abs() < 1e-3 && (t.theta_rad[1] - 0.6).abs() < 1e-3);
     assert!(controller.sigterm().success());
     assert!(plant.sigterm().success());

@@ -8,8 +8,9 @@ use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, Mode};
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommandState {
     pub mode: Mode,
-    /// Set by a HoldAngles command: track this instead of the configured reference.
-    pub hold_angles: Option<Axes>,
+    /// A new goal for the reference transition (HoldAngles, or HOLD where it is now),
+    /// picked up by the loop before the next step.
+    pub new_goal: Option<Axes>,
     pub gains_version: u64,
     pub last_command_id: u64,
     pub rejected: u64,
@@ -19,7 +20,7 @@ pub struct CommandState {
 
 impl Default for CommandState {
     fn default() -> Self {
-        Self { mode: Mode::Run, hold_angles: None, gains_version: 1, last_command_id: 0, rejected: 0, reset_pending: false }
+        Self { mode: Mode::Run, new_goal: None, gains_version: 1, last_command_id: 0, rejected: 0, reset_pending: false }
     }
 }
 
@@ -30,7 +31,7 @@ pub fn apply(cmd: &ControllerCommand, controller: &mut dyn Controller, state: &m
             let a = Axes::from(cmd.angles_rad);
             let ok = a.iter().all(|v| v.is_finite());
             if ok {
-                state.hold_angles = Some(a);
+                state.new_goal = Some(a);
                 if state.mode == Mode::Hold {
                     state.mode = Mode::Run;
                 }
@@ -47,7 +48,7 @@ pub fn apply(cmd: &ControllerCommand, controller: &mut dyn Controller, state: &m
                     state.reset_pending = true;
                 }
                 if m == Mode::Hold {
-                    state.hold_angles = Some(theta_now);
+                    state.new_goal = Some(theta_now);
                 }
                 state.mode = m;
                 true

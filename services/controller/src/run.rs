@@ -5,7 +5,7 @@ use std::time::Duration;
 use apdl_core::config::{ControllerOptions, Gains};
 use apdl_core::control::{self, ControlOutput, StepInput, flags};
 use apdl_core::plant::RigidBodyModel;
-use apdl_core::reference::{PaperReference, Reference, Trajectory};
+use apdl_core::reference::{MotionLimits, PaperReference, Reference, Trajectory, Transition};
 use apdl_core::Axes;
 use apdl_link::bridge_to_controller::Mode;
 use apdl_link::controller_to_bridge::{Percentiles, Telemetry};
@@ -43,6 +43,8 @@ pub struct ControllerLoopConfig {
     pub peer_waits_on_events: bool,
     /// Stop after this many computed cycles (None: until a signal).
     pub cycles: Option<u64>,
+    /// Limits of the transition to a new setpoint.
+    pub limits: MotionLimits,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -112,6 +114,9 @@ pub fn run_observed(
     // said goodbye, the controller just waits.
     let mut plant_present = false;
     let mut telemetry = Telemetry { controller: code(&config.gains), ..Telemetry::default() };
+    // Set by the first setpoint; from then on the reference comes from it.
+    let mut transition: Option<Transition> = None;
+    let mut last_reference = Reference::default();
 
     while !shutdown.requested() && config.cycles.is_none_or(|n| summary.cycles < n) {
         // Commands between cycles: never blocks.
@@ -159,14 +164,31 @@ pub fn run_observed(
             continue;
         }
         // A plant that restarted counts from 0 again: forget the old history.
-        if last.is_some_and(|(prev, _)| state.seq < prev.seq) || cmd_state.reset_pending {
+        if last.is_some_and(|(prev, _)| state.seq < prev.seq) {
             controller.reset();
+        }
+        let theta = Axes::from(state.theta_rad);
+        if cmd_state.reset_pending {
+            // Leaving ESTOP: the mechanism may have moved under the safe torque. Start
+            // again from where it is, at rest, towards the goal it had.
+            controller.reset();
+            let goal = transition.map_or(theta, |t| t.goal());
+            transition = Some(Transition::new(Reference::hold(theta), goal, config.limits));
             cmd_state.reset_pending = false;
         }
-        let reference = match (cmd_state.hold_angles, config.reference) {
-            (Some(a), _) | (None, ReferenceSource::Hold(a)) => Reference::hold(a),
+        if let Some(goal) = cmd_state.new_goal.take() {
+            match transition.as_mut() {
+                Some(t) => t.set_goal(goal),
+                None => transition = Some(Transition::new(last_reference, goal, config.limits)),
+            }
+        }
+        let reference = match (transition.as_mut(), config.reference) {
+            (Some(t), _) if cmd_state.mode != Mode::Estop => t.step(period_s),
+            (Some(_), _) => last_reference,
+            (None, ReferenceSource::Hold(a)) => Reference::hold(a),
             (None, ReferenceSource::Paper) => PaperReference.sample(state.plant_time_s),
         };
+        last_reference = reference;
         let input = StepInput { measurement: state.measurement(), reference, period_s };
         let t0 = monotonic_ns();
         let output = if cmd_state.mode == Mode::Estop {

@@ -82,6 +82,7 @@ fn controller_loop_allocations() -> usize {
         wait: WaitMode::Event,
         peer_waits_on_events: true,
         cycles: Some(CYCLES),
+        limits: apdl_core::reference::MotionLimits::default(),
     };
     COUNT.with(|c| c.set(0));
     // Armed from cycle 200 to the last cycle: start-up and tear-down are not the loop.

@@ -4,6 +4,7 @@ use anyhow::Context;
 use apdl_core::Axes;
 use apdl_core::config::{ControllerOptions, Gains};
 use apdl_core::plant::RigidBodyModel;
+use apdl_core::reference::MotionLimits;
 use apdl_controller::{ControllerLoopConfig, ReferenceSource};
 use apdl_runtime::Shutdown;
 
@@ -16,6 +17,12 @@ pub struct Args {
     pub common: LoopArgs,
     #[command(flatten)]
     pub choice: ControllerChoice,
+    /// Largest reference rate when moving to a new setpoint, rad/s per axis.
+    #[arg(long, value_parser = super::parse_pair, default_value = "1,1")]
+    pub max_rate: [f64; 2],
+    /// Largest reference acceleration when moving to a new setpoint, rad/s² per axis.
+    #[arg(long, value_parser = super::parse_pair, default_value = "2,2")]
+    pub max_accel: [f64; 2],
 }
 
 pub fn gains_of(choice: &ControllerChoice) -> anyhow::Result<Gains> {
@@ -32,6 +39,7 @@ pub fn gains_of(choice: &ControllerChoice) -> anyhow::Result<Gains> {
 pub fn run(a: Args) -> anyhow::Result<()> {
     a.common.validate()?;
     let gains = gains_of(&a.choice)?;
+    MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel }.validate().context("invalid motion limits")?;
     let shutdown = Shutdown::on_signals()?;
     let x0 = a.common.initial_state();
     let config = ControllerLoopConfig {
@@ -49,6 +57,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         wait: a.common.wait,
         peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
         cycles: None,
+        limits: MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel },
     };
     let summary = apdl_controller::run(&config, &shutdown)?;
     write_summary(&a.common.summary, &summary)

@@ -1,5 +1,9 @@
 //! Desired trajectories θ_d(t) with θ̇_d and θ̈_d (Assumption 1: known and bounded).
 
+pub mod transition;
+
+pub use transition::{MotionLimits, Transition};
+
 use serde::{Deserialize, Serialize};
 
 use crate::Axes;

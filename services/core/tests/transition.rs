@@ -1,0 +1,53 @@
+//! A new setpoint never steps the reference, and the reference's derivatives agree.
+
+use apdl_core::Axes;
+use apdl_core::reference::{MotionLimits, PaperReference, Trajectory, Transition};
+
+#[test]
+fn transition_respects_limits_arrives_and_is_consistent() {
+    let limits = MotionLimits { max_rate_rad_s: [0.5, 1.0], max_accel_rad_s2: [1.0, 4.0] };
+    let dt = 1e-3;
+    // Start mid-motion on the paper's reference: position, rate and acceleration kept.
+    let start = PaperReference.sample(0.2);
+    let mut t = Transition::new(start, Axes::new(-0.3, 2.4), limits);
+    let first = t.step(dt);
+    assert_eq!(first.theta_rad, start.theta_rad, "no step in position");
+    assert_eq!(first.theta_dot_rad_s, start.theta_dot_rad_s, "no step in rate");
+    let mut prev = first;
+    let mut steps = 0;
+    while !t.arrived() {
+        let r = t.step(dt);
+        for i in 0..2 {
+            assert!(r.theta_ddot_rad_s2[i].abs() <= limits.max_accel_rad_s2[i] + 1e-12);
+            // Exact integrals of the held acceleration.
+            let p = prev.theta_rad[i] + prev.theta_dot_rad_s[i] * dt + 0.5 * prev.theta_ddot_rad_s2[i] * dt * dt;
+            let v = prev.theta_dot_rad_s[i] + prev.theta_ddot_rad_s2[i] * dt;
+            assert!((r.theta_rad[i] - p).abs() < 1e-12 && (r.theta_dot_rad_s[i] - v).abs() < 1e-12);
+        }
+        // Once the initial rate has been shed, the rate limit holds.
+        if steps > 3000 {
+            assert!(r.theta_dot_rad_s[0].abs() <= 0.5 + 1e-9 && r.theta_dot_rad_s[1].abs() <= 1.0 + 1e-9);
+        }
+        prev = r;
+        steps += 1;
+        assert!(steps < 60_000, "never arrived: {r:?}");
+    }
+    assert!((prev.theta_rad - Axes::new(-0.3, 2.4)).amax() < 1e-6);
+}
+
+#[test]
+fn moving_the_goal_mid_way_does_not_step_the_reference() {
+    let limits = MotionLimits::default();
+    let mut t = Transition::at_rest(Axes::new(0.0, 0.5), limits);
+    t.set_goal(Axes::new(1.0, 1.0));
+    let mut last = t.step(1e-3);
+    for k in 0..3000 {
+        if k == 700 {
+            t.set_goal(Axes::new(-0.5, 0.2));
+        }
+        let r = t.step(1e-3);
+        assert!((r.theta_rad - last.theta_rad).amax() <= 1.0e-3 + 1e-9, "step at {k}");
+        assert!((r.theta_dot_rad_s - last.theta_dot_rad_s).amax() <= 2.0e-3 + 1e-9, "rate step at {k}");
+        last = r;
+    }
+}
