@@ -25,6 +25,18 @@ enum Command {
     Controller(commands::controller::Args),
     /// Benchmarks that print their figures.
     Bench(commands::bench::Args),
+    /// Run the Zenoh bridge process.
+    Bridge(commands::remote::BridgeArgs),
+    /// Point the scanner: hold angles, or track a ship target.
+    Target(commands::remote::TargetArgs),
+    /// Read or change the running controller's gains.
+    Tune(commands::remote::TuneArgs),
+    /// Switch the mode: run, hold or estop.
+    Mode(commands::remote::ModeArgs),
+    /// Print the station's status once.
+    Status(commands::remote::StatusArgs),
+    /// Print telemetry as it arrives.
+    Watch(commands::remote::WatchArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -36,6 +48,12 @@ fn main() -> std::process::ExitCode {
         Command::Plant(a) => commands::plant::run(a),
         Command::Controller(a) => commands::controller::run(a),
         Command::Bench(a) => commands::bench::run(a),
+        Command::Bridge(a) => commands::remote::bridge(a),
+        Command::Target(a) => commands::remote::target(a),
+        Command::Tune(a) => commands::remote::tune(a),
+        Command::Mode(a) => commands::remote::mode(a),
+        Command::Status(a) => commands::remote::status(a),
+        Command::Watch(a) => commands::remote::watch(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

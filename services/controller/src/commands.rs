@@ -11,6 +11,8 @@ pub struct CommandState {
     /// A new goal for the reference transition (HoldAngles, or HOLD where it is now),
     /// picked up by the loop before the next step.
     pub new_goal: Option<Axes>,
+    /// A new ship target ([e, n, u] m, [ve, vn, vu] m/s), picked up likewise.
+    pub new_target: Option<[f64; 6]>,
     pub gains_version: u64,
     pub last_command_id: u64,
     pub rejected: u64,
@@ -20,7 +22,7 @@ pub struct CommandState {
 
 impl Default for CommandState {
     fn default() -> Self {
-        Self { mode: Mode::Run, new_goal: None, gains_version: 1, last_command_id: 0, rejected: 0, reset_pending: false }
+        Self { mode: Mode::Run, new_goal: None, new_target: None, gains_version: 1, last_command_id: 0, rejected: 0, reset_pending: false }
     }
 }
 
@@ -32,6 +34,16 @@ pub fn apply(cmd: &ControllerCommand, controller: &mut dyn Controller, state: &m
             let ok = a.iter().all(|v| v.is_finite());
             if ok {
                 state.new_goal = Some(a);
+                if state.mode == Mode::Hold {
+                    state.mode = Mode::Run;
+                }
+            }
+            ok
+        }
+        k if k == CommandKind::Target as u32 => {
+            let ok = cmd.target.iter().all(|v| v.is_finite());
+            if ok {
+                state.new_target = Some(cmd.target);
                 if state.mode == Mode::Hold {
                     state.mode = Mode::Run;
                 }

@@ -5,6 +5,8 @@ use std::time::Duration;
 use apdl_core::config::{ControllerOptions, Gains};
 use apdl_core::control::{self, ControlOutput, StepInput, flags};
 use apdl_core::plant::RigidBodyModel;
+use apdl_core::plant::kinematics::Geometry;
+use apdl_core::pointing::TargetTrack;
 use apdl_core::reference::{MotionLimits, PaperReference, Reference, Trajectory, Transition};
 use apdl_core::Axes;
 use apdl_link::bridge_to_controller::Mode;
@@ -45,6 +47,8 @@ pub struct ControllerLoopConfig {
     pub cycles: Option<u64>,
     /// Limits of the transition to a new setpoint.
     pub limits: MotionLimits,
+    /// Outlet offsets, for pointing at targets.
+    pub geometry: Geometry,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -117,6 +121,10 @@ pub fn run_observed(
     // Set by the first setpoint; from then on the reference comes from it.
     let mut transition: Option<Transition> = None;
     let mut last_reference = Reference::default();
+    // A tracked ship, and whether the transition has caught it (then the reference is
+    // the target's own, with its exact feed-forward).
+    let mut target: Option<TargetTrack> = None;
+    let mut locked = false;
 
     while !shutdown.requested() && config.cycles.is_none_or(|n| summary.cycles < n) {
         // Commands between cycles: never blocks.
@@ -176,14 +184,37 @@ pub fn run_observed(
             transition = Some(Transition::new(Reference::hold(theta), goal, config.limits));
             cmd_state.reset_pending = false;
         }
+        // Where the reference would be now, so a new goal does not make it jump.
+        let from = if summary.cycles > 0 { last_reference.advanced(period_s) } else { Reference::hold(theta) };
+        if let Some(v) = cmd_state.new_target.take() {
+            target = Some(TargetTrack {
+                geometry: config.geometry,
+                t0_s: state.plant_time_s,
+                position_m: [v[0], v[1], v[2]].into(),
+                velocity_mps: [v[3], v[4], v[5]].into(),
+            });
+            locked = false;
+            transition = Some(Transition::new(from, from.theta_rad, config.limits));
+        }
         if let Some(goal) = cmd_state.new_goal.take() {
-            match transition.as_mut() {
-                Some(t) => t.set_goal(goal),
-                None => transition = Some(Transition::new(last_reference, goal, config.limits)),
-            }
+            target = None;
+            transition = Some(Transition::new(from, goal, config.limits));
         }
         let reference = match (transition.as_mut(), config.reference) {
-            (Some(t), _) if cmd_state.mode != Mode::Estop => t.step(period_s),
+            (Some(_), _) if locked && target.is_some() => target.as_ref().map_or(last_reference, |tr| tr.sample(state.plant_time_s)),
+            (Some(t), _) if cmd_state.mode != Mode::Estop => {
+                if let Some(tr) = target.as_ref() {
+                    let goal = tr.sample(state.plant_time_s);
+                    t.set_moving_goal(goal.theta_rad, goal.theta_dot_rad_s);
+                    let r = t.step(period_s);
+                    let next = tr.sample(state.plant_time_s + period_s);
+                    locked = (t.now().theta_rad - next.theta_rad).amax() < 1e-8
+                        && (t.now().theta_dot_rad_s - next.theta_dot_rad_s).amax() < 1e-7;
+                    r
+                } else {
+                    t.step(period_s)
+                }
+            }
             (Some(_), _) => last_reference,
             (None, ReferenceSource::Hold(a)) => Reference::hold(a),
             (None, ReferenceSource::Paper) => PaperReference.sample(state.plant_time_s),

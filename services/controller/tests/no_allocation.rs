@@ -83,6 +83,7 @@ fn controller_loop_allocations() -> usize {
         peer_waits_on_events: true,
         cycles: Some(CYCLES),
         limits: apdl_core::reference::MotionLimits::default(),
+        geometry: Default::default(),
     };
     COUNT.with(|c| c.set(0));
     // Armed from cycle 200 to the last cycle: start-up and tear-down are not the loop.

@@ -17,6 +17,7 @@ pub mod config;
 pub mod control;
 pub mod math;
 pub mod plant;
+pub mod pointing;
 pub mod record;
 pub mod reference;
 

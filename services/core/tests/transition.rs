@@ -51,3 +51,20 @@ fn moving_the_goal_mid_way_does_not_step_the_reference() {
         last = r;
     }
 }
+
+#[test]
+fn moving_goal_is_caught_and_followed_with_its_rate() {
+    let limits = MotionLimits::default();
+    let mut t = Transition::at_rest(Axes::new(0.0, 0.0), limits);
+    let rate = Axes::new(0.01, -0.005);
+    let dt = 1e-3;
+    for k in 0..6000 {
+        let time = k as f64 * dt;
+        t.set_moving_goal(Axes::new(0.2, 0.1) + rate * time, rate);
+        t.step(dt);
+    }
+    let time = 6000.0 * dt;
+    let goal = Axes::new(0.2, 0.1) + rate * time;
+    assert!((t.now().theta_rad - goal).amax() < 1e-6, "{:?} vs {goal}", t.now());
+    assert!((t.now().theta_dot_rad_s - rate).amax() < 1e-6);
+}

@@ -13,6 +13,9 @@ pub enum CommandKind {
     Gains = 2,
     /// Change `mode`.
     Mode = 3,
+    /// Point the beam at `target` = [east, north, up (m), their rates (m/s)] in the
+    /// station's ENU frame, moving at constant velocity from when the command is applied.
+    Target = 4,
 }
 
 /// Operating mode of the controller.
@@ -157,5 +160,7 @@ pub struct ControllerCommand {
     pub mode: u32,
     /// [`CommandKind::HoldAngles`]: [azimuth, pitch], rad.
     pub angles_rad: [f64; 2],
+    /// [`CommandKind::Target`]: [e, n, u] m and [ve, vn, vu] m/s.
+    pub target: [f64; 6],
     pub gains: GainsPayload,
 }

@@ -58,6 +58,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
         cycles: None,
         limits: MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel },
+        geometry: Default::default(),
     };
     let summary = apdl_controller::run(&config, &shutdown)?;
     write_summary(&a.common.summary, &summary)

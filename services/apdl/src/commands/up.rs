@@ -36,6 +36,18 @@ pub struct Args {
     /// cuts its wake-up from ~30 us to ~1 us.
     #[arg(long, value_enum, default_value = "none")]
     pub spin: Spin,
+    /// Do not start the Zenoh bridge.
+    #[arg(long)]
+    pub no_bridge: bool,
+    /// Where the bridge listens (peer mode, multicast scouting off).
+    #[arg(long, default_value = apdl_bridge::config::DEFAULT_ENDPOINT)]
+    pub endpoint: String,
+    /// A Zenoh configuration (JSON5) for the bridge instead of `--endpoint`.
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
+    /// Telemetry publication rate of the bridge, Hz.
+    #[arg(long, default_value_t = 100.0)]
+    pub telemetry_hz: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -53,11 +65,12 @@ fn wait_word(spins: bool) -> &'static str {
 struct Children {
     plant: Child,
     controller: Child,
+    bridge: Option<Child>,
 }
 
 impl Drop for Children {
     fn drop(&mut self) {
-        for c in [&mut self.plant, &mut self.controller] {
+        for c in [Some(&mut self.plant), Some(&mut self.controller), self.bridge.as_mut()].into_iter().flatten() {
             if matches!(c.try_wait(), Ok(None)) {
                 apdl_runtime::process::terminate(c.id());
                 let _ = c.wait();
@@ -103,9 +116,21 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(p) = &a.plant_config {
         plant_cmd.arg("--plant-config").arg(p);
     }
+    let bridge = if a.no_bridge {
+        None
+    } else {
+        let mut b = Command::new(&exe);
+        b.arg("bridge")
+            .args(["--unit", a.common.unit.as_str(), "--endpoint", &a.endpoint, "--telemetry-hz", &a.telemetry_hz.to_string()])
+            .args(a.choice.to_args());
+        if let Some(p) = &a.zenoh_config {
+            b.arg("--zenoh-config").arg(p);
+        }
+        Some(b.spawn().context("starting the bridge")?)
+    };
     let controller = controller_cmd.spawn().context("starting the controller")?;
     let plant = plant_cmd.spawn().context("starting the plant")?;
-    let mut children = Children { plant, controller };
+    let mut children = Children { plant, controller, bridge };
 
     let status = std::io::stderr().is_terminal();
     let mut line = String::with_capacity(256);
@@ -138,6 +163,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     drain(&telemetry, &mut recorder, &mut line, &mut last)?;
     apdl_runtime::process::terminate(children.controller.id());
     let controller_exit = children.controller.wait()?;
+    if let Some(b) = children.bridge.as_mut() {
+        apdl_runtime::process::terminate(b.id());
+        let _ = b.wait();
+    }
     if status {
         eprintln!("\r{}", status_line(&last, 0.0));
     }

@@ -21,6 +21,15 @@ impl Reference {
     pub fn hold(theta_rad: Axes) -> Self {
         Self { theta_rad, ..Self::default() }
     }
+
+    /// Where this reference is `dt_s` later with its acceleration held.
+    pub fn advanced(&self, dt_s: f64) -> Self {
+        Self {
+            theta_rad: self.theta_rad + self.theta_dot_rad_s * dt_s + 0.5 * self.theta_ddot_rad_s2 * dt_s * dt_s,
+            theta_dot_rad_s: self.theta_dot_rad_s + self.theta_ddot_rad_s2 * dt_s,
+            theta_ddot_rad_s2: self.theta_ddot_rad_s2,
+        }
+    }
 }
 
 /// A trajectory that can be sampled at any time.

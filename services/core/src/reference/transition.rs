@@ -42,13 +42,15 @@ const APPROACH_TAU_S: f64 = 0.05;
 pub struct Transition {
     now: Reference,
     goal: Axes,
+    /// Rate of a moving goal, fed forward.
+    goal_rate: Axes,
     limits: MotionLimits,
 }
 
 impl Transition {
     /// Starts at `from` (position, rate and acceleration are kept: no step).
     pub fn new(from: Reference, goal: Axes, limits: MotionLimits) -> Self {
-        Self { now: from, goal, limits }
+        Self { now: from, goal, goal_rate: Axes::zeros(), limits }
     }
 
     /// Holds still at `at`.
@@ -59,6 +61,18 @@ impl Transition {
     /// Moves the goal; the reference itself does not jump.
     pub fn set_goal(&mut self, goal: Axes) {
         self.goal = goal;
+        self.goal_rate = Axes::zeros();
+    }
+
+    /// A goal moving at `rate` (a tracked target): its rate is fed forward.
+    pub fn set_moving_goal(&mut self, goal: Axes, rate: Axes) {
+        self.goal = goal;
+        self.goal_rate = rate;
+    }
+
+    /// Where the reference is now.
+    pub fn now(&self) -> Reference {
+        self.now
     }
 
     pub fn goal(&self) -> Axes {
@@ -67,7 +81,7 @@ impl Transition {
 
     /// True once the reference rests at the goal (within 1e-9 rad and 1e-9 rad/s).
     pub fn arrived(&self) -> bool {
-        (self.goal - self.now.theta_rad).amax() < 1e-9 && self.now.theta_dot_rad_s.amax() < 1e-9
+        (self.goal - self.now.theta_rad).amax() < 1e-9 && (self.now.theta_dot_rad_s - self.goal_rate).amax() < 1e-9
     }
 
     /// The reference at the start of the coming period of `dt_s` (θ̈ is the acceleration
@@ -81,7 +95,7 @@ impl Transition {
             // The fastest rate from which the goal can still be reached braking at a_max,
             // made linear near the goal.
             let rate = v_max.min((2.0 * a_max * e.abs()).sqrt()).min(e.abs() / APPROACH_TAU_S);
-            accel[i] = ((rate.copysign(e) - v) / dt_s).clamp(-a_max, a_max);
+            accel[i] = ((self.goal_rate[i] + rate.copysign(e) - v) / dt_s).clamp(-a_max, a_max);
         }
         let out = Reference { theta_ddot_rad_s2: accel, ..self.now };
         self.now.theta_rad += self.now.theta_dot_rad_s * dt_s + 0.5 * accel * dt_s * dt_s;

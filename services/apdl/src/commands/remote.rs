@@ -1,0 +1,272 @@
+//! The operator's commands over Zenoh: bridge, target, tune, mode, status, watch.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context;
+use apdl_api::{Message, convert, keys, v1};
+use apdl_bridge::{BridgeConfig, client::Client, config as zconfig};
+use apdl_core::config::Gains;
+use apdl_core::plant::kinematics::Geometry;
+use apdl_core::pointing::JointLimits;
+use apdl_link::Unit;
+use apdl_runtime::Shutdown;
+use zenoh::Wait;
+
+use super::hard_loop::ControllerChoice;
+use super::{parse_pair, read_toml};
+
+/// Where to reach the station.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Remote {
+    #[arg(long, default_value = "apdl-1")]
+    pub unit: String,
+    /// The bridge's endpoint (default peer listener of `apdl up`).
+    #[arg(long, default_value = zconfig::DEFAULT_ENDPOINT)]
+    pub endpoint: String,
+    /// A Zenoh configuration file (JSON5) instead of `--endpoint`.
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
+}
+
+impl Remote {
+    pub fn client(&self) -> anyhow::Result<Client> {
+        let config = match &self.zenoh_config {
+            Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
+            None => zconfig::connecting(&self.endpoint).map_err(|e| anyhow::anyhow!("{e}"))?,
+        };
+        Ok(Client::open(config, &self.unit)?)
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct BridgeArgs {
+    #[arg(long, default_value = "apdl-1")]
+    pub unit: String,
+    /// Where the bridge listens.
+    #[arg(long, default_value = zconfig::DEFAULT_ENDPOINT)]
+    pub endpoint: String,
+    #[arg(long)]
+    pub zenoh_config: Option<PathBuf>,
+    /// Telemetry publication rate, Hz.
+    #[arg(long, default_value_t = 100.0)]
+    pub telemetry_hz: f64,
+    #[command(flatten)]
+    pub choice: ControllerChoice,
+}
+
+pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.telemetry_hz.is_finite() && a.telemetry_hz > 0.0, "--telemetry-hz must be > 0");
+    let zenoh = match &a.zenoh_config {
+        Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
+        None => zconfig::listening(&a.endpoint).map_err(|e| anyhow::anyhow!("{e}"))?,
+    };
+    let config = BridgeConfig {
+        unit: Unit::new(&a.unit)?,
+        zenoh,
+        telemetry_hz: a.telemetry_hz,
+        limits: JointLimits::default(),
+        geometry: Geometry::default(),
+        gains: super::controller::gains_of(&a.choice)?,
+    };
+    let shutdown = Shutdown::on_signals()?;
+    apdl_bridge::run(&config, &shutdown)?;
+    Ok(())
+}
+
+fn show(reply: &v1::CommandReply) -> anyhow::Result<()> {
+    if reply.accepted {
+        println!("accepted (gains version {})", reply.gains_version);
+        Ok(())
+    } else {
+        anyhow::bail!("refused: {}", reply.error)
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct TargetArgs {
+    #[command(flatten)]
+    pub remote: Remote,
+    /// Go to and hold this azimuth, degrees.
+    #[arg(long, requires = "pitch", conflicts_with = "enu")]
+    pub azimuth: Option<f64>,
+    /// ... and this pitch, degrees.
+    #[arg(long, requires = "azimuth")]
+    pub pitch: Option<f64>,
+    /// A ship at east, north, up metres in the station's frame.
+    #[arg(long, num_args = 3, value_names = ["E", "N", "U"], allow_negative_numbers = true)]
+    pub enu: Option<Vec<f64>>,
+    /// Its velocity, m/s.
+    #[arg(long, num_args = 3, value_names = ["VE", "VN", "VU"], requires = "enu", allow_negative_numbers = true)]
+    pub velocity: Option<Vec<f64>>,
+}
+
+pub fn target(a: TargetArgs) -> anyhow::Result<()> {
+    let kind = match (&a.azimuth, &a.pitch, &a.enu) {
+        (Some(az), Some(p), None) => v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: az.to_radians(), pitch_rad: p.to_radians() }),
+        (None, None, Some(e)) => {
+            let v = a.velocity.clone().unwrap_or(vec![0.0; 3]);
+            v1::setpoint::Kind::Target(v1::Target { east_m: e[0], north_m: e[1], up_m: e[2], east_mps: v[0], north_mps: v[1], up_mps: v[2] })
+        }
+        _ => anyhow::bail!("give --azimuth and --pitch, or --enu E N U [--velocity VE VN VU]"),
+    };
+    show(&a.remote.client()?.setpoint(&v1::Setpoint { kind: Some(kind) })?)
+}
+
+#[derive(Debug, clap::Args)]
+pub struct TuneArgs {
+    #[command(subcommand)]
+    pub what: Tune,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum Tune {
+    /// Print the active gain set (TOML).
+    Get {
+        #[command(flatten)]
+        remote: Remote,
+    },
+    /// Change gains: start from the active set, apply a TOML file and/or flags.
+    Set {
+        #[command(flatten)]
+        remote: Remote,
+        /// A complete gain set in TOML.
+        #[arg(long)]
+        file: Option<PathBuf>,
+        #[arg(long, value_parser = parse_pair)]
+        beta: Option<[f64; 2]>,
+        #[arg(long, value_parser = parse_pair)]
+        k1: Option<[f64; 2]>,
+        #[arg(long, value_parser = parse_pair)]
+        k2: Option<[f64; 2]>,
+        #[arg(long, value_parser = parse_pair)]
+        h: Option<[f64; 2]>,
+        /// δ̄ (RNFTTSM) or Ξ (NFTTSM).
+        #[arg(long, value_parser = parse_pair)]
+        switching_gain: Option<[f64; 2]>,
+        #[arg(long, value_parser = parse_pair)]
+        kp: Option<[f64; 2]>,
+        #[arg(long, value_parser = parse_pair)]
+        kd: Option<[f64; 2]>,
+    },
+}
+
+pub fn tune(a: TuneArgs) -> anyhow::Result<()> {
+    match a.what {
+        Tune::Get { remote } => {
+            let g = remote.client()?.gains()?;
+            let gains = convert::gains_from_proto(&g).map_err(|e| anyhow::anyhow!(e))?;
+            println!("# version {}\n{}", g.version, toml::to_string(&gains)?);
+            Ok(())
+        }
+        Tune::Set { remote, file, beta, k1, k2, h, switching_gain, kp, kd } => {
+            let client = remote.client()?;
+            let mut gains = match &file {
+                Some(p) => read_toml::<Gains>(p)?,
+                None => convert::gains_from_proto(&client.gains()?).map_err(|e| anyhow::anyhow!(e))?,
+            };
+            match &mut gains {
+                Gains::Rnfttsm(f) | Gains::Nfttsm(f) => {
+                    f.beta = beta.unwrap_or(f.beta);
+                    f.k1 = k1.unwrap_or(f.k1);
+                    f.k2 = k2.unwrap_or(f.k2);
+                    f.h = h.unwrap_or(f.h);
+                    f.switching_gain = switching_gain.unwrap_or(f.switching_gain);
+                }
+                Gains::Pd(p) => {
+                    p.kp = kp.unwrap_or(p.kp);
+                    p.kd = kd.unwrap_or(p.kd);
+                }
+                Gains::Sofntsm(_) => {}
+            }
+            show(&client.set_gains(&convert::gains_to_proto(&gains, 0))?)
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum ModeWord {
+    Run,
+    Hold,
+    Estop,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct ModeArgs {
+    pub mode: ModeWord,
+    #[command(flatten)]
+    pub remote: Remote,
+}
+
+pub fn mode(a: ModeArgs) -> anyhow::Result<()> {
+    let m = match a.mode {
+        ModeWord::Run => v1::Mode::Run,
+        ModeWord::Hold => v1::Mode::Hold,
+        ModeWord::Estop => v1::Mode::Estop,
+    };
+    show(&a.remote.client()?.mode(m)?)
+}
+
+#[derive(Debug, clap::Args)]
+pub struct StatusArgs {
+    #[command(flatten)]
+    pub remote: Remote,
+}
+
+/// Waits for the next status message and prints it.
+pub fn status(a: StatusArgs) -> anyhow::Result<()> {
+    let client = a.remote.client()?;
+    let sub = client.session().declare_subscriber(keys::status(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let sample = sub.recv_timeout(Duration::from_secs(3)).map_err(|e| anyhow::anyhow!("{e}"))?.context("no status within 3 s (is the station running?)")?;
+    let s = v1::Status::decode(sample.payload().to_bytes().as_ref())?;
+    println!(
+        "mode {:?} | controller {} (gains v{}) | t {:.3} s | cycles {} | deadline misses {} | latency {:.1} us | compute p99 {:.1} us | faults {}",
+        v1::Mode::try_from(s.mode).unwrap_or(v1::Mode::Unspecified),
+        s.controller,
+        s.gains_version,
+        s.t_s,
+        s.cycles,
+        s.deadline_misses,
+        s.last_latency_us,
+        s.compute.map_or(0.0, |c| c.p99_us),
+        if s.faults.is_empty() { "none".into() } else { s.faults.join(",") }
+    );
+    Ok(())
+}
+
+#[derive(Debug, clap::Args)]
+pub struct WatchArgs {
+    #[command(flatten)]
+    pub remote: Remote,
+    /// Stop after this many samples.
+    #[arg(long)]
+    pub count: Option<u64>,
+}
+
+/// Prints telemetry as it arrives, one line per sample.
+pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
+    let client = a.remote.client()?;
+    let sub = client.session().declare_subscriber(keys::telemetry(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let shutdown = Shutdown::on_signals()?;
+    let mut n = 0;
+    while !shutdown.requested() && a.count.is_none_or(|c| n < c) {
+        let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else { continue };
+        let t = v1::Telemetry::decode(sample.payload().to_bytes().as_ref())?;
+        let p = |a: &Option<v1::Axes>| a.as_ref().map_or((0.0, 0.0), |a| (a.azimuth, a.pitch));
+        let (th, er, tq) = (p(&t.theta), p(&t.error), p(&t.torque_nm));
+        println!(
+            "{:>8} t={:9.3}s  theta {:+.5} {:+.5} rad  e1 {:+.2e} {:+.2e}  torque {:+8.2} {:+8.2} N m  {}",
+            t.seq,
+            t.t_s,
+            th.0,
+            th.1,
+            er.0,
+            er.1,
+            tq.0,
+            tq.1,
+            t.faults.join(",")
+        );
+        n += 1;
+    }
+    Ok(())
+}

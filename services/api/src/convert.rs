@@ -1,0 +1,88 @@
+//! Between protobuf messages and the core's types. Every refusal names the field.
+
+use apdl_core::config::{FixedTimeGains, Gains, PdGains, SofntsmGains};
+
+use crate::v1;
+
+fn pair(a: &Option<v1::Axes>, field: &str) -> Result<[f64; 2], String> {
+    a.as_ref().map(|a| [a.azimuth, a.pitch]).ok_or_else(|| format!("{field}: missing"))
+}
+
+fn axes(v: [f64; 2]) -> Option<v1::Axes> {
+    Some(v1::Axes { azimuth: v[0], pitch: v[1] })
+}
+
+/// A protobuf gain set as the core's, not yet validated.
+pub fn gains_from_proto(g: &v1::Gains) -> Result<Gains, String> {
+    use v1::gains::Controller as C;
+    let fixed = |f: &v1::FixedTimeGains| -> Result<FixedTimeGains, String> {
+        Ok(FixedTimeGains {
+            beta: pair(&f.beta, "beta")?,
+            k1: pair(&f.k1, "k1")?,
+            k2: pair(&f.k2, "k2")?,
+            m: f.m,
+            n: f.n,
+            p: f.p,
+            q: f.q,
+            h: pair(&f.h, "h")?,
+            switching_gain: pair(&f.switching_gain, "switching_gain")?,
+        })
+    };
+    match &g.controller {
+        Some(C::Rnfttsm(f)) => Ok(Gains::Rnfttsm(fixed(f)?)),
+        Some(C::Nfttsm(f)) => Ok(Gains::Nfttsm(fixed(f)?)),
+        Some(C::Sofntsm(s)) => Ok(Gains::Sofntsm(SofntsmGains {
+            alpha: pair(&s.alpha, "alpha")?,
+            gamma1: s.gamma1,
+            lambda: pair(&s.lambda, "lambda")?,
+            gamma2: s.gamma2,
+            k_proportional: pair(&s.k_proportional, "k_proportional")?,
+            k_integral_initial: pair(&s.k_integral_initial, "k_integral_initial")?,
+            adaptation_rate: pair(&s.adaptation_rate, "adaptation_rate")?,
+            dead_zone_rad: pair(&s.dead_zone_rad, "dead_zone_rad")?,
+            k_integral_max: pair(&s.k_integral_max, "k_integral_max")?,
+        })),
+        Some(C::Pd(p)) => Ok(Gains::Pd(PdGains { kp: pair(&p.kp, "kp")?, kd: pair(&p.kd, "kd")? })),
+        None => Err("controller: missing (one of rnfttsm, nfttsm, sofntsm, pd)".into()),
+    }
+}
+
+pub fn gains_to_proto(g: &Gains, version: u64) -> v1::Gains {
+    use v1::gains::Controller as C;
+    let fixed = |f: &FixedTimeGains| v1::FixedTimeGains {
+        beta: axes(f.beta),
+        k1: axes(f.k1),
+        k2: axes(f.k2),
+        m: f.m,
+        n: f.n,
+        p: f.p,
+        q: f.q,
+        h: axes(f.h),
+        switching_gain: axes(f.switching_gain),
+    };
+    let controller = match g {
+        Gains::Rnfttsm(f) => C::Rnfttsm(fixed(f)),
+        Gains::Nfttsm(f) => C::Nfttsm(fixed(f)),
+        Gains::Sofntsm(s) => C::Sofntsm(v1::SofntsmGains {
+            alpha: axes(s.alpha),
+            gamma1: s.gamma1,
+            lambda: axes(s.lambda),
+            gamma2: s.gamma2,
+            k_proportional: axes(s.k_proportional),
+            k_integral_initial: axes(s.k_integral_initial),
+            adaptation_rate: axes(s.adaptation_rate),
+            dead_zone_rad: axes(s.dead_zone_rad),
+            k_integral_max: axes(s.k_integral_max),
+        }),
+        Gains::Pd(p) => C::Pd(v1::PdGains { kp: axes(p.kp), kd: axes(p.kd) }),
+    };
+    v1::Gains { controller: Some(controller), version }
+}
+
+pub fn reply_ok(gains_version: u64) -> v1::CommandReply {
+    v1::CommandReply { accepted: true, error: String::new(), gains_version }
+}
+
+pub fn reply_err(error: impl Into<String>, gains_version: u64) -> v1::CommandReply {
+    v1::CommandReply { accepted: false, error: error.into(), gains_version }
+}

@@ -1,0 +1,20 @@
+//! Zenoh key expressions, all under `apdl/<unit>/`.
+
+pub fn setpoint(unit: &str) -> String {
+    format!("apdl/{unit}/cmd/setpoint")
+}
+pub fn gains(unit: &str) -> String {
+    format!("apdl/{unit}/cmd/gains")
+}
+pub fn mode(unit: &str) -> String {
+    format!("apdl/{unit}/cmd/mode")
+}
+pub fn telemetry(unit: &str) -> String {
+    format!("apdl/{unit}/telemetry")
+}
+pub fn status(unit: &str) -> String {
+    format!("apdl/{unit}/status")
+}
+pub fn alive(unit: &str) -> String {
+    format!("apdl/{unit}/alive")
+}

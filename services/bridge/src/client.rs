@@ -1,0 +1,78 @@
+//! A synchronous client of the station's API, for the command line and tests.
+
+use std::time::Duration;
+
+use apdl_api::v1;
+use apdl_api::{Message, keys};
+use zenoh::Wait;
+
+/// A request failed: no station, no reply, or a reply that does not decode.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ClientError(pub String);
+
+#[derive(Debug)]
+pub struct Client {
+    session: zenoh::Session,
+    unit: String,
+    timeout: Duration,
+}
+
+impl Client {
+    pub fn open(config: zenoh::Config, unit: &str) -> Result<Self, ClientError> {
+        let session = zenoh::open(config).wait().map_err(|e| ClientError(format!("opening the Zenoh session: {e}")))?;
+        Ok(Self { session, unit: unit.to_owned(), timeout: Duration::from_secs(3) })
+    }
+
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    pub fn unit(&self) -> &str {
+        &self.unit
+    }
+
+    /// One get on `key` with an optional payload; the first reply's bytes.
+    pub fn query(&self, key: &str, payload: Option<Vec<u8>>) -> Result<Vec<u8>, ClientError> {
+        let mut get = self.session.get(key).timeout(self.timeout);
+        if let Some(p) = payload {
+            get = get.payload(p);
+        }
+        let replies = get.wait().map_err(|e| ClientError(format!("{key}: {e}")))?;
+        match replies.recv() {
+            Ok(reply) => match reply.into_result() {
+                Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
+                Err(e) => Err(ClientError(format!("{key}: error reply {:?}", e.payload().to_bytes()))),
+            },
+            Err(_) => Err(ClientError(format!("{key}: no reply (is the station `{}` running and reachable?)", self.unit))),
+        }
+    }
+
+    fn command(&self, key: String, payload: Vec<u8>) -> Result<v1::CommandReply, ClientError> {
+        let bytes = self.query(&key, Some(payload))?;
+        v1::CommandReply::decode(bytes.as_slice()).map_err(|e| ClientError(format!("{key}: malformed reply: {e}")))
+    }
+
+    pub fn setpoint(&self, sp: &v1::Setpoint) -> Result<v1::CommandReply, ClientError> {
+        self.command(keys::setpoint(&self.unit), sp.encode_to_vec())
+    }
+
+    pub fn set_gains(&self, g: &v1::Gains) -> Result<v1::CommandReply, ClientError> {
+        self.command(keys::gains(&self.unit), g.encode_to_vec())
+    }
+
+    pub fn gains(&self) -> Result<v1::Gains, ClientError> {
+        let key = keys::gains(&self.unit);
+        let bytes = self.query(&key, None)?;
+        v1::Gains::decode(bytes.as_slice()).map_err(|e| ClientError(format!("{key}: malformed reply: {e}")))
+    }
+
+    pub fn mode(&self, mode: v1::Mode) -> Result<v1::CommandReply, ClientError> {
+        self.command(keys::mode(&self.unit), v1::ModeRequest { mode: mode as i32 }.encode_to_vec())
+    }
+
+    /// Raw bytes to a command key (for tests of malformed input).
+    pub fn raw_command(&self, key: String, payload: Vec<u8>) -> Result<v1::CommandReply, ClientError> {
+        self.command(key, payload)
+    }
+}

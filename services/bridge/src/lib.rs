@@ -1,0 +1,11 @@
+//! The Zenoh bridge: the station's remote face. Queryables take setpoints, gains and modes,
+//! check them and forward them to the controller over shared memory; telemetry and status
+//! go out as protobuf. Nothing here can delay the hard loop: the bridge only reads the
+//! controller's telemetry and writes commands that the controller takes between cycles.
+
+pub mod client;
+pub mod config;
+pub mod run;
+
+pub use config::BridgeConfig;
+pub use run::run;

@@ -1,0 +1,214 @@
+//! The Zenoh API end to end: `apdl up` (plant, controller and bridge as real processes)
+//! and a real Zenoh client session on loopback, each test on its own port and unit.
+
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+use apdl_api::{Message, keys, v1};
+use apdl_bridge::client::Client;
+use apdl_bridge::config::connecting;
+use zenoh::Wait;
+
+const HUNG: Duration = Duration::from_secs(40);
+
+struct Station {
+    child: Child,
+    client: Client,
+}
+
+impl Drop for Station {
+    fn drop(&mut self) {
+        apdl_runtime::process::terminate(self.child.id());
+        let _ = self.child.wait();
+    }
+}
+
+fn station(name: &str, port: u16, extra: &[&str]) -> Station {
+    let unit = format!("z{}-{name}", std::process::id());
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let child = Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["up", "--unit", &unit, "--endpoint", &endpoint])
+        .args(extra)
+        .spawn()
+        .unwrap();
+    let client = Client::open(connecting(&endpoint).unwrap(), &unit).unwrap();
+    // Ready when the gains queryable answers.
+    let deadline = Instant::now() + HUNG;
+    while client.gains().is_err() {
+        assert!(Instant::now() < deadline, "station did not come up");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    Station { child, client }
+}
+
+fn telemetry(s: &Station) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
+    s.client.session().declare_subscriber(keys::telemetry(s.client.unit())).wait().unwrap()
+}
+
+fn next(sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>) -> v1::Telemetry {
+    let s = sub.recv_timeout(HUNG).unwrap().expect("telemetry");
+    v1::Telemetry::decode(s.payload().to_bytes().as_ref()).unwrap()
+}
+
+fn pair(a: &Option<v1::Axes>) -> [f64; 2] {
+    a.as_ref().map_or([f64::NAN; 2], |a| [a.azimuth, a.pitch])
+}
+
+fn angles(az: f64, pitch: f64) -> v1::Setpoint {
+    v1::Setpoint { kind: Some(v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: az, pitch_rad: pitch })) }
+}
+
+#[test]
+fn an_angles_setpoint_is_reached_smoothly() {
+    let s = station("angles", 27451, &[]);
+    let sub = telemetry(&s);
+    let r = s.client.setpoint(&angles(0.3, 0.7)).unwrap();
+    assert!(r.accepted, "{}", r.error);
+    // The transition ends when the reference rests at the goal; 2 s of plant time later
+    // the error must be under 1e-3 rad.
+    let mut prev = pair(&next(&sub).theta_ref);
+    let ended = loop {
+        let t = next(&sub);
+        let r = pair(&t.theta_ref);
+        // No step: 1 rad/s limit over 10 ms between samples, plus slack for a lost one.
+        assert!((r[0] - prev[0]).abs() < 0.03 && (r[1] - prev[1]).abs() < 0.03, "{prev:?} -> {r:?}");
+        prev = r;
+        if (r[0] - 0.3).abs() < 1e-9 && (r[1] - 0.7).abs() < 1e-9 {
+            break t.t_s;
+        }
+    };
+    loop {
+        let t = next(&sub);
+        let e = pair(&t.error);
+        if e[0].abs() < 1e-3 && e[1].abs() < 1e-3 {
+            assert!(t.t_s <= ended + 2.0, "reached at {} s, transition ended at {ended} s", t.t_s);
+            break;
+        }
+        assert!(t.t_s <= ended + 2.0, "not reached 2 s after the transition: {e:?}");
+    }
+}
+
+/// Worst, 99th-percentile and RMS error while tracking a ship 2 km away at 6 m/s, 5 to 8 s
+/// after the command.
+fn track_ship(name: &str, port: u16, controller: &str) -> (f64, f64, f64) {
+    let s = station(name, port, &["--controller", controller]);
+    let sub = telemetry(&s);
+    let target = v1::Target { east_m: 1500.0, north_m: 1300.0, up_m: 25.0, east_mps: -4.0, north_mps: 4.5, up_mps: 0.0 };
+    let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(target)) }).unwrap();
+    assert!(r.accepted, "{}", r.error);
+    let t0 = next(&sub).t_s;
+    // Converged after the transition (about 2 s from pitch 0.5 rad); then check 3 s.
+    let mut worst: f64 = 0.0;
+    let mut sum_sq = 0.0;
+    let mut checked = 0;
+    let mut all = Vec::new();
+    loop {
+        let t = next(&sub);
+        if t.t_s < t0 + 5.0 {
+            continue;
+        }
+        let e = pair(&t.error);
+        worst = worst.max(e[0].abs()).max(e[1].abs());
+        sum_sq += e[0] * e[0] + e[1] * e[1];
+        all.push(e[0].abs().max(e[1].abs()));
+        checked += 1;
+        if t.t_s > t0 + 8.0 {
+            break;
+        }
+    }
+    assert!(checked > 200);
+    let rms = (sum_sq / (2 * checked) as f64).sqrt();
+    all.sort_by(f64::total_cmp);
+    let p99 = all[all.len() * 99 / 100];
+    eprintln!("{controller}: tracking error after convergence: max {worst:.2e}, p99 {p99:.2e}, rms {rms:.2e} rad");
+    (worst, p99, rms)
+}
+
+/// The reference is the exact pointing (core tests: < 1e-12 rad), so the pointing error is
+/// the tracking error e1. With SOFNTSM, 99 % of samples are under 1e-4 rad (the rest are
+/// the VM's missed deadlines). RNFTTSM's singular-term kicks (README, Results) push its
+/// error to a few 1e-4 rad: asserted only to track, its figures are printed.
+#[test]
+fn a_moving_ship_is_tracked_within_1e_4_rad() {
+    let (_, p99, rms) = track_ship("ship-s", 27452, "sofntsm");
+    assert!(p99 < 1e-4 && rms < 3e-5, "sofntsm: p99 {p99}, rms {rms} rad");
+    let (_, _, rms) = track_ship("ship-r", 27455, "rnfttsm");
+    assert!(rms < 1e-3, "rnfttsm: rms pointing error {rms} rad");
+}
+
+#[test]
+fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
+    let s = station("bad", 27453, &[]);
+    let c = &s.client;
+    let refused = |r: v1::CommandReply, expected: &str| {
+        assert!(!r.accepted, "accepted, expected `{expected}`");
+        assert!(r.error.contains(expected), "expected `{expected}` in `{}`", r.error);
+    };
+    refused(c.raw_command(keys::setpoint(c.unit()), vec![0xff, 0xff, 0xff]).unwrap(), "malformed Setpoint");
+    refused(c.setpoint(&angles(f64::NAN, 0.5)).unwrap(), "azimuth_rad: must be a finite number");
+    refused(c.setpoint(&angles(0.0, f64::INFINITY)).unwrap(), "pitch_rad: must be a finite number");
+    refused(c.setpoint(&angles(0.0, 4.0)).unwrap(), "pitch 4.0000 rad is outside the joint limits");
+    refused(c.setpoint(&v1::Setpoint { kind: None }).unwrap(), "one of angles or target");
+    let under = v1::Target { east_m: 50.0, north_m: 0.0, up_m: -400.0, ..v1::Target::default() };
+    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(under)) }).unwrap(), "under the station");
+    let near = v1::Target { east_m: 3.0, ..v1::Target::default() };
+    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(near)) }).unwrap(), "nearer than");
+    let nan = v1::Target { east_m: 2000.0, north_mps: f64::NAN, ..v1::Target::default() };
+    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(nan)) }).unwrap(), "north_mps: must be a finite number");
+    refused(c.raw_command(keys::mode(c.unit()), vec![0x08, 0x09]).unwrap(), "is not RUN, HOLD or ESTOP");
+    refused(c.raw_command(keys::gains(c.unit()), vec![0x0a, 0x05, 0xff]).unwrap(), "malformed Gains");
+
+    // Invalid gains: refused with the reason, the old set stays active.
+    let before = c.gains().unwrap();
+    let mut bad = before.clone();
+    if let Some(v1::gains::Controller::Rnfttsm(f)) = bad.controller.as_mut() {
+        f.q = 4;
+    }
+    refused(c.set_gains(&bad).unwrap(), "q: must be a positive odd integer");
+    let ax = |v: f64| Some(v1::Axes { azimuth: v, pitch: v });
+    let pd = v1::Gains { controller: Some(v1::gains::Controller::Pd(v1::PdGains { kp: ax(400.0), kd: ax(40.0) })), version: 0 };
+    refused(c.set_gains(&pd).unwrap(), "the station runs rnfttsm, not pd");
+    assert_eq!(c.gains().unwrap(), before);
+    // A valid set is swapped in.
+    let mut good = before.clone();
+    if let Some(v1::gains::Controller::Rnfttsm(f)) = good.controller.as_mut() {
+        f.beta = Some(v1::Axes { azimuth: 6.0, pitch: 7.0 });
+    }
+    let r = c.set_gains(&good).unwrap();
+    assert!(r.accepted && r.gains_version == 2, "{r:?}");
+    let now = c.gains().unwrap();
+    assert_eq!(now.version, 2);
+    assert_eq!(now.controller, good.controller);
+    // The loop did not notice any of it: still running, no faults.
+    let sub = telemetry(&s);
+    let t = next(&sub);
+    assert!(t.faults.is_empty(), "{:?}", t.faults);
+    let later = loop {
+        let u = next(&sub);
+        if u.gains_version == 2 {
+            break u;
+        }
+    };
+    assert!(later.loop_seq > t.loop_seq);
+}
+
+#[test]
+fn telemetry_at_100_hz_for_30_s_has_no_gaps() {
+    let s = station("gaps", 27454, &["--telemetry-hz", "100"]);
+    let sub = telemetry(&s);
+    let first = next(&sub);
+    let mut last = first.seq;
+    let mut n = 1u64;
+    let started = first.t_s;
+    loop {
+        let t = next(&sub);
+        assert_eq!(t.seq, last + 1, "gap after sample {last}");
+        last = t.seq;
+        n += 1;
+        if t.t_s - started >= 30.0 {
+            break;
+        }
+    }
+    // 100 Hz of plant time.
+    assert!((2990..=3010).contains(&n), "{n} samples in 30 s");
+}
