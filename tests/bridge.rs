@@ -212,3 +212,37 @@ fn telemetry_at_100_hz_for_30_s_has_no_gaps() {
     // 100 Hz of plant time.
     assert!((2990..=3010).contains(&n), "{n} samples in 30 s");
 }
+
+#[test]
+fn telemetry_is_recorded_to_mcap_with_its_schema_and_plotted() {
+    let s = station("mcap", 27456, &[]);
+    let dir = std::env::temp_dir().join(format!("apdl-mcap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("t.mcap");
+    let endpoint = "tcp/127.0.0.1:27456";
+    let out = Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["record", "--unit", s.client.unit(), "--endpoint", endpoint, "--for", "2s", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&file).unwrap();
+    let mut n = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m.channel.schema.as_ref().expect("schema");
+        assert_eq!(schema.name, "apdl.v1.Telemetry");
+        assert_eq!(schema.encoding, "protobuf");
+        assert_eq!(m.channel.message_encoding, "protobuf");
+        v1::Telemetry::decode(m.data.as_ref()).unwrap();
+        n += 1;
+    }
+    assert!(n > 100, "{n} messages in 2 s at 100 Hz");
+    let plots = dir.join("plots");
+    let out = Command::new(env!("CARGO_BIN_EXE_apdl")).arg("plot").arg(&file).arg("--out").arg(&plots).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["angles.png", "errors.png", "torque.png", "disturbance.png"] {
+        assert!(std::fs::read(plots.join(f)).unwrap().starts_with(b"\x89PNG"), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

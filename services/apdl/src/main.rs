@@ -37,6 +37,10 @@ enum Command {
     Status(commands::remote::StatusArgs),
     /// Print telemetry as it arrives.
     Watch(commands::remote::WatchArgs),
+    /// Record telemetry into an MCAP file (protobuf schema included; opens in Foxglove).
+    Record(commands::recording::RecordArgs),
+    /// PNG plots of an MCAP recording.
+    Plot(commands::recording::PlotArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -54,6 +58,8 @@ fn main() -> std::process::ExitCode {
         Command::Mode(a) => commands::remote::mode(a),
         Command::Status(a) => commands::remote::status(a),
         Command::Watch(a) => commands::remote::watch(a),
+        Command::Record(a) => commands::recording::record(a),
+        Command::Plot(a) => commands::recording::plot(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -11,3 +11,6 @@ pub mod v1 {
 }
 
 pub use prost::Message;
+
+/// The compiled `FileDescriptorSet` of `proto/apdl/v1`, for self-describing recordings (MCAP).
+pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/apdl_v1_descriptor.bin"));

@@ -75,6 +75,7 @@ pub fn telemetry_to_proto(t: &Telemetry, seq: u64) -> v1::Telemetry {
         mode: mode_to_proto(t.mode),
         gains_version: t.gains_version,
         faults: fault_names(t.faults),
+        loop_time_ns: t.published_ns,
     }
 }
 

@@ -258,6 +258,7 @@ pub fn run_observed(
         if summary.cycles % 256 == 1 {
             telemetry.compute = percentiles(compute.summary());
         }
+        telemetry.published_ns = monotonic_ns();
         telemetry_tx.send(telemetry, false)?;
         after_cycle(summary.cycles);
     }

@@ -57,4 +57,6 @@ pub struct Telemetry {
     pub deadline_misses: u64,
     /// Compute time percentiles over the run so far.
     pub compute: Percentiles,
+    /// Monotonic clock when the controller published this sample, ns.
+    pub published_ns: u64,
 }

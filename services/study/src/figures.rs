@@ -39,6 +39,13 @@ pub struct Panel {
     pub markers: Vec<(f64, String)>,
 }
 
+/// Colours for callers outside this crate.
+pub mod palette {
+    use plotters::style::RGBColor;
+    pub const RED: RGBColor = RGBColor(220, 0, 0);
+    pub const BLUE: RGBColor = RGBColor(0, 90, 220);
+}
+
 const REFERENCE: RGBColor = RGBColor(0, 0, 0);
 const IC_COLORS: [RGBColor; 5] =
     [RGBColor(228, 26, 28), RGBColor(55, 126, 184), RGBColor(77, 175, 74), RGBColor(152, 78, 163), RGBColor(255, 127, 0)];

@@ -33,6 +33,17 @@ enum What {
         #[arg(long, default_value = "spin")]
         wait: WaitMode,
     },
+    /// Zenoh command round trip and telemetry latency; deadline misses with and without a
+    /// full-rate telemetry subscriber.
+    Api {
+        #[arg(long, default_value_t = 1000.0)]
+        rate: f64,
+        #[arg(long, default_value_t = 1000)]
+        queries: u64,
+        /// How long each of the two station runs lasts.
+        #[arg(long = "for", value_parser = humantime::parse_duration, default_value = "20s")]
+        duration: Duration,
+    },
     /// The echo side of the bare ping-pong (started by `bench link`).
     #[command(hide = true)]
     Pong {
@@ -47,6 +58,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     match a.what {
         What::Link { rate, duration, pings, wait } => link(rate, duration, pings, wait),
         What::Pong { unit, wait } => pong(&Unit::new(&unit)?, wait),
+        What::Api { rate, queries, duration } => api(rate, queries, duration),
     }
 }
 
@@ -146,5 +158,61 @@ fn pong(unit: &Unit, wait: WaitMode) -> anyhow::Result<()> {
             },
         }
     }
+    Ok(())
+}
+
+/// `apdl bench api`: command round trip and telemetry latency over Zenoh on loopback, and
+/// the loop's deadline misses with and without a full-rate telemetry subscriber.
+pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
+    use apdl_api::{Message, keys, v1};
+    use apdl_bridge::client::Client;
+    use zenoh::Wait;
+    let exe = std::env::current_exe()?;
+    let pid = std::process::id();
+    let run_station = |name: &str, port: u16, telemetry_hz: f64, subscribe: bool| -> anyhow::Result<(Histogram, Histogram, serde_json::Value)> {
+        let unit = format!("bench-{name}-{pid}");
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let summary = std::env::temp_dir().join(format!("apdl-bench-{name}-{pid}.json"));
+        let mut up = Command::new(&exe)
+            .args(["up", "--unit", &unit, "--endpoint", &endpoint, "--rate", &rate.to_string()])
+            .args(["--telemetry-hz", &telemetry_hz.to_string(), "--for", &format!("{}ms", duration.as_millis()), "--summary"])
+            .arg(&summary)
+            .spawn()?;
+        let client = Client::open(apdl_bridge::config::connecting(&endpoint).map_err(|e| anyhow::anyhow!("{e}"))?, &unit)?;
+        let deadline = std::time::Instant::now() + Duration::from_secs(30);
+        while client.gains().is_err() {
+            anyhow::ensure!(std::time::Instant::now() < deadline, "the station did not come up");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let mut rtt = Histogram::new();
+        let mut latency = Histogram::new();
+        if subscribe {
+            for _ in 0..queries {
+                let t0 = monotonic_ns();
+                client.query(&keys::gains(&unit), None)?;
+                rtt.record_ns(monotonic_ns() - t0);
+            }
+            let sub = client.session().declare_subscriber(keys::telemetry(&unit)).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+            while let Ok(Some(s)) = sub.recv_timeout(Duration::from_secs(2)) {
+                let t = v1::Telemetry::decode(s.payload().to_bytes().as_ref())?;
+                latency.record_ns(monotonic_ns().saturating_sub(t.loop_time_ns));
+            }
+        }
+        let _ = up.wait();
+        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).context("the loop summary")?)?;
+        let _ = std::fs::remove_file(&summary);
+        Ok((rtt, latency, s))
+    };
+    let (rtt, latency, with_sub) = run_station("sub", 27861, rate, true)?;
+    let (_, _, without) = run_station("nosub", 27862, 1.0, false)?;
+    let (r, l) = (rtt.summary(), latency.summary());
+    println!("Zenoh on loopback, microseconds ({rate} Hz loop)");
+    println!("  {:<34} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");
+    println!("  {:<34} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("command round trip ({queries} gets)"), r.p50, r.p99, r.p999, r.max);
+    println!("  {:<34} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("telemetry latency ({} samples)", latency.count()), l.p50, l.p99, l.p999, l.max);
+    println!(
+        "  deadline misses: {} of {} with a {rate} Hz telemetry subscriber, {} of {} with 1 Hz telemetry and none",
+        with_sub["deadline_misses"], with_sub["cycles"], without["deadline_misses"], without["cycles"]
+    );
     Ok(())
 }

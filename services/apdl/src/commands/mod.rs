@@ -3,6 +3,7 @@ pub mod bounds;
 pub mod controller;
 pub mod hard_loop;
 pub mod plant;
+pub mod recording;
 pub mod remote;
 pub mod simulate;
 pub mod up;
