@@ -246,3 +246,50 @@ fn telemetry_is_recorded_to_mcap_with_its_schema_and_plotted() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A retune while tracking changes the torque only by what the new gains imply: with PD,
+/// Δτ = M0 (Δkp e1 + Δkd e2), besides the sample-to-sample change the loop has anyway.
+#[test]
+fn a_retune_during_tracking_does_not_kick_the_torque() {
+    let s = station("retune", 27457, &["--controller", "pd", "--telemetry-hz", "1000"]);
+    let target = v1::Target { east_m: 1800.0, north_m: 900.0, up_m: 20.0, east_mps: 0.0, north_mps: 6.0, up_mps: 0.0 };
+    assert!(s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(target)) }).unwrap().accepted);
+    let sub = telemetry(&s);
+    let t0 = next(&sub).t_s;
+    let mut steps = Vec::new();
+    let mut prev = next(&sub);
+    // Settled tracking, 3 s after the command.
+    while prev.t_s < t0 + 3.0 {
+        prev = next(&sub);
+    }
+    for _ in 0..300 {
+        let t = next(&sub);
+        let (a, b) = (pair(&t.torque_nm), pair(&prev.torque_nm));
+        steps.push((a[0] - b[0]).abs().max((a[1] - b[1]).abs()));
+        prev = t;
+    }
+    steps.sort_by(f64::total_cmp);
+    let usual = steps[steps.len() - 1];
+    let mut g = s.client.gains().unwrap();
+    let (dkp, dkd) = (100.0, 10.0);
+    if let Some(v1::gains::Controller::Pd(p)) = g.controller.as_mut() {
+        p.kp = Some(v1::Axes { azimuth: 400.0 + dkp, pitch: 400.0 + dkp });
+        p.kd = Some(v1::Axes { azimuth: 40.0 + dkd, pitch: 40.0 + dkd });
+    }
+    assert!(s.client.set_gains(&g).unwrap().accepted);
+    let (before, after) = loop {
+        let t = next(&sub);
+        if t.gains_version == 2 {
+            break (prev, t);
+        }
+        prev = t;
+    };
+    let (e1, e2) = (pair(&after.error), pair(&after.theta_dot));
+    let e2 = [e2[0] - pair(&after.theta_dot_ref)[0], e2[1] - pair(&after.theta_dot_ref)[1]];
+    // |M0| is at most 9.51 + 5 + 0.544 = 15.1 kg m² per row.
+    let implied = 15.1 * (dkp * e1[0].abs().max(e1[1].abs()) + dkd * e2[0].abs().max(e2[1].abs()));
+    let (a, b) = (pair(&after.torque_nm), pair(&before.torque_nm));
+    let jump = (a[0] - b[0]).abs().max((a[1] - b[1]).abs());
+    eprintln!("retune: torque change {jump:.4} N m, implied {implied:.4}, usual step up to {usual:.4}");
+    assert!(jump <= implied + usual + 1e-9, "torque jumped {jump} N m (implied {implied}, usual {usual})");
+}
