@@ -29,13 +29,18 @@ pub struct Remote {
     pub zenoh_config: Option<PathBuf>,
 }
 
+/// The Zenoh configuration from a file, or else the default one for `endpoint`.
+fn zenoh_config(file: &Option<PathBuf>, endpoint: &str, listen: bool) -> anyhow::Result<zenoh::Config> {
+    match file {
+        Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display())),
+        None if listen => zconfig::listening(endpoint).map_err(|e| anyhow::anyhow!("{e}")),
+        None => zconfig::connecting(endpoint).map_err(|e| anyhow::anyhow!("{e}")),
+    }
+}
+
 impl Remote {
     pub fn client(&self) -> anyhow::Result<Client> {
-        let config = match &self.zenoh_config {
-            Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
-            None => zconfig::connecting(&self.endpoint).map_err(|e| anyhow::anyhow!("{e}"))?,
-        };
-        Ok(Client::open(config, &self.unit)?)
+        Ok(Client::open(zenoh_config(&self.zenoh_config, &self.endpoint, false)?, &self.unit)?)
     }
 }
 
@@ -57,10 +62,7 @@ pub struct BridgeArgs {
 
 pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.telemetry_hz.is_finite() && a.telemetry_hz > 0.0, "--telemetry-hz must be > 0");
-    let zenoh = match &a.zenoh_config {
-        Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
-        None => zconfig::listening(&a.endpoint).map_err(|e| anyhow::anyhow!("{e}"))?,
-    };
+    let zenoh = zenoh_config(&a.zenoh_config, &a.endpoint, true)?;
     let config = BridgeConfig {
         unit: Unit::new(&a.unit)?,
         zenoh,
