@@ -293,3 +293,9 @@ fn a_retune_during_tracking_does_not_kick_the_torque() {
     eprintln!("retune: torque change {jump:.4} N m, implied {implied:.4}, usual step up to {usual:.4}");
     assert!(jump <= implied + usual + 1e-9, "torque jumped {jump} N m (implied {implied}, usual {usual})");
 }
+
+#[test]
+fn the_shipped_zenoh_configuration_loads() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/zenoh-peer.json5");
+    zenoh::Config::from_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+}
