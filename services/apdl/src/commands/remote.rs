@@ -16,12 +16,12 @@ use zenoh::Wait;
 use super::hard_loop::ControllerChoice;
 use super::{parse_pair, read_toml};
 
-/// Where to reach the station.
+/// Where the station's bridge is: clients connect there, the bridge listens there.
 #[derive(Debug, Clone, clap::Args)]
 pub struct Remote {
     #[arg(long, default_value = "apdl-1")]
     pub unit: String,
-    /// The bridge's endpoint (default peer listener of `apdl up`).
+    /// The bridge's endpoint (default: the peer listener of `apdl up`).
     #[arg(long, default_value = zconfig::DEFAULT_ENDPOINT)]
     pub endpoint: String,
     /// A Zenoh configuration file (JSON5) instead of `--endpoint`.
@@ -46,13 +46,8 @@ impl Remote {
 
 #[derive(Debug, clap::Args)]
 pub struct BridgeArgs {
-    #[arg(long, default_value = "apdl-1")]
-    pub unit: String,
-    /// Where the bridge listens.
-    #[arg(long, default_value = zconfig::DEFAULT_ENDPOINT)]
-    pub endpoint: String,
-    #[arg(long)]
-    pub zenoh_config: Option<PathBuf>,
+    #[command(flatten)]
+    pub remote: Remote,
     /// Telemetry publication rate, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub telemetry_hz: f64,
@@ -62,9 +57,9 @@ pub struct BridgeArgs {
 
 pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.telemetry_hz.is_finite() && a.telemetry_hz > 0.0, "--telemetry-hz must be > 0");
-    let zenoh = zenoh_config(&a.zenoh_config, &a.endpoint, true)?;
+    let zenoh = zenoh_config(&a.remote.zenoh_config, &a.remote.endpoint, true)?;
     let config = BridgeConfig {
-        unit: Unit::new(&a.unit)?,
+        unit: Unit::new(&a.remote.unit)?,
         zenoh,
         telemetry_hz: a.telemetry_hz,
         limits: JointLimits::default(),
