@@ -26,6 +26,8 @@ pub fn gains_from_proto(g: &v1::Gains) -> Result<Gains, String> {
             q: f.q,
             h: pair(&f.h, "h")?,
             switching_gain: pair(&f.switching_gain, "switching_gain")?,
+            literal: f.literal,
+            gain_cap: f.gain_cap.unwrap_or(apdl_core::config::DEFAULT_GAIN_CAP),
         })
     };
     match &g.controller {
@@ -59,6 +61,8 @@ pub fn gains_to_proto(g: &Gains, version: u64) -> v1::Gains {
         q: f.q,
         h: axes(f.h),
         switching_gain: axes(f.switching_gain),
+        literal: f.literal,
+        gain_cap: Some(f.gain_cap),
     };
     let controller = match g {
         Gains::Rnfttsm(f) => C::Rnfttsm(fixed(f)),

@@ -272,7 +272,8 @@ fn fill_telemetry(t: &mut Telemetry, s: &PlantState, r: &Reference, o: &ControlO
     t.seq = s.seq;
     t.t_s = s.plant_time_s;
     t.theta_rad = s.theta_rad;
-    t.theta_dot_rad_s = s.theta_dot_rad_s;
+    // The controller's view: measured, or estimated from encoder angles.
+    t.theta_dot_rad_s = (o.e2_rad_s + r.theta_dot_rad_s).into();
     t.theta_ref_rad = r.theta_rad.into();
     t.theta_dot_ref_rad_s = r.theta_dot_rad_s.into();
     t.theta_ddot_ref_rad_s2 = r.theta_ddot_rad_s2.into();

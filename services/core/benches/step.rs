@@ -11,7 +11,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 
 fn steps(c: &mut Criterion) {
     let cfg = PlantConfig::paper();
-    let plant = Simulator::new(&cfg, State4::new(0.2, 2.1, 0.0, -0.1));
+    let mut plant = Simulator::new(&cfg, State4::new(0.2, 2.1, 0.0, -0.1));
     let input = StepInput { measurement: plant.measure(), reference: PaperReference.sample(0.3), period_s: 1e-3 };
     for kind in ControllerKind::ALL {
         let mut ctrl = control::build(&kind.paper_gains(), &ControllerOptions::default(), &cfg.nominal).unwrap();

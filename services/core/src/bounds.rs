@@ -32,3 +32,29 @@ pub fn sliding_time_s(beta: f64, e1_0_rad: f64) -> f64 {
     let a = e1_0_rad.abs();
     (a / (a + 1.0)).sqrt() / beta
 }
+
+/// Where the sampled-time-safe law departs from the paper's, per axis (outside these
+/// bands Theorems 1 and 2 hold unchanged).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SampledBands {
+    /// |e1| below which the surface's root is smoothed, rad: ε = (3βT/c)².
+    pub root_band_rad: [f64; 2],
+    /// |σ| below which the reaching law's gain is capped at c/T.
+    pub reaching_band: [f64; 2],
+    /// T/c: the time constant of the exponential convergence inside the bands, s.
+    pub time_constant_s: f64,
+}
+
+impl SampledBands {
+    pub fn of(g: &FixedTimeGains, period_s: f64) -> Self {
+        use crate::control::surface::{reaching_band, root_band_rad};
+        let cap = g.gain_cap / period_s;
+        let (pq, mn) = (g.p as f64 / g.q as f64, g.m as f64 / g.n as f64);
+        let band = |i: usize| reaching_band(g.k1[i], g.k2[i], pq, mn, g.switching_gain[i], cap);
+        Self {
+            root_band_rad: [root_band_rad(g.beta[0], period_s, g.gain_cap), root_band_rad(g.beta[1], period_s, g.gain_cap)],
+            reaching_band: [band(0), band(1)],
+            time_constant_s: period_s / g.gain_cap,
+        }
+    }
+}

@@ -13,6 +13,8 @@ use crate::reference::{Reference, Trajectory};
 pub struct LoopSample {
     pub step: u64,
     pub measurement: Measurement,
+    /// The plant's true angles (equal to the measured ones without encoders), rad.
+    pub theta_true_rad: crate::Axes,
     pub reference: Reference,
     pub output: ControlOutput,
 }
@@ -27,10 +29,11 @@ pub fn run(
     mut sink: impl FnMut(&LoopSample),
 ) {
     for k in 0..steps {
+        let theta_true_rad = plant.state().fixed_rows::<2>(0).into_owned();
         let measurement = plant.measure();
         let reference = trajectory.sample(k as f64 * period_s);
         let output = controller.step(&StepInput { measurement, reference, period_s });
-        sink(&LoopSample { step: k, measurement, reference, output });
+        sink(&LoopSample { step: k, measurement, theta_true_rad, reference, output });
         plant.advance_to(&output.torque_nm, (k + 1) as f64 * period_s);
     }
 }

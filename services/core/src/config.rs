@@ -104,28 +104,61 @@ pub struct FixedTimeGains {
     /// Saturation level h of Γ (4.20, 4.21), rad/s². Remark 1: h > 2β²(|e1max| + 1)².
     pub h: [f64; 2],
     /// Gain of the sgn(σ) term, rad/s²: δ̄ (TDDO error bound, 4.44) for RNFTTSM, the
-    /// constant bound Ξ on |d| (4.23) for NFTTSM. The paper gives neither value.
+    /// constant bound Ξ on |d| (4.23) for NFTTSM. The paper gives neither value, and its Ξ
+    /// is a function Ξ(x) (2.17); ours is a constant per axis, an upper bound of it.
     pub switching_gain: [f64; 2],
+    /// `true`: the paper's law exactly as printed, for reproducing it. `false` (default):
+    /// the sampled-time-safe law, which caps every stiff gain at `gain_cap / T`
+    /// ([`crate::control::fixed_time`]).
+    #[serde(default)]
+    pub literal: bool,
+    /// c of the sampled-time-safe law: the stiff gains (Γ's gain on e2, the reaching law's
+    /// gain on σ) times the period T never exceed c. In (0, 1]; 0.5 by default.
+    #[serde(default = "default_gain_cap")]
+    pub gain_cap: f64,
+}
+
+/// Default c of the sampled-time-safe law: half the dead-beat gain, margin for the 1.2x
+/// inertia error and the TDDO's one-period delay (README, Control).
+pub const DEFAULT_GAIN_CAP: f64 = 0.5;
+
+fn default_gain_cap() -> f64 {
+    DEFAULT_GAIN_CAP
 }
 
 impl FixedTimeGains {
     /// The paper's k1 = 0.5, k2 = 1, m = 5, n = 3, p = 1, q = 9, β = 8 (Section 5).
     ///
     /// h = 200 rad/s² is our choice (the paper gives none). Remark 1 then holds on σ = 0
-    /// for |e1| <= 0.25 rad, which is where the state meets the surface in the study. A
-    /// larger h is worse in discrete time: off the surface, near e1 = 0, Γ has gain
-    /// β|e1|^-½ on e2, above the sampled loop's limit 2/T once |e1| < (βT/2)², so each
-    /// zero crossing of e1 kicks the torque towards M0·h (README, Results; h = 1000 slows
-    /// settling from IC 5 to 3.9 s).
+    /// for |e1| <= 0.25 rad, which is where the state meets the surface in the study. With
+    /// the literal law h sets only the size of the torque kicks near e1 = 0 (README,
+    /// Control); the sampled-time-safe law keeps Γ below h there anyway.
     fn paper_surface(switching_gain: [f64; 2]) -> Self {
-        Self { beta: [8.0; 2], k1: [0.5; 2], k2: [1.0; 2], m: 5, n: 3, p: 1, q: 9, h: [200.0; 2], switching_gain }
+        Self {
+            beta: [8.0; 2],
+            k1: [0.5; 2],
+            k2: [1.0; 2],
+            m: 5,
+            n: 3,
+            p: 1,
+            q: 9,
+            h: [200.0; 2],
+            switching_gain,
+            literal: false,
+            gain_cap: DEFAULT_GAIN_CAP,
+        }
     }
 
-    /// δ̄ = 0.4 rad/s² is our choice (the paper gives none): from the study at 1 kHz, the
-    /// smallest value with every initial state settled within 1.5 s; 0.2 settles in up to
-    /// 1.58 s, 1.0 doubles the steady-state chattering (README, Results).
+    /// δ̄ = 1.0 rad/s² is our choice (the paper gives none): with the sampled-time-safe law
+    /// it settles every initial state of the study within 1.5 s; 0.4 settles too, a little
+    /// later (README, Control).
     pub fn paper_rnfttsm() -> Self {
-        Self::paper_surface([0.4; 2])
+        Self::paper_surface([1.0; 2])
+    }
+
+    /// The paper's law exactly as printed (no gain cap), with its h and δ̄ = 0.4.
+    pub fn literal_rnfttsm() -> Self {
+        Self { literal: true, ..Self::paper_surface([0.4; 2]) }
     }
 
     /// Ξ = [1.5, 3.0] rad/s² is our choice: it bounds |d| = |M0⁻¹ F_d| of the study after
@@ -152,6 +185,11 @@ impl FixedTimeGains {
         ensure(self.p < self.q, "p", "must be less than q (exponent p/q < 1)")?;
         positive(&self.h, "h")?;
         non_negative(&self.switching_gain, switching_name)?;
+        ensure(
+            self.gain_cap.is_finite() && self.gain_cap > 0.0 && self.gain_cap <= 1.0,
+            "gain_cap",
+            "must be in (0, 1] (stiff gain x period)",
+        )?;
         let mut warnings = Vec::new();
         for i in 0..2 {
             let bound = 2.0 * self.beta[i] * self.beta[i];
@@ -307,23 +345,40 @@ pub enum AccelerationSource {
     VelocityDifference,
 }
 
+/// Torque limits of a scanner of this size, N m [azimuth, pitch] (README, Control).
+///
+/// Azimuth: the paper's reference alone needs about 143 N m at t = 0 (θ̈_d1 = 8.2 rad/s²
+/// on 17.4 kg m²); 250 N m leaves 75 % on top for the disturbance and the error, the
+/// class of a direct-drive frameless torque motor for a 30 cm azimuth ring. Pitch: gravity
+/// takes up to 22 N m of the true plant (1.2 x 18.23); 120 N m gives about 40 rad/s² on
+/// 2.5 kg m² beyond it.
+pub const SCANNER_TORQUE_LIMIT_NM: [f64; 2] = [250.0, 120.0];
+
 /// Everything a controller instance needs besides its gains.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerOptions {
-    /// Commanded torque is clipped to ±this, N m, so it is always finite.
+    /// The actuator's limit as the controller knows it, N m: the command never exceeds it,
+    /// and the reaching term gives way first (`control::finish`).
     pub torque_limit_nm: [f64; 2],
     pub acceleration_source: AccelerationSource,
+    /// How θ̇ and θ̈ are estimated when the plant measures angles only.
+    pub differentiator: crate::estimate::DifferentiatorConfig,
 }
 
 impl Default for ControllerOptions {
     fn default() -> Self {
-        Self { torque_limit_nm: [1.0e4; 2], acceleration_source: AccelerationSource::Measured }
+        Self {
+            torque_limit_nm: SCANNER_TORQUE_LIMIT_NM,
+            acceleration_source: AccelerationSource::Measured,
+            differentiator: crate::estimate::DifferentiatorConfig::default(),
+        }
     }
 }
 
 impl ControllerOptions {
     pub fn validate(&self) -> Result<(), ConfigError> {
-        positive(&self.torque_limit_nm, "torque_limit_nm")
+        positive(&self.torque_limit_nm, "torque_limit_nm")?;
+        self.differentiator.validate()
     }
 }

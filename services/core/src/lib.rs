@@ -15,6 +15,7 @@ pub mod bounds;
 pub mod closed_loop;
 pub mod config;
 pub mod control;
+pub mod estimate;
 pub mod math;
 pub mod plant;
 pub mod pointing;

@@ -45,8 +45,8 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn controller_steps_and_plant_periods_do_not_allocate() {
-    let config = PlantConfig::paper();
-    for kind in ControllerKind::ALL {
+    let encoder = PlantConfig { encoder: Some(Default::default()), torque_limit_nm: Some([250.0, 120.0]), ..PlantConfig::paper() };
+    for (kind, config) in ControllerKind::ALL.into_iter().flat_map(|k| [(k, PlantConfig::paper()), (k, encoder.clone())]) {
         let mut controller = control::build(&kind.paper_gains(), &ControllerOptions::default(), &config.nominal).unwrap();
         let mut plant = Simulator::new(&config, State4::new(0.2, 2.1, 0.0, -0.1));
         let period = 1e-3;

@@ -86,6 +86,8 @@ impl GainsPayload {
                 v.extend([f.m, f.n, f.p, f.q].map(f64::from));
                 v.extend(f.h);
                 v.extend(f.switching_gain);
+                v.push(f64::from(u8::from(f.literal)));
+                v.push(f.gain_cap);
             }
             Gains::Sofntsm(s) => {
                 p.controller = 3;
@@ -125,6 +127,8 @@ impl GainsPayload {
                     q: odd_integer(v[9], "q")?,
                     h: pair(10),
                     switching_gain: pair(12),
+                    literal: v[14] != 0.0,
+                    gain_cap: v[15],
                 };
                 if self.controller == 1 { Gains::Rnfttsm(f) } else { Gains::Nfttsm(f) }
             }

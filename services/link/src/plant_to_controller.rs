@@ -1,10 +1,11 @@
 //! Plant -> controller: the measured state, once per period.
 
+use apdl_core::plant::Rates;
 use iceoryx2::prelude::*;
 
 /// One sample of the sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.PlantState.v1")]
+#[type_name("apdl.PlantState.v2")]
 #[repr(C)]
 pub struct PlantState {
     /// Period number k, from 0.
@@ -22,6 +23,9 @@ pub struct PlantState {
     /// [`crate::faults`] bits.
     pub faults: u32,
     pub has_acceleration: u32,
+    /// 1 when `theta_dot_rad_s` is measured; 0 for encoder angles only (then it is 0).
+    pub has_velocity: u32,
+    pub _pad: u32,
     /// Control period the plant runs at, s.
     pub period_s: f64,
     /// State-to-torque latency of the previous period, ns (0 if it was missed).
@@ -39,6 +43,8 @@ impl PlantState {
             theta_dot_rad_s: self.theta_dot_rad_s.into(),
             theta_ddot_rad_s2: if self.has_acceleration != 0 { self.theta_ddot_rad_s2.into() } else { Default::default() },
             applied_torque_nm: self.applied_torque_nm.into(),
+            // Angles only: the controller must estimate the rates itself.
+            rates: if self.has_velocity != 0 { Rates::Measured } else { Rates::Absent },
         }
     }
 }

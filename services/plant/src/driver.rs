@@ -13,17 +13,21 @@ pub trait PlantDriver {
     fn write(&mut self, torque_nm: &Axes, until_s: f64);
     /// Whether `read` carries a measured acceleration.
     fn has_acceleration(&self) -> bool;
+    /// Whether `read` carries a measured velocity (false for encoder angles only).
+    fn has_velocity(&self) -> bool;
 }
 
 /// The core's simulator as a driver.
 #[derive(Debug, Clone)]
 pub struct SimulatedDriver {
     sim: Simulator,
+    encoder_only: Option<apdl_core::plant::EncoderConfig>,
 }
 
 impl SimulatedDriver {
+    /// With `config.encoder` set, it reads quantised angles only, as a real drive would.
     pub fn new(config: &PlantConfig, initial: State4) -> Self {
-        Self { sim: Simulator::new(config, initial) }
+        Self { sim: Simulator::new(config, initial), encoder_only: config.encoder }
     }
 }
 
@@ -37,6 +41,10 @@ impl PlantDriver for SimulatedDriver {
     }
 
     fn has_acceleration(&self) -> bool {
-        true
+        self.encoder_only.is_none()
+    }
+
+    fn has_velocity(&self) -> bool {
+        self.encoder_only.is_none()
     }
 }

@@ -125,6 +125,8 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             applied_torque_nm: m.applied_torque_nm.into(),
             faults: fault_bits,
             has_acceleration: u32::from(driver.has_acceleration()),
+            has_velocity: u32::from(driver.has_velocity()),
+            _pad: 0,
             period_s,
             last_latency_ns,
             deadline_misses: summary.deadline_misses,

@@ -274,3 +274,38 @@ pub fn sliding_phase_figure(dir: &Path, cases: &[SlidingCase]) -> Result<String,
     draw(&dir.join(file), "Figure 8: sliding phase, e1 on sigma = 0", "time (s)", (0.0, until), 2, &panels)?;
     Ok(file.to_owned())
 }
+
+/// The comparison: log10 |e1| of every controller, one row per condition, from x(0) no. 3
+/// (the slowest to settle in the study). Steady errors from 1e-8 to 1e-2 rad side by side.
+pub fn compare_figure(dir: &Path, runs: &[Run]) -> Result<String, FigureError> {
+    let file = "compare_errors.png";
+    let shown = 3;
+    let axis_name = ["azimuth", "pitch"];
+    let mut panels = Vec::new();
+    for condition in crate::Condition::ALL {
+        for axis in 0..2 {
+            let series = runs
+                .iter()
+                .filter(|r| r.condition == condition && r.initial == shown)
+                .map(|r| Series {
+                    label: r.controller.to_string().to_uppercase(),
+                    color: controller_color(r.controller),
+                    dashed: false,
+                    points: decimated(r, |s| {
+                        let e = (s.theta_true_rad[axis] - s.reference.theta_rad[axis]).abs();
+                        Some(e.max(1e-10).log10())
+                    }),
+                })
+                .collect();
+            panels.push(Panel {
+                title: format!("{condition}: {} from x(0) no. {shown}", axis_name[axis]),
+                y_label: "log10 |e1| (rad)".into(),
+                series,
+                markers: vec![(1.5, "1.5 s".into())],
+            });
+        }
+    }
+    let until = runs.first().map_or(10.0, |r| r.samples.len() as f64 * r.period_s);
+    draw(&dir.join(file), "Controllers under each condition: true angle error", "time (s)", (0.0, until), 2, &panels)?;
+    Ok(file.to_owned())
+}

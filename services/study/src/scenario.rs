@@ -3,7 +3,7 @@
 use apdl_core::closed_loop::{self, LoopSample};
 use apdl_core::config::{ConfigError, ControllerKind, ControllerOptions, Gains, ensure};
 use apdl_core::control;
-use apdl_core::plant::{PlantConfig, Simulator};
+use apdl_core::plant::{EncoderConfig, PlantConfig, Simulator};
 use apdl_core::reference::PaperReference;
 use apdl_core::State4;
 use serde::{Deserialize, Serialize};
@@ -16,6 +16,81 @@ pub const PAPER_INITIAL_STATES: [[f64; 4]; 5] = [
     [1.5, 1.3, 0.1, 6.0],
     [-0.4, 2.3, -0.2, -3.0],
 ];
+
+/// The controller's clamp for an ideal actuator: only there to keep the torque finite.
+pub const IDEAL_TORQUE_LIMIT_NM: [f64; 2] = [1.0e4; 2];
+
+/// What the plant is like in a run of the study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Condition {
+    /// The paper's: θ, θ̇, θ̈ measured exactly, unlimited torque.
+    Paper,
+    /// The scanner's torque limits, known to the controller.
+    TorqueLimits,
+    /// Encoder angles only (2^20 counts per revolution); the controller differentiates.
+    Encoder,
+    /// Both: what a real scanner is.
+    Both,
+}
+
+impl Condition {
+    pub const ALL: [Condition; 4] = [Self::Paper, Self::TorqueLimits, Self::Encoder, Self::Both];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::TorqueLimits => "torque-limits",
+            Self::Encoder => "encoder",
+            Self::Both => "both",
+        }
+    }
+
+    pub fn limits_torque(self) -> bool {
+        matches!(self, Self::TorqueLimits | Self::Both)
+    }
+
+    pub fn uses_encoder(self) -> bool {
+        matches!(self, Self::Encoder | Self::Both)
+    }
+
+    /// `base` under this condition with the scanner's defaults: its torque limits and a
+    /// 2^20-count encoder without noise.
+    pub fn scanner(self, base: &StudyConfig) -> StudyConfig {
+        self.apply(base, apdl_core::config::SCANNER_TORQUE_LIMIT_NM, EncoderConfig::default())
+    }
+
+    /// `base` under this condition: `torque_limit_nm` for the plant and the controller
+    /// when limited, `encoder` when encoder-only; everything else as in `base`.
+    pub fn apply(self, base: &StudyConfig, torque_limit_nm: [f64; 2], encoder: EncoderConfig) -> StudyConfig {
+        let mut c = base.clone();
+        if self.limits_torque() {
+            c.plant.torque_limit_nm = Some(torque_limit_nm);
+            c.options.torque_limit_nm = torque_limit_nm;
+        } else {
+            c.plant.torque_limit_nm = None;
+            c.options.torque_limit_nm = IDEAL_TORQUE_LIMIT_NM;
+        }
+        c.plant.encoder = self.uses_encoder().then_some(encoder);
+        c
+    }
+}
+
+impl std::fmt::Display for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Condition {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| format!("unknown condition `{s}`; expected one of paper, torque-limits, encoder, both"))
+    }
+}
 
 /// Everything the study needs; `apdl simulate --config FILE.toml` reads one of these.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -38,13 +113,14 @@ pub struct StudyConfig {
 }
 
 impl Default for StudyConfig {
+    /// The paper's study: ideal sensing and an ideal actuator (condition `paper`).
     fn default() -> Self {
         Self {
             control_rate_hz: 1000.0,
             duration_s: 10.0,
             tolerance_rad: 1e-3,
             plant: PlantConfig::paper(),
-            options: ControllerOptions::default(),
+            options: ControllerOptions { torque_limit_nm: IDEAL_TORQUE_LIMIT_NM, ..ControllerOptions::default() },
             controllers: ControllerKind::ALL.iter().map(|k| k.paper_gains()).collect(),
             initial_states: PAPER_INITIAL_STATES.to_vec(),
         }
@@ -76,6 +152,16 @@ impl StudyConfig {
             }
         }
         Ok(warnings)
+    }
+
+    /// The [`Condition`] this configuration amounts to.
+    pub fn condition(&self) -> Condition {
+        match (self.plant.torque_limit_nm.is_some(), self.plant.encoder.is_some()) {
+            (false, false) => Condition::Paper,
+            (true, false) => Condition::TorqueLimits,
+            (false, true) => Condition::Encoder,
+            (true, true) => Condition::Both,
+        }
     }
 
     pub fn period_s(&self) -> f64 {
@@ -117,6 +203,7 @@ impl StudyConfig {
 #[derive(Debug, Clone)]
 pub struct Run {
     pub controller: ControllerKind,
+    pub condition: Condition,
     /// 1-based index into the configured initial states, as the paper numbers them.
     pub initial: usize,
     pub initial_state: [f64; 4],
@@ -140,7 +227,7 @@ pub fn run_one(config: &StudyConfig, gains: &Gains, initial: usize, steps: u64) 
     let mut plant = Simulator::new(&config.plant, State4::from(x0));
     let mut samples = Vec::with_capacity(steps as usize);
     closed_loop::run(controller.as_mut(), &mut plant, &PaperReference, config.period_s(), steps, |s| samples.push(*s));
-    Ok(Run { controller: gains.kind(), initial, initial_state: x0, period_s: config.period_s(), samples })
+    Ok(Run { controller: gains.kind(), condition: config.condition(), initial, initial_state: x0, period_s: config.period_s(), samples })
 }
 
 /// Runs `jobs` (gain set, 1-based initial state) spread over the machine's cores.

@@ -10,6 +10,8 @@ use crate::{Run, StudyConfig};
 #[derive(Debug, Clone, Serialize)]
 pub struct RunSummary {
     pub controller: String,
+    /// `paper`, `torque-limits`, `encoder` or `both`.
+    pub condition: String,
     pub initial_state: [f64; 4],
     #[serde(flatten)]
     pub metrics: RunMetrics,
@@ -21,6 +23,8 @@ pub struct Summary {
     pub control_rate_hz: f64,
     pub duration_s: f64,
     pub tolerance_rad: f64,
+    /// The actuator limit of the limited runs, [azimuth, pitch] N m; null when no run has one.
+    pub torque_limit_nm: Option<[f64; 2]>,
     /// Bounds of the RNFTTSM gain set (Theorems 1 and 2).
     pub bounds: Option<SettlingBounds>,
     pub runs: Vec<RunSummary>,
@@ -37,11 +41,13 @@ impl Summary {
             control_rate_hz: config.control_rate_hz,
             duration_s: config.duration_s,
             tolerance_rad: config.tolerance_rad,
+            torque_limit_nm: config.plant.torque_limit_nm,
             bounds,
             runs: runs
                 .iter()
                 .map(|r| RunSummary {
                     controller: r.controller.to_string(),
+                    condition: r.condition.to_string(),
                     initial_state: r.initial_state,
                     metrics: RunMetrics::of(r, config.tolerance_rad),
                 })

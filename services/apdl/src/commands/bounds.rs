@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use apdl_core::bounds::SettlingBounds;
+use apdl_core::bounds::{SampledBands, SettlingBounds};
 use apdl_core::config::{FixedTimeGains, Gains};
 
 use super::{parse_pair, read_toml};
@@ -29,6 +29,12 @@ pub struct Args {
     p: Option<u32>,
     #[arg(long)]
     q: Option<u32>,
+    /// Control rate, Hz: sets the bands of the sampled-time-safe law.
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// The paper's literal law (no bands).
+    #[arg(long)]
+    literal: bool,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -49,12 +55,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     g.n = a.n.unwrap_or(g.n);
     g.p = a.p.unwrap_or(g.p);
     g.q = a.q.unwrap_or(g.q);
+    anyhow::ensure!(a.rate.is_finite() && a.rate > 0.0, "--rate must be finite and > 0");
+    g.literal |= a.literal;
     for w in g.validate("switching_gain")? {
         eprintln!("warning: {w}");
     }
     let b = SettlingBounds::of(&g);
+    let bands = (!g.literal).then(|| SampledBands::of(&g, 1.0 / a.rate));
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&b)?);
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "bounds": b, "sampled_bands": bands }))?);
         return Ok(());
     }
     println!("Fixed-time bounds (Theorems 1 and 2), seconds");
@@ -62,6 +71,16 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     println!("  {:<8} {:>10} {:>10} {:>10}", "axis", "T_r", "T_s", "T_c");
     for (i, name) in ["azimuth", "pitch"].iter().enumerate() {
         println!("  {:<8} {:>10.4} {:>10.4} {:>10.4}", name, b.reaching_s[i], b.sliding_s[i], b.total_s[i]);
+    }
+    match bands {
+        None => println!("  law: the paper's, as printed (--literal)"),
+        Some(s) => {
+            println!("  law: sampled-time-safe, c = {} at {} Hz (README, Control). The bounds above hold", g.gain_cap, a.rate);
+            println!("  outside two thin bands; inside them convergence is exponential, time constant T/c = {:.2} ms:", 1e3 * s.time_constant_s);
+            for (i, name) in ["azimuth", "pitch"].iter().enumerate() {
+                println!("    {name:<8} |e1| < {:.3e} rad (smoothed root), |sigma| < {:.3e} rad/s (capped reaching)", s.root_band_rad[i], s.reaching_band[i]);
+            }
+        }
     }
     Ok(())
 }

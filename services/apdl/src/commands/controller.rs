@@ -46,7 +46,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         unit: a.common.unit.clone(),
         rate_hz: a.common.rate,
         gains,
-        options: ControllerOptions::default(),
+        options: ControllerOptions { torque_limit_nm: a.common.torque_limit, ..ControllerOptions::default() },
         model: RigidBodyModel::paper(),
         reference: match a.common.scenario {
             LoopScenario::Paper => ReferenceSource::Paper,

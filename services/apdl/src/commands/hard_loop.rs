@@ -57,6 +57,17 @@ pub struct LoopArgs {
     /// Write the loop statistics here as JSON at exit.
     #[arg(long)]
     pub summary: Option<PathBuf>,
+    /// Actuator torque limit per axis, N m: the plant applies no more, the controller
+    /// commands no more. Default: the scanner's (README, Control).
+    #[arg(long, value_parser = parse_pair, default_value = "250,120", allow_hyphen_values = true)]
+    pub torque_limit: [f64; 2],
+    /// The plant publishes encoder angles only (no velocity, no acceleration); the
+    /// controller differentiates them.
+    #[arg(long)]
+    pub encoder: bool,
+    /// Encoder counts per revolution, with `--encoder`.
+    #[arg(long, default_value_t = 1 << 20)]
+    pub encoder_counts: u64,
 }
 
 fn parse_unit(s: &str) -> Result<Unit, String> {
@@ -73,6 +84,8 @@ impl LoopArgs {
         );
         anyhow::ensure!(self.safe_torque.iter().all(|v| v.is_finite()), "--safe-torque must be finite");
         anyhow::ensure!(self.timeout_periods >= 1, "--timeout-periods must be at least 1");
+        anyhow::ensure!(self.torque_limit.iter().all(|v| v.is_finite() && *v > 0.0), "--torque-limit must be finite and > 0");
+        anyhow::ensure!((16..=1 << 32).contains(&self.encoder_counts), "--encoder-counts must be in 16..=2^32");
         Ok(())
     }
 
@@ -105,7 +118,14 @@ impl LoopArgs {
             format!("{},{}", self.safe_torque[0], self.safe_torque[1]),
             "--timeout-periods".into(),
             self.timeout_periods.to_string(),
+            "--torque-limit".into(),
+            format!("{},{}", self.torque_limit[0], self.torque_limit[1]),
+            "--encoder-counts".into(),
+            self.encoder_counts.to_string(),
         ];
+        if self.encoder {
+            a.push("--encoder".into());
+        }
         if let Some(d) = self.duration {
             a.push("--for".into());
             a.push(format!("{}ns", d.as_nanos()));

@@ -6,6 +6,7 @@ pub mod plant;
 pub mod recording;
 pub mod remote;
 pub mod simulate;
+pub mod tune_search;
 pub mod up;
 
 use std::path::Path;

@@ -15,7 +15,8 @@ use super::read_toml;
 pub struct Args {
     #[command(flatten)]
     pub common: LoopArgs,
-    /// The simulated plant (model error, disturbance, actuator limit) in TOML; default Section 5.
+    /// The simulated plant (model error, disturbance, actuator limit, encoder) in TOML, instead
+    /// of Section 5's with `--torque-limit` and `--encoder`.
     #[arg(long)]
     pub plant_config: Option<PathBuf>,
 }
@@ -24,7 +25,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     a.common.validate()?;
     let plant: PlantConfig = match &a.plant_config {
         Some(p) => read_toml(p)?,
-        None => PlantConfig::paper(),
+        None => PlantConfig {
+            torque_limit_nm: Some(a.common.torque_limit),
+            encoder: a.common.encoder.then(|| apdl_core::plant::EncoderConfig {
+                counts_per_rev: a.common.encoder_counts,
+                ..Default::default()
+            }),
+            ..PlantConfig::paper()
+        },
     };
     plant.validate().context("invalid plant configuration")?;
     let shutdown = Shutdown::on_signals()?;

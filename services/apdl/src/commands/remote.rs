@@ -118,6 +118,9 @@ pub struct TuneArgs {
 
 #[derive(Debug, clap::Subcommand)]
 pub enum Tune {
+    /// Search gains offline: Nelder-Mead on the study, the same objective for every
+    /// controller (minimum steady error, settling within 1.5 s, torque steps within 20 N m).
+    Search(super::tune_search::Args),
     /// Print the active gain set (TOML).
     Get {
         #[command(flatten)]
@@ -150,6 +153,7 @@ pub enum Tune {
 
 pub fn tune(a: TuneArgs) -> anyhow::Result<()> {
     match a.what {
+        Tune::Search(s) => super::tune_search::run(s),
         Tune::Get { remote } => {
             let g = remote.client()?.gains()?;
             let gains = convert::gains_from_proto(&g).map_err(|e| anyhow::anyhow!(e))?;

@@ -8,7 +8,8 @@ use anyhow::Context;
 use apdl_core::config::ControllerKind;
 use apdl_core::record;
 use apdl_study::metrics::RunMetrics;
-use apdl_study::{Run, StudyConfig, Summary, figures, run_study, sliding_phase};
+use apdl_study::tune::TunedSets;
+use apdl_study::{Condition, Run, StudyConfig, Summary, figures, run_study, sliding_phase};
 
 use super::read_toml;
 
@@ -18,6 +19,9 @@ pub enum Scenario {
     Paper,
     /// Figure 8 only: the sliding phase from e1(0) = [3, -1].
     SlidingPhase,
+    /// Every controller under every condition (paper, torque-limits, encoder, both), each
+    /// with the gains of the same search (deploy/tuned.toml, or `--tuned FILE`).
+    Compare,
 }
 
 #[derive(Debug, clap::Args)]
@@ -51,6 +55,17 @@ pub struct Args {
     /// Print the configuration in effect (TOML) and exit.
     #[arg(long)]
     print_config: bool,
+    /// With `--scenario paper`: run under this condition (torque-limits, encoder, both)
+    /// with the scanner's limits and encoder, instead of the paper's ideal plant.
+    #[arg(long)]
+    condition: Option<Condition>,
+    /// The paper's RNFTTSM/NFTTSM law exactly as printed, without the sampled-time-safe
+    /// changes (README, Control).
+    #[arg(long)]
+    literal: bool,
+    /// With `--scenario compare`: tuned gains from this file (`apdl tune search --out`).
+    #[arg(long)]
+    tuned: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -63,6 +78,20 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if let Some(d) = a.duration {
         config.duration_s = d.as_secs_f64();
+    }
+    if let Some(c) = a.condition {
+        config = c.scanner(&config);
+    }
+    if a.literal {
+        use apdl_core::config::{FixedTimeGains, Gains};
+        for g in &mut config.controllers {
+            match g {
+                // The paper's reproduction: its law with our h and the δ̄ that suits it.
+                Gains::Rnfttsm(f) => *f = FixedTimeGains::literal_rnfttsm(),
+                Gains::Nfttsm(f) => f.literal = true,
+                _ => {}
+            }
+        }
     }
     if a.print_config {
         print!("{}", toml::to_string_pretty(&config)?);
@@ -84,6 +113,34 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             let mut summary = Summary::new("sliding-phase", &config, &[], cases);
             summary.wall_time_s = started.elapsed().as_secs_f64();
             write_json(&out.join("summary.json"), &summary)?;
+        }
+        Scenario::Compare => {
+            let tuned = match &a.tuned {
+                Some(p) => read_toml::<TunedSets>(p)?,
+                None => TunedSets::shipped(),
+            };
+            let total = ControllerKind::ALL.len() * Condition::ALL.len() * config.initial_states.len();
+            let bar = indicatif::ProgressBar::new(total as u64).with_style(
+                indicatif::ProgressStyle::with_template("{spinner} comparing [{bar:30}] {pos}/{len} runs {elapsed}")
+                    .expect("static template"),
+            );
+            let runs = apdl_study::compare::run_compare(&config, &tuned, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            let out = a.out.unwrap_or_else(|| PathBuf::from("out/compare"));
+            let run_dir = out.join("runs");
+            std::fs::create_dir_all(&run_dir).with_context(|| format!("creating {}", run_dir.display()))?;
+            for r in &runs {
+                write_csv(&run_dir.join(format!("{}-{}-ic{}.csv", r.controller, r.condition, r.initial)), r)?;
+            }
+            if !a.no_figures {
+                figures::compare_figure(&out, &runs)?;
+            }
+            let mut summary = Summary::new("compare", &config, &runs, Vec::new());
+            summary.torque_limit_nm = Some(apdl_core::config::SCANNER_TORQUE_LIMIT_NM);
+            summary.wall_time_s = started.elapsed().as_secs_f64();
+            write_json(&out.join("summary.json"), &summary)?;
+            print_compare(&config, &runs);
+            eprintln!("wrote {}; {} runs in {:.1} s", out.display(), runs.len(), started.elapsed().as_secs_f64());
         }
         Scenario::Paper => {
             let recording = a.record.is_some();
@@ -132,6 +189,7 @@ fn write_study(
         figures::sliding_phase_figure(out, &cases)?;
     }
     let mut summary = Summary::new("paper", config, runs, cases);
+    summary.torque_limit_nm = config.plant.torque_limit_nm;
     summary.wall_time_s = simulated_s;
     write_json(&out.join("summary.json"), &summary)
 }
@@ -177,6 +235,43 @@ fn print_table(config: &StudyConfig, runs: &[Run]) {
             m.max_abs_torque_nm[0],
             m.max_abs_torque_nm[1],
         );
+    }
+}
+
+/// Worst case over the initial states of each controller x condition.
+fn print_compare(config: &StudyConfig, runs: &[Run]) {
+    println!(
+        "{:<8} {:<14} | {:>6} {:>9} {:>9} {:>9} {:>9}",
+        "ctrl", "condition", "settled", "worst_ts", "rms_max", "step_max", "|u|_max"
+    );
+    println!("{:<23} | {:>6} {:>9} {:>9} {:>9} {:>9}", "", "<=1.5s", "(s)", "(rad)", "(N m)", "(N m)");
+    for kind in ControllerKind::ALL {
+        for condition in Condition::ALL {
+            let ms: Vec<RunMetrics> =
+                runs.iter().filter(|r| r.controller == kind && r.condition == condition).map(|r| RunMetrics::of(r, config.tolerance_rad)).collect();
+            let mut settled = 0;
+            let (mut ts, mut rms, mut step, mut u) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+            for m in &ms {
+                let times: Vec<f64> = m.settling_time_s.iter().map(|t| t.unwrap_or(f64::INFINITY)).collect();
+                let worst = times.iter().copied().fold(0.0, f64::max);
+                settled += usize::from(worst <= 1.5);
+                ts = ts.max(worst);
+                rms = rms.max(m.rms_error_rad_after_4s[0].max(m.rms_error_rad_after_4s[1]));
+                step = step.max(m.max_torque_step_nm_after_4s[0].max(m.max_torque_step_nm_after_4s[1]));
+                u = u.max(m.max_abs_torque_nm[0].max(m.max_abs_torque_nm[1]));
+            }
+            println!(
+                "{:<8} {:<14} | {:>4}/{} {:>9} {:>9.2e} {:>9.1} {:>9.1}",
+                kind.name(),
+                condition.name(),
+                settled,
+                ms.len(),
+                if ts.is_finite() { format!("{ts:.3}") } else { "never".into() },
+                rms,
+                step,
+                u
+            );
+        }
     }
 }
 

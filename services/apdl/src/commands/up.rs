@@ -234,6 +234,7 @@ pub fn sample_of(t: &Telemetry) -> LoopSample {
     LoopSample {
         step: t.seq,
         measurement: Measurement { t_s: t.t_s, theta_rad: t.theta_rad.into(), theta_dot_rad_s: t.theta_dot_rad_s.into(), ..Measurement::default() },
+        theta_true_rad: t.theta_rad.into(),
         reference: Reference {
             theta_rad: t.theta_ref_rad.into(),
             theta_dot_rad_s: t.theta_dot_ref_rad_s.into(),
@@ -249,6 +250,7 @@ pub fn sample_of(t: &Telemetry) -> LoopSample {
             e1_rad: t.e1_rad.into(),
             e2_rad_s: t.e2_rad_s.into(),
             flags: 0,
+            limited: [false; 2],
         },
     }
 }

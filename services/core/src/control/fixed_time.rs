@@ -1,7 +1,7 @@
 //! RNFTTSM (4.41 to 4.44) and NFTTSM (4.19, 4.20, 4.23): one type, with or without TDDO.
 
 use super::{Controller, ControlOutput, GainSwapError, StepInput, Tracking, accept_gains, finish, rejected_output, tracking};
-use super::surface::{gamma_saturated, reaching, regular_term, sigma};
+use super::surface::{gamma_saturated, gamma_smoothed, reaching, reaching_capped, regular_term, root_band_rad, sigma, sigma_smoothed};
 use super::tddo::Tddo;
 use crate::config::{ControllerKind, ControllerOptions, FixedTimeGains, Gains};
 use crate::plant::RigidBodyModel;
@@ -11,6 +11,12 @@ use crate::Axes;
 ///
 /// Symbols: β = `gains.beta`, k1, k2, m, n, p, q, h as named, δ̄ (RNFTTSM) or Ξ (NFTTSM)
 /// = `gains.switching_gain`, f and g of (2.16) from the nominal `model`.
+///
+/// With `gains.literal` the law is the paper's. Otherwise (the default) it is the
+/// sampled-time-safe law: the surface's root is smoothed below |e1| = ε
+/// ([`super::surface::smoothed_root`]) and the reaching law's gain is capped at c/T
+/// ([`reaching_capped`]); outside two thin bands around e1 = 0 and σ = 0 it is the
+/// paper's law unchanged.
 #[derive(Debug, Clone)]
 pub struct FixedTimeSlidingMode {
     gains: FixedTimeGains,
@@ -65,15 +71,27 @@ impl Controller for FixedTimeSlidingMode {
         let mut s = Axes::zeros();
         let mut nominal = Axes::zeros();
         let mut robust = Axes::zeros();
+        let cap = g.gain_cap / input.period_s; // c/T, 1/s
         for i in 0..2 {
-            s[i] = sigma(e1[i], e2[i], g.beta[i]); // (4.1)
+            let gamma;
+            if g.literal {
+                s[i] = sigma(e1[i], e2[i], g.beta[i]); // (4.1)
+                gamma = gamma_saturated(e1[i], e2[i], g.beta[i], g.h[i]); // (4.21)
+            } else {
+                let eps = root_band_rad(g.beta[i], input.period_s, g.gain_cap);
+                s[i] = sigma_smoothed(e1[i], e2[i], g.beta[i], eps); // (4.1), smoothed root
+                gamma = gamma_smoothed(e1[i], e2[i], g.beta[i], g.h[i], eps);
+            }
+            let reach = if g.literal {
+                reaching(s[i], g.k1[i], g.k2[i], p_over_q, m_over_n, g.switching_gain[i]) // (4.22)
+            } else {
+                reaching_capped(s[i], g.k1[i], g.k2[i], p_over_q, m_over_n, g.switching_gain[i], cap)
+            };
             // Bracket of u_eq (4.20, 4.42). Erratum: -θ̈_d added; ė2 = ẋ2 - θ̈_d, and the
             // paper's u_eq omits it (PAPER-NOTES). A tracking controller needs it.
-            nominal[i] = f[i] + regular_term(e1[i], e2[i], g.beta[i])
-                + gamma_saturated(e1[i], e2[i], g.beta[i], g.h[i])
-                - r.theta_ddot_rad_s2[i];
+            nominal[i] = f[i] + regular_term(e1[i], e2[i], g.beta[i]) + gamma - r.theta_ddot_rad_s2[i];
             // Bracket of u_re (4.23 with Ξ, 4.44 with δ̄).
-            robust[i] = reaching(s[i], g.k1[i], g.k2[i], p_over_q, m_over_n, g.switching_gain[i]);
+            robust[i] = reach;
         }
         let d_hat = match self.tddo.as_mut() {
             Some(t) => t.estimate(&self.model, self.options.acceleration_source, m, input.period_s), // (4.37)

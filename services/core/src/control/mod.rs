@@ -8,7 +8,8 @@ pub mod surface;
 pub mod tddo;
 
 use crate::config::{ControllerKind, ControllerOptions, Gains};
-use crate::plant::{Measurement, RigidBodyModel};
+use crate::estimate::RateEstimator;
+use crate::plant::{Measurement, Rates, RigidBodyModel};
 use crate::reference::Reference;
 use crate::{Axes, math};
 
@@ -54,6 +55,8 @@ pub struct ControlOutput {
     pub e2_rad_s: Axes,
     /// [`flags`] bits.
     pub flags: u32,
+    /// Per axis: the command sits on the torque limit.
+    pub limited: [bool; 2],
 }
 
 /// A gain set was refused by a running controller.
@@ -78,7 +81,8 @@ pub trait Controller: Send + std::fmt::Debug {
     fn reset(&mut self);
 }
 
-/// Build the controller for `gains` after validating them and `options`.
+/// Build the controller for `gains` after validating them and `options`. It estimates
+/// θ̇ and θ̈ itself from any measurement that carries angles only.
 pub fn build(
     gains: &Gains,
     options: &ControllerOptions,
@@ -86,12 +90,60 @@ pub fn build(
 ) -> Result<Box<dyn Controller>, crate::config::ConfigError> {
     gains.validate()?;
     options.validate()?;
-    Ok(match gains {
+    let law: Box<dyn Controller> = match gains {
         Gains::Rnfttsm(g) => Box::new(FixedTimeSlidingMode::rnfttsm(*g, *options, *model)),
         Gains::Nfttsm(g) => Box::new(FixedTimeSlidingMode::nfttsm(*g, *options, *model)),
         Gains::Sofntsm(g) => Box::new(AdaptiveSofntsm::new(*g, *options, *model)),
         Gains::Pd(g) => Box::new(ComputedTorquePd::new(*g, *options, *model)),
-    })
+    };
+    Ok(Box::new(Estimating { law, rates: RateEstimator::new(&options.differentiator), model: *model }))
+}
+
+/// A control law behind a rate estimator: measurements without rates (encoders) get θ̇
+/// and θ̈ from the differentiator before the law sees them.
+#[derive(Debug)]
+pub struct Estimating {
+    law: Box<dyn Controller>,
+    rates: RateEstimator,
+    model: RigidBodyModel,
+}
+
+impl Controller for Estimating {
+    fn kind(&self) -> ControllerKind {
+        self.law.kind()
+    }
+
+    fn gains(&self) -> Gains {
+        self.law.gains()
+    }
+
+    fn set_gains(&mut self, gains: &Gains) -> Result<(), GainSwapError> {
+        self.law.set_gains(gains)
+    }
+
+    fn step(&mut self, input: &StepInput) -> ControlOutput {
+        if input.measurement.rates == Rates::Measured {
+            return self.law.step(input);
+        }
+        let theta = input.measurement.theta_rad;
+        if !(math::all_finite(theta.as_slice()) && input.period_s.is_finite() && input.period_s > 0.0) {
+            self.rates.reset();
+            return self.law.step(input);
+        }
+        let m = &input.measurement;
+        let (rate, accel) = self.rates.estimate(&self.model, &theta, &m.applied_torque_nm, input.period_s);
+        let mut estimated = *input;
+        estimated.measurement.theta_dot_rad_s = rate;
+        estimated.measurement.theta_ddot_rad_s2 = accel;
+        let out = self.law.step(&estimated);
+        self.rates.propagate(&self.model, &theta, &rate, &out.torque_nm, input.period_s);
+        out
+    }
+
+    fn reset(&mut self) {
+        self.law.reset();
+        self.rates.reset();
+    }
 }
 
 /// Shared checks for `set_gains`.
@@ -141,21 +193,37 @@ pub(crate) fn rejected_output() -> ControlOutput {
     ControlOutput { flags: flags::NONFINITE_INPUT, ..ControlOutput::default() }
 }
 
-/// Sum the parts and clip to the limit. A part that overflowed (huge errors) still gives a
-/// finite torque: the limit in the direction the sum points, or zero if it has none.
+/// Sum the parts within the torque limit. The reaching term gives way first: where
+/// u_eq + u_TDDO + u_re would pass the limit, u_re is scaled down so the command sits on
+/// it, and is reported scaled, so the parts still add up to the torque. Only where u_eq +
+/// u_TDDO alone pass the limit is the sum clipped. A part that overflowed (huge errors)
+/// still gives a finite torque: the limit in the direction the sum points, or zero.
 pub(crate) fn finish(mut out: ControlOutput, limit_nm: &[f64; 2]) -> ControlOutput {
     let raw = out.u_eq_nm + out.u_tddo_nm + out.u_re_nm;
     for i in 0..2 {
         let l = limit_nm[i];
         let v = raw[i];
+        if v.abs() <= l {
+            out.torque_nm[i] = v;
+            continue;
+        }
+        out.flags |= flags::TORQUE_LIMITED;
+        out.limited[i] = true;
+        let base = out.u_eq_nm[i] + out.u_tddo_nm[i];
         out.torque_nm[i] = if v.is_nan() {
             -l * math::sgn(out.sigma[i]) // sgn(NaN) = 0
         } else {
             v.clamp(-l, l)
         };
-        if !(v.abs() <= l) {
-            out.flags |= flags::TORQUE_LIMITED;
+        if base.is_finite() && base.abs() <= l && out.u_re_nm[i].is_finite() {
+            out.u_re_nm[i] = out.torque_nm[i] - base;
         }
     }
     out
+}
+
+/// Whether axis `i` of `out` sits on its torque limit in the direction `push` (an
+/// integrator's push, in acceleration; M0 is diagonally dominant, so signs carry over).
+pub(crate) fn saturated_towards(out: &ControlOutput, i: usize, push: f64) -> bool {
+    out.limited[i] && out.torque_nm[i] * push > 0.0
 }

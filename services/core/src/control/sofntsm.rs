@@ -15,7 +15,7 @@
 //! u = M0 (θ̈_d + v_eq + v_st) + C0 θ̇ + G0. -z is reported as the disturbance estimate:
 //! the integral of the super-twisting term converges to -d.
 
-use super::{Controller, ControlOutput, GainSwapError, StepInput, Tracking, accept_gains, finish, rejected_output, tracking};
+use super::{Controller, ControlOutput, GainSwapError, StepInput, Tracking, accept_gains, finish, rejected_output, saturated_towards, tracking};
 use crate::config::{ControllerKind, ControllerOptions, Gains, SofntsmGains};
 use crate::math::{sgn, sig};
 use crate::plant::RigidBodyModel;
@@ -74,22 +74,33 @@ impl Controller for AdaptiveSofntsm {
             v_eq[i] = -sig(e2[i], 2.0 - g.gamma2) * (1.0 + g.alpha[i] * g.gamma1 * e1[i].abs().powf(g.gamma1 - 1.0))
                 / (g.lambda[i] * g.gamma2);
             v_st[i] = -g.k_proportional[i] * sig(s[i], 0.5) + self.z[i];
-            // Memory for the next step (forward Euler over one period).
+        }
+        let out = finish(
+            ControlOutput {
+                u_eq_nm: ss.mass * (r.theta_ddot_rad_s2 + v_eq - ss.drift),
+                u_re_nm: ss.mass * v_st,
+                sigma: s,
+                d_hat_rad_s2: -self.z,
+                e1_rad: e1,
+                e2_rad_s: e2,
+                ..ControlOutput::default()
+            },
+            &self.options.torque_limit_nm,
+        );
+        // Memory for the next step (forward Euler over one period). Anti-windup: while the
+        // axis sits on its torque limit in the direction the integrator pushes, neither z
+        // nor the adapted gain moves (conditional integration), so nothing runs away.
+        for i in 0..2 {
+            let push = -sgn(s[i]);
+            if saturated_towards(&out, i, push) {
+                continue;
+            }
             if s[i].abs() > g.dead_zone_rad[i] {
                 self.k_integral[i] = (self.k_integral[i] + g.adaptation_rate[i] * s[i].abs() * dt).min(g.k_integral_max[i]);
             }
-            self.z[i] -= self.k_integral[i] * sgn(s[i]) * dt;
+            self.z[i] += push * self.k_integral[i] * dt;
         }
-        let out = ControlOutput {
-            u_eq_nm: ss.mass * (r.theta_ddot_rad_s2 + v_eq - ss.drift),
-            u_re_nm: ss.mass * v_st,
-            sigma: s,
-            d_hat_rad_s2: -self.z,
-            e1_rad: e1,
-            e2_rad_s: e2,
-            ..ControlOutput::default()
-        };
-        finish(out, &self.options.torque_limit_nm)
+        out
     }
 
     fn reset(&mut self) {

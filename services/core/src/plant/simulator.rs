@@ -20,6 +20,34 @@ pub struct PlantConfig {
     pub integration_step_s: f64,
     /// Actuator limit per axis, N m; `None` for an ideal actuator (the paper's study).
     pub torque_limit_nm: Option<[f64; 2]>,
+    /// Angle encoders: `None` measures θ, θ̇ and θ̈ exactly (Assumption 3, the paper);
+    /// `Some` publishes quantised angles only.
+    pub encoder: Option<EncoderConfig>,
+}
+
+/// An absolute angle encoder on each joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EncoderConfig {
+    /// Counts per revolution; 2^20 by default (a 20-bit absolute encoder).
+    pub counts_per_rev: u64,
+    /// Gaussian noise added before quantisation, RMS in counts (0: none).
+    pub noise_counts_rms: f64,
+    /// Seed of the noise, so a run is reproducible bit for bit.
+    pub seed: u64,
+}
+
+impl Default for EncoderConfig {
+    fn default() -> Self {
+        Self { counts_per_rev: 1 << 20, noise_counts_rms: 0.0, seed: 1 }
+    }
+}
+
+impl EncoderConfig {
+    /// One count, rad.
+    pub fn resolution_rad(&self) -> f64 {
+        std::f64::consts::TAU / self.counts_per_rev as f64
+    }
 }
 
 impl Default for PlantConfig {
@@ -37,6 +65,7 @@ impl PlantConfig {
             disturbance: Disturbance::paper(),
             integration_step_s: 1e-4,
             torque_limit_nm: None,
+            encoder: None,
         }
     }
 
@@ -52,6 +81,14 @@ impl PlantConfig {
         if let Some(l) = self.torque_limit_nm {
             ensure(l.iter().all(|v| v.is_finite() && *v > 0.0), "plant.torque_limit_nm", "must be finite and > 0")?;
         }
+        if let Some(e) = self.encoder {
+            ensure((16..=1 << 32).contains(&e.counts_per_rev), "plant.encoder.counts_per_rev", "must be in 16..=2^32")?;
+            ensure(
+                e.noise_counts_rms.is_finite() && e.noise_counts_rms >= 0.0,
+                "plant.encoder.noise_counts_rms",
+                "must be finite and >= 0",
+            )?;
+        }
         let terms = self.disturbance.azimuth.iter().chain(&self.disturbance.pitch);
         for s in terms {
             ensure(
@@ -62,6 +99,16 @@ impl PlantConfig {
         }
         Ok(())
     }
+}
+
+/// Which rates a [`Measurement`] carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Rates {
+    /// θ̇ and θ̈ are measured (Assumption 3).
+    #[default]
+    Measured,
+    /// Angles only (encoders): θ̇ and θ̈ are zero and must be estimated.
+    Absent,
 }
 
 /// What a sensor reads at one sample instant.
@@ -75,6 +122,7 @@ pub struct Measurement {
     pub theta_ddot_rad_s2: Axes,
     /// The torque that was actually applied over the last period (after the actuator limit).
     pub applied_torque_nm: Axes,
+    pub rates: Rates,
 }
 
 /// Fixed-step simulation of the true plant. Deterministic: the same inputs give the same
@@ -88,6 +136,28 @@ pub struct Simulator {
     x: State4,
     t_s: f64,
     applied_nm: Axes,
+    encoder: Option<Encoder>,
+}
+
+/// Quantisation and noise of [`EncoderConfig`].
+#[derive(Debug, Clone)]
+struct Encoder {
+    resolution_rad: f64,
+    noise_counts_rms: f64,
+    rng: rand_pcg::Pcg64Mcg,
+}
+
+impl Encoder {
+    fn read(&mut self, theta: f64) -> f64 {
+        use rand_distr::Distribution;
+        let mut counts = theta / self.resolution_rad;
+        if self.noise_counts_rms > 0.0 {
+            counts += self.noise_counts_rms * Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut self.rng);
+        }
+        // The encoder reports whole counts; the drive reads a count as the centre of its
+        // interval, so quantisation adds no bias.
+        (counts.floor() + 0.5) * self.resolution_rad
+    }
 }
 
 impl Simulator {
@@ -100,6 +170,11 @@ impl Simulator {
             x: initial,
             t_s: 0.0,
             applied_nm: Axes::zeros(),
+            encoder: config.encoder.map(|e| Encoder {
+                resolution_rad: e.resolution_rad(),
+                noise_counts_rms: e.noise_counts_rms,
+                rng: rand::SeedableRng::seed_from_u64(e.seed),
+            }),
         }
     }
 
@@ -111,9 +186,19 @@ impl Simulator {
         self.t_s
     }
 
-    /// The sensors at the current instant.
-    pub fn measure(&self) -> Measurement {
+    /// The sensors at the current instant: exact θ, θ̇, θ̈, or encoder angles only. Takes
+    /// `&mut self` because encoder noise draws from the simulator's own generator.
+    pub fn measure(&mut self) -> Measurement {
         let (theta, theta_dot) = split(&self.x);
+        if let Some(enc) = self.encoder.as_mut() {
+            return Measurement {
+                t_s: self.t_s,
+                theta_rad: Axes::new(enc.read(theta[0]), enc.read(theta[1])),
+                applied_torque_nm: self.applied_nm,
+                rates: Rates::Absent,
+                ..Measurement::default()
+            };
+        }
         let tau = self.applied_nm + self.disturbance.at(self.t_s);
         Measurement {
             t_s: self.t_s,
@@ -121,6 +206,7 @@ impl Simulator {
             theta_dot_rad_s: theta_dot,
             theta_ddot_rad_s2: self.truth.acceleration(&theta, &theta_dot, &tau),
             applied_torque_nm: self.applied_nm,
+            rates: Rates::Measured,
         }
     }
 

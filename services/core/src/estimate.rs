@@ -1,0 +1,183 @@
+//! Rates from encoder angles: θ̇ and θ̈ for the surface (4.1) and the TDDO (4.37) when the
+//! drive measures angle only (Assumption 3 does not hold on a real scanner).
+
+use serde::{Deserialize, Serialize};
+
+use crate::Axes;
+use crate::plant::RigidBodyModel;
+use crate::math::{sgn, sig};
+
+/// How the controller differentiates encoder angles.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum DifferentiatorConfig {
+    /// Levant's second-order robust exact differentiator ([`Levant`]).
+    Levant {
+        /// L, rad/s³: a bound on |ḋ|, the rate of the acceleration the model does not
+        /// explain (with `model_input`), or on the jerk of θ (without).
+        lipschitz_rad_s3: f64,
+        /// Feed the nominal model's acceleration f + g u into the differentiator
+        /// (Davila, Fridman and Levant, IEEE TAC 50, 2005), so that L bounds only the
+        /// unmodelled part. Default true; false is the plain differentiator.
+        #[serde(default = "yes")]
+        model_input: bool,
+    },
+    /// θ̇ = Δθ/T, θ̈ = Δθ̇/T: the baseline every drive offers.
+    BackwardDifference,
+}
+
+fn yes() -> bool {
+    true
+}
+
+impl Default for DifferentiatorConfig {
+    fn default() -> Self {
+        Self::Levant { lipschitz_rad_s3: DEFAULT_LIPSCHITZ_RAD_S3, model_input: true }
+    }
+}
+
+/// Default L of the model-assisted differentiator, rad/s³ (README, Control): the unmodelled acceleration of the study changes slowly.
+pub const DEFAULT_LIPSCHITZ_RAD_S3: f64 = 10.0;
+
+impl DifferentiatorConfig {
+    pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
+        match self {
+            Self::Levant { lipschitz_rad_s3: l, .. } => crate::config::ensure(
+                l.is_finite() && *l > 0.0,
+                "differentiator.lipschitz_rad_s3",
+                "must be finite and > 0",
+            ),
+            Self::BackwardDifference => Ok(()),
+        }
+    }
+}
+
+/// Second-order robust exact differentiator (Levant, Int. J. Control 76, 2003, eq. 6 with
+/// λ0, λ1, λ2 = 1.1, 1.5, 2), per axis, with an optional known acceleration a:
+///
+///   v0 = -2 L^⅓ |z0 - θ|^⅔ sgn(z0 - θ) + z1
+///   v1 = -1.5 L^½ |z1 - v0|^½ sgn(z1 - v0) + z2 + a
+///   v2 = -1.1 L sgn(z1 - v0)
+///
+/// z0 ≈ θ, z1 ≈ θ̇, z2 + a ≈ θ̈. With a = 0 it is the plain differentiator and L bounds
+/// the third derivative of θ. With a = f + g u of the nominal model (2.16) it is the
+/// sliding-mode observer of Davila, Fridman and Levant (IEEE TAC 50, 2005): z2 estimates
+/// the disturbance d and L bounds only |ḋ|, far below the jerk when the torque steps. That
+/// matters under sampling: the discrete differentiator's errors grow as L T^(3-i) (Livne
+/// and Levant, Automatica 50, 2014), so a plain one fast enough for this loop chatters
+/// (README, Control).
+///
+/// Discretised with the Taylor term of Livne and Levant (2014): z0 += T v0 + T²/2 (z2 +
+/// a), z1 += T v1, z2 += T v2. [`Levant::estimate`] reads the prediction for the sampling
+/// instant and computes its correction from the angle; [`Levant::propagate`] advances it
+/// one period under the torque the controller has just commanded.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Levant {
+    z: [[f64; 3]; 2],
+    /// Corrections of the last estimate, per axis: v0, v1 less (z2 + a), v2.
+    v: [[f64; 3]; 2],
+    started: bool,
+}
+
+impl Levant {
+    /// The angles sampled now; returns (θ̇, d̂) at this instant, d̂ the unexplained
+    /// acceleration (the whole θ̈ without a model input).
+    pub fn estimate(&mut self, theta: &Axes, lipschitz: f64) -> (Axes, Axes) {
+        if !self.started {
+            self.z = [[theta[0], 0.0, 0.0], [theta[1], 0.0, 0.0]];
+            self.started = true;
+        }
+        let (l13, l12) = (lipschitz.cbrt(), lipschitz.sqrt());
+        for i in 0..2 {
+            let z = &self.z[i];
+            let v0 = -2.0 * l13 * sig(z[0] - theta[i], 2.0 / 3.0) + z[1];
+            let w = -1.5 * l12 * sig(z[1] - v0, 0.5);
+            let v2 = -1.1 * lipschitz * sgn(z[1] - v0);
+            self.v[i] = [v0, w, v2];
+        }
+        (Axes::new(self.z[0][1], self.z[1][1]), Axes::new(self.z[0][2], self.z[1][2]))
+    }
+
+    /// Advance one period under the known acceleration `known` (zero without a model).
+    pub fn propagate(&mut self, known: &Axes, period_s: f64) {
+        let t = period_s;
+        for i in 0..2 {
+            let [v0, w, v2] = self.v[i];
+            let z = &mut self.z[i];
+            let accel = z[2] + known[i];
+            z[0] += t * v0 + 0.5 * t * t * accel;
+            z[1] += t * (w + accel);
+            z[2] += t * v2;
+        }
+    }
+}
+
+/// Backward differences of the sampled angles.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BackwardDifference {
+    previous: Option<(Axes, Axes)>,
+}
+
+impl BackwardDifference {
+    pub fn update(&mut self, theta: &Axes, period_s: f64) -> (Axes, Axes) {
+        let (rate, accel) = match self.previous {
+            Some((th, rate)) => {
+                let r = (theta - th) / period_s;
+                (r, (r - rate) / period_s)
+            }
+            None => (Axes::zeros(), Axes::zeros()),
+        };
+        self.previous = Some((*theta, rate));
+        (rate, accel)
+    }
+}
+
+/// The controller's rate estimator, built from a [`DifferentiatorConfig`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RateEstimator {
+    Levant { state: Levant, lipschitz: f64, model_input: bool },
+    BackwardDifference(BackwardDifference),
+}
+
+impl RateEstimator {
+    pub fn new(config: &DifferentiatorConfig) -> Self {
+        match *config {
+            DifferentiatorConfig::Levant { lipschitz_rad_s3, model_input } => {
+                Self::Levant { state: Levant::default(), lipschitz: lipschitz_rad_s3, model_input }
+            }
+            DifferentiatorConfig::BackwardDifference => Self::BackwardDifference(BackwardDifference::default()),
+        }
+    }
+
+    /// (θ̇, θ̈) at the instant `theta` was sampled, the last period's `applied_nm` known.
+    pub fn estimate(&mut self, model: &RigidBodyModel, theta: &Axes, applied_nm: &Axes, period_s: f64) -> (Axes, Axes) {
+        match self {
+            Self::Levant { state, lipschitz, model_input } => {
+                let (rate, unexplained) = state.estimate(theta, *lipschitz);
+                let known = if *model_input { model_acceleration(model, theta, &rate, applied_nm) } else { Axes::zeros() };
+                (rate, unexplained + known)
+            }
+            Self::BackwardDifference(b) => b.update(theta, period_s),
+        }
+    }
+
+    /// After the law: advance the estimate over the coming period under `command_nm`.
+    pub fn propagate(&mut self, model: &RigidBodyModel, theta: &Axes, rate: &Axes, command_nm: &Axes, period_s: f64) {
+        if let Self::Levant { state, model_input, .. } = self {
+            let known = if *model_input { model_acceleration(model, theta, rate, command_nm) } else { Axes::zeros() };
+            state.propagate(&known, period_s);
+        }
+    }
+
+    pub fn reset(&mut self) {
+        match self {
+            Self::Levant { state, .. } => *state = Levant::default(),
+            Self::BackwardDifference(b) => *b = BackwardDifference::default(),
+        }
+    }
+}
+
+/// f + g u of the nominal model (2.16); zero where the model is singular.
+fn model_acceleration(model: &RigidBodyModel, theta: &Axes, rate: &Axes, torque_nm: &Axes) -> Axes {
+    model.state_space(theta, rate).map_or(Axes::zeros(), |ss| ss.drift + ss.gain * torque_nm)
+}

@@ -1,0 +1,69 @@
+//! What the comparison must show (issue 7), with the shipped tuned gains (deploy/tuned.toml),
+//! asserted in simulated time.
+
+use apdl_core::config::{ControllerKind, ControllerOptions, Gains, SCANNER_TORQUE_LIMIT_NM, SofntsmGains};
+use apdl_study::metrics::RunMetrics;
+use apdl_study::tune::TunedSets;
+use apdl_study::{Condition, StudyConfig, run_one};
+
+fn rnfttsm_under(condition: Condition) -> Vec<RunMetrics> {
+    let tuned = TunedSets::shipped();
+    let set = tuned.find(ControllerKind::Rnfttsm, condition).expect("deploy/tuned.toml has rnfttsm under every condition");
+    let mut config = condition.scanner(&StudyConfig::default());
+    if let Some(d) = set.differentiator {
+        config.options.differentiator = d;
+    }
+    (1..=5).map(|ic| RunMetrics::of(&run_one(&config, &set.gains, ic, config.steps()).unwrap(), 1e-3)).collect()
+}
+
+#[test]
+fn rnfttsm_on_a_real_scanner_settles_within_limits_with_micro_radian_error() {
+    for (i, m) in rnfttsm_under(Condition::Both).iter().enumerate() {
+        for axis in 0..2 {
+            let ts = m.settling_time_s[axis].expect("settles");
+            assert!(ts <= 1.5, "x(0) no. {} axis {axis}: settles at {ts} s", i + 1);
+            assert!(m.max_abs_torque_nm[axis] <= SCANNER_TORQUE_LIMIT_NM[axis], "x(0) no. {}: {m:?}", i + 1);
+            assert!(m.rms_error_rad_after_4s[axis] <= 5e-6, "x(0) no. {}: {m:?}", i + 1);
+            assert!(m.max_torque_step_nm_after_4s[axis] <= 20.0, "x(0) no. {}: {m:?}", i + 1);
+        }
+    }
+}
+
+#[test]
+fn rnfttsm_in_the_papers_condition_has_sub_micro_radian_error_and_no_kicks() {
+    for (i, m) in rnfttsm_under(Condition::Paper).iter().enumerate() {
+        for axis in 0..2 {
+            assert!(m.settling_time_s[axis].expect("settles") <= 1.5, "x(0) no. {}: {m:?}", i + 1);
+            assert!(m.rms_error_rad_after_4s[axis] <= 1e-6, "x(0) no. {}: {m:?}", i + 1);
+            assert!(m.max_torque_step_nm_after_4s[axis] <= 20.0, "x(0) no. {}: {m:?}", i + 1);
+        }
+    }
+}
+
+/// Windup: a long saturated start (a tight torque limit) must not leave the integrators
+/// or the observer charged, so the recovery overshoots no more than the unsaturated run.
+#[test]
+fn no_windup_after_a_long_saturated_start() {
+    let base = StudyConfig::default();
+    for gains in [Gains::Rnfttsm(apdl_core::config::FixedTimeGains::paper_rnfttsm()), Gains::Sofntsm(SofntsmGains::default())] {
+        let free = RunMetrics::of(&run_one(&base, &gains, 2, base.steps()).unwrap(), 1e-3);
+        let mut tight = base.clone();
+        let limit = [60.0, 40.0];
+        tight.plant.torque_limit_nm = Some(limit);
+        tight.options = ControllerOptions { torque_limit_nm: limit, ..base.options };
+        let run = run_one(&tight, &gains, 2, tight.steps()).unwrap();
+        let saturated = run.samples.iter().take(1000).filter(|s| s.output.limited.iter().any(|l| *l)).count();
+        assert!(saturated > 300, "{}: saturated in only {saturated} of the first 1000 periods", gains.kind());
+        let m = RunMetrics::of(&run, 1e-3);
+        for axis in 0..2 {
+            assert!(m.settling_time_s[axis].is_some(), "{}: never settles under the tight limit", gains.kind());
+            assert!(
+                m.overshoot_rad[axis] <= free.overshoot_rad[axis] + 1e-3,
+                "{} axis {axis}: overshoot {} saturated vs {} free",
+                gains.kind(),
+                m.overshoot_rad[axis],
+                free.overshoot_rad[axis]
+            );
+        }
+    }
+}
