@@ -125,15 +125,15 @@ fn track_ship(name: &str, port: u16, controller: &str) -> (f64, f64, f64) {
 }
 
 /// The reference is the exact pointing (core tests: < 1e-12 rad), so the pointing error is
-/// the tracking error e1. With SOFNTSM, 99 % of samples are under 1e-4 rad (the rest are
-/// the VM's missed deadlines). RNFTTSM's singular-term kicks (README, Results) push its
-/// error to a few 1e-4 rad: asserted only to track, its figures are printed.
+/// the tracking error e1. With SOFNTSM and with the default RNFTTSM (sampled-time-safe law),
+/// 99 % of samples are under 1e-4 rad (the rest are the VM's missed deadlines).
 #[test]
 fn a_moving_ship_is_tracked_within_1e_4_rad() {
     let (_, p99, rms) = track_ship("ship-s", 27452, "sofntsm");
     assert!(p99 < 1e-4 && rms < 3e-5, "sofntsm: p99 {p99}, rms {rms} rad");
-    let (_, _, rms) = track_ship("ship-r", 27455, "rnfttsm");
-    assert!(rms < 1e-3, "rnfttsm: rms pointing error {rms} rad");
+    // The default controller (RNFTTSM, sampled-time-safe law, scanner torque limits).
+    let (_, p99, rms) = track_ship("ship-r", 27455, "rnfttsm");
+    assert!(p99 < 1e-4 && rms < 3e-5, "rnfttsm: p99 {p99}, rms {rms} rad");
 }
 
 #[test]

@@ -63,7 +63,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let b = SettlingBounds::of(&g);
     let bands = (!g.literal).then(|| SampledBands::of(&g, 1.0 / a.rate));
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "bounds": b, "sampled_bands": bands }))?);
+        let mut v = serde_json::to_value(b)?;
+        v["sampled_bands"] = serde_json::to_value(bands)?;
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     println!("Fixed-time bounds (Theorems 1 and 2), seconds");
