@@ -189,7 +189,6 @@ fn write_study(
         figures::sliding_phase_figure(out, &cases)?;
     }
     let mut summary = Summary::new("paper", config, runs, cases);
-    summary.torque_limit_nm = config.plant.torque_limit_nm;
     summary.wall_time_s = simulated_s;
     write_json(&out.join("summary.json"), &summary)
 }
