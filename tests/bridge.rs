@@ -32,13 +32,14 @@ fn station(name: &str, port: u16, extra: &[&str]) -> Station {
         .spawn()
         .unwrap();
     let client = Client::open(connecting(&endpoint).unwrap(), &unit).unwrap();
-    // Ready when the gains queryable answers.
+    let s = Station { child, client };
+    // Ready when the gains queryable answers (a panic here still stops the station).
     let deadline = Instant::now() + HUNG;
-    while client.gains().is_err() {
+    while s.client.gains().is_err() {
         assert!(Instant::now() < deadline, "station did not come up");
         std::thread::sleep(Duration::from_millis(100));
     }
-    Station { child, client }
+    s
 }
 
 fn telemetry(s: &Station) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {

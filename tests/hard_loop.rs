@@ -133,10 +133,11 @@ fn lockstep_loop_reproduces_the_offline_simulation() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Killing the controller (SIGKILL) makes the plant apply the safe torque within 5
-/// periods; a new controller takes over without restarting the plant or cleaning up.
+/// Killing the controller (SIGKILL) makes the plant's drive hold the mechanism within 5
+/// periods (gravity compensation, then the brake): the pitch does not drop. A new
+/// controller takes over without restarting the plant or cleaning up.
 #[test]
-fn plant_applies_safe_torque_when_the_controller_dies_and_recovers() {
+fn plant_holds_the_mechanism_when_the_controller_dies_and_recovers() {
     let u = unit("kill-ctrl");
     let rate = ["--rate", "200", "--unit", &u];
     let plant = Proc::start(&[&["plant"][..], &rate].concat());
@@ -155,7 +156,14 @@ fn plant_applies_safe_torque_when_the_controller_dies_and_recovers() {
     // The 5th silent period raises it; it is published with the next state. The newest
     // state we had seen may lag the plant by a period or two.
     assert!(timeout.seq <= seen + 5 + 3, "timeout at period {} after {seen}", timeout.seq);
-    assert_eq!(timeout.applied_torque_nm, [0.0, 0.0], "safe torque applied");
+    let pitch = timeout.theta_rad[1];
+    let braked = until(&states, "the brake", |s| {
+        assert!((s.theta_rad[1] - pitch).abs() < 0.05, "pitch dropped from {pitch} to {}", s.theta_rad[1]);
+        s.faults & faults::BRAKE != 0
+    });
+    // Braked: still where it was, for another second.
+    let later = until(&states, "a second braked", |s| s.seq >= braked.seq + 200);
+    assert!((later.theta_rad[1] - pitch).abs() < 0.05 && later.faults & faults::BRAKE != 0, "{later:?}");
 
     let controller2 = Proc::start(&[&["controller"][..], &rate].concat());
     let back = until(&states, "recovery", |s| s.faults & faults::TORQUE_TIMEOUT == 0 && s.applied_torque_nm[1].abs() > 5.0);
@@ -164,8 +172,8 @@ fn plant_applies_safe_torque_when_the_controller_dies_and_recovers() {
     assert!(plant.sigterm().success());
 }
 
-/// Killing the plant makes the controller report stale state and command the safe torque;
-/// a new plant is picked up without restarting the controller.
+/// Killing the plant makes the controller report stale state; a new plant is picked up
+/// without restarting the controller.
 #[test]
 fn controller_reports_stale_state_when_the_plant_dies_and_recovers() {
     let u = unit("kill-plant");
@@ -175,12 +183,10 @@ fn controller_reports_stale_state_when_the_plant_dies_and_recovers() {
     let node = services::node(&format!("obs-{}", u)).unwrap();
     let unit = Unit::new(&u).unwrap();
     let telemetry = services::telemetry_receiver(&node, &unit).unwrap();
-    let torques = services::torque_receiver(&node, &unit).unwrap();
     until(&telemetry, "running telemetry", |t| t.faults == 0 && t.cycles > 20);
     plant.sigkill();
     let stale = until(&telemetry, "stale state", |t| t.faults & faults::STALE_STATE != 0);
     assert!(stale.stale_periods >= 1);
-    until(&torques, "the safe torque", |c| c.faults & faults::STALE_STATE != 0 && c.torque_nm == [0.0, 0.0]);
 
     let plant2 = Proc::start(&[&["plant"][..], &rate].concat());
     let resumed = until(&telemetry, "recovery", |t| t.faults & faults::STALE_STATE == 0 && t.cycles > stale.cycles + 10);
@@ -238,6 +244,7 @@ fn commands_are_taken_between_cycles_and_invalid_gains_change_nothing() {
     let unit = Unit::new(&u).unwrap();
     let telemetry = services::telemetry_receiver(&node, &unit).unwrap();
     let commands = services::command_sender(&node, &unit).unwrap();
+    let replies = services::reply_receiver(&node, &unit).unwrap();
     until(&telemetry, "running telemetry", |t| t.cycles > 20);
 
     let mut bad = FixedTimeGains::paper_rnfttsm();
@@ -247,6 +254,9 @@ fn commands_are_taken_between_cycles_and_invalid_gains_change_nothing() {
     commands.send(c, false).unwrap();
     let t = until(&telemetry, "the refusal", |t| t.commands_rejected == 1);
     assert_eq!(t.gains_version, 1);
+    // The controller's own answer, with the reason.
+    let r = until(&replies, "the reply", |r| r.id == 1);
+    assert!(r.accepted == 0 && r.text().contains("q: must be a positive odd integer"), "{}", r.text());
 
     let mut good = FixedTimeGains::paper_rnfttsm();
     good.beta = [6.0, 6.0];
@@ -260,7 +270,8 @@ fn commands_are_taken_between_cycles_and_invalid_gains_change_nothing() {
     c.mode = Mode::Estop as u32;
     commands.send(c, false).unwrap();
     let t = until(&telemetry, "estop", |t| t.faults & faults::ESTOP != 0);
-    assert_eq!(t.torque_nm, [0.0, 0.0]);
+    // A controlled stop: the stop law holds the pitch against gravity (about -10.5 N m).
+    assert!(t.torque_nm[1] < -5.0, "{:?}", t.torque_nm);
     let mut c = command(4, CommandKind::HoldAngles);
     c.angles_rad = [0.1, f64::NAN];
     commands.send(c, false).unwrap();

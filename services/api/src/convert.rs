@@ -82,11 +82,3 @@ pub fn gains_to_proto(g: &Gains, version: u64) -> v1::Gains {
     };
     v1::Gains { controller: Some(controller), version }
 }
-
-pub fn reply_ok(gains_version: u64) -> v1::CommandReply {
-    v1::CommandReply { accepted: true, error: String::new(), gains_version }
-}
-
-pub fn reply_err(error: impl Into<String>, gains_version: u64) -> v1::CommandReply {
-    v1::CommandReply { accepted: false, error: error.into(), gains_version }
-}

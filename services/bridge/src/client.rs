@@ -42,7 +42,7 @@ impl Client {
         match replies.recv() {
             Ok(reply) => match reply.into_result() {
                 Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
-                Err(e) => Err(ClientError(format!("{key}: error reply {:?}", e.payload().to_bytes()))),
+                Err(e) => Err(ClientError(format!("{key}: {}", String::from_utf8_lossy(&e.payload().to_bytes())))),
             },
             Err(_) => Err(ClientError(format!("{key}: no reply (is the station `{}` running and reachable?)", self.unit))),
         }
@@ -74,5 +74,28 @@ impl Client {
     /// Raw bytes to a command key (for tests of malformed input).
     pub fn raw_command(&self, key: String, payload: Vec<u8>) -> Result<v1::CommandReply, ClientError> {
         self.command(key, payload)
+    }
+}
+
+/// A command sent without waiting; [`PendingReply::wait`] takes its answer.
+#[derive(Debug)]
+pub struct PendingReply {
+    key: String,
+    replies: zenoh::handlers::FifoChannelHandler<zenoh::query::Reply>,
+}
+
+impl PendingReply {
+    pub fn wait(self) -> Result<v1::CommandReply, ClientError> {
+        let reply = self.replies.recv().map_err(|_| ClientError(format!("{}: no reply", self.key)))?;
+        let sample = reply.into_result().map_err(|e| ClientError(format!("{}: {}", self.key, String::from_utf8_lossy(&e.payload().to_bytes()))))?;
+        v1::CommandReply::decode(sample.payload().to_bytes().as_ref()).map_err(|e| ClientError(format!("{}: malformed reply: {e}", self.key)))
+    }
+}
+
+impl Client {
+    /// Sends a command and returns at once (for bursts).
+    pub fn start(&self, key: String, payload: Vec<u8>) -> Result<PendingReply, ClientError> {
+        let replies = self.session.get(&key).payload(payload).timeout(Duration::from_secs(10)).wait().map_err(|e| ClientError(format!("{key}: {e}")))?;
+        Ok(PendingReply { key, replies })
     }
 }

@@ -1,6 +1,5 @@
 //! Bridge configuration and the default Zenoh configuration.
 
-use apdl_core::config::Gains;
 use apdl_core::plant::kinematics::Geometry;
 use apdl_core::pointing::JointLimits;
 use apdl_link::Unit;
@@ -16,8 +15,6 @@ pub struct BridgeConfig {
     pub telemetry_hz: f64,
     pub limits: JointLimits,
     pub geometry: Geometry,
-    /// The gain set the controller was started with.
-    pub gains: Gains,
 }
 
 /// Peer mode listening on `endpoint`, multicast scouting off.

@@ -1,17 +1,23 @@
-//! The bridge loop: Zenoh on one side, iceoryx2 on the other.
+//! The bridge loop: Zenoh on one side, iceoryx2 on the other. A command is checked at the
+//! edge, forwarded, and its query answered with the controller's own reply.
 
-use std::sync::{Arc, Mutex, mpsc};
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use apdl_api::v1;
 use apdl_api::{Message, convert, keys};
-use apdl_core::config::Gains;
+use apdl_core::config::ControllerKind;
 use apdl_core::pointing::TargetTrack;
-use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPayload, Mode};
-use apdl_link::controller_to_bridge::Telemetry;
+use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPayload, Mode, controller_of_code};
+use apdl_link::controller_to_bridge::{ActiveGains, Telemetry};
+use apdl_link::services::MAX_PENDING;
 use apdl_link::{faults, services};
 use apdl_runtime::Shutdown;
 use zenoh::Wait;
+use zenoh::query::Query;
 
 use crate::BridgeConfig;
 
@@ -24,19 +30,10 @@ fn err(what: &str, e: impl std::fmt::Display) -> BridgeError {
     BridgeError(format!("{what}: {e}"))
 }
 
-/// What the queryables and the loop share.
-struct Shared {
-    gains: Gains,
-    gains_version: u64,
-    next_id: u64,
-}
-
-impl Shared {
-    fn command(&mut self, kind: CommandKind) -> ControllerCommand {
-        self.next_id += 1;
-        ControllerCommand { id: self.next_id, kind: kind as u32, ..ControllerCommand::default() }
-    }
-}
+/// How long a command may wait for the controller's reply.
+const REPLY_TIMEOUT: Duration = Duration::from_secs(2);
+/// Status older than this is reported stale.
+const STALE_AFTER: Duration = Duration::from_millis(500);
 
 fn mode_to_proto(m: u32) -> i32 {
     match Mode::from_u32(m) {
@@ -79,174 +76,251 @@ pub fn telemetry_to_proto(t: &Telemetry, seq: u64) -> v1::Telemetry {
     }
 }
 
-fn status_of(t: &Telemetry, gains: &Gains) -> v1::Status {
+fn status_of(t: &Telemetry, controller: &str, age: Duration) -> v1::Status {
     v1::Status {
         mode: mode_to_proto(t.mode),
         faults: fault_names(t.faults),
-        controller: gains.kind().to_string(),
+        controller: controller.to_owned(),
         gains_version: t.gains_version,
         cycles: t.cycles,
         deadline_misses: t.deadline_misses,
         last_latency_us: t.latency_ns as f64 / 1000.0,
-        compute: Some(v1::Percentiles {
-            p50_us: t.compute.p50_us,
-            p99_us: t.compute.p99_us,
-            p999_us: t.compute.p999_us,
-            max_us: t.compute.max_us,
-        }),
+        compute: Some(v1::Percentiles { p50_us: t.compute.p50_us, p99_us: t.compute.p99_us, p999_us: t.compute.p999_us, max_us: t.compute.max_us }),
         commands_rejected: t.commands_rejected,
         t_s: t.t_s,
+        data_age_s: age.as_secs_f64(),
+        stale: age > STALE_AFTER,
     }
 }
 
-fn setpoint_reply(payload: Option<&[u8]>, config: &BridgeConfig, shared: &Mutex<Shared>, tx: &mpsc::Sender<ControllerCommand>) -> v1::CommandReply {
-    let mut s = shared.lock().expect("bridge state");
-    let version = s.gains_version;
-    let Some(bytes) = payload else { return convert::reply_err("setpoint: a Setpoint payload is required", version) };
-    let sp = match v1::Setpoint::decode(bytes) {
-        Ok(sp) => sp,
-        Err(e) => return convert::reply_err(format!("malformed Setpoint: {e}"), version),
-    };
-    let cmd = match sp.kind {
-        Some(v1::setpoint::Kind::Angles(a)) => {
-            if let Err(e) = config.limits.check(&apdl_core::Axes::new(a.azimuth_rad, a.pitch_rad)) {
-                return convert::reply_err(e.to_string(), version);
-            }
-            let mut c = s.command(CommandKind::HoldAngles);
-            c.angles_rad = [a.azimuth_rad, a.pitch_rad];
-            c
+fn refused(error: impl Into<String>) -> v1::CommandReply {
+    v1::CommandReply { accepted: false, error: error.into(), ..Default::default() }
+}
+
+fn busy(what: &str) -> v1::CommandReply {
+    v1::CommandReply {
+        accepted: false,
+        busy: true,
+        error: format!("busy: {MAX_PENDING} {what} are waiting for the controller; nothing was applied, try again"),
+        ..Default::default()
+    }
+}
+
+/// Which queue a command waits in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Path {
+    Command,
+    Mode,
+}
+
+/// A checked command and the query that waits for its answer.
+struct Forward {
+    query: Query,
+    command: ControllerCommand,
+    path: Path,
+}
+
+/// What the queryables share with the loop.
+struct Edge {
+    config: BridgeConfig,
+    /// The controller's active gains, as it last reported them.
+    active: std::sync::Mutex<Option<ActiveGains>>,
+    pending: [AtomicUsize; 2],
+    tx: std::sync::Mutex<mpsc::Sender<Forward>>,
+}
+
+impl Edge {
+    fn reply(q: &Query, r: &v1::CommandReply) {
+        let _ = q.reply(q.key_expr().clone(), r.encode_to_vec()).wait();
+    }
+
+    /// Queues `command` unless its path is full; answers `q` at once otherwise.
+    fn forward(&self, q: Query, command: ControllerCommand, path: Path) {
+        let counter = &self.pending[path as usize];
+        if counter.fetch_add(1, Ordering::SeqCst) >= MAX_PENDING {
+            counter.fetch_sub(1, Ordering::SeqCst);
+            return Self::reply(&q, &busy(if path == Path::Mode { "mode requests" } else { "commands" }));
         }
-        Some(v1::setpoint::Kind::Target(t)) => {
-            let track = TargetTrack {
-                geometry: config.geometry,
-                t0_s: 0.0,
-                position_m: [t.east_m, t.north_m, t.up_m].into(),
-                velocity_mps: [t.east_mps, t.north_mps, t.up_mps].into(),
+        let sent = self.tx.lock().expect("bridge queue").send(Forward { query: q, command, path });
+        if let Err(mpsc::SendError(f)) = sent {
+            counter.fetch_sub(1, Ordering::SeqCst);
+            Self::reply(&f.query, &refused("the bridge is shutting down"));
+        }
+    }
+
+    fn setpoint(&self, q: Query) {
+        let checked = (|| {
+            let bytes = q.payload().map(|p| p.to_bytes().into_owned()).ok_or("setpoint: a Setpoint payload is required")?;
+            let sp = v1::Setpoint::decode(bytes.as_slice()).map_err(|e| format!("malformed Setpoint: {e}"))?;
+            let mut c = ControllerCommand::default();
+            match sp.kind {
+                Some(v1::setpoint::Kind::Angles(a)) => {
+                    self.config.limits.check(&apdl_core::Axes::new(a.azimuth_rad, a.pitch_rad)).map_err(|e| e.to_string())?;
+                    c.kind = CommandKind::HoldAngles as u32;
+                    c.angles_rad = [a.azimuth_rad, a.pitch_rad];
+                }
+                Some(v1::setpoint::Kind::Target(t)) => {
+                    let track = TargetTrack {
+                        geometry: self.config.geometry,
+                        t0_s: 0.0,
+                        position_m: [t.east_m, t.north_m, t.up_m].into(),
+                        velocity_mps: [t.east_mps, t.north_mps, t.up_mps].into(),
+                    };
+                    track.validate(&self.config.limits).map_err(|e| e.to_string())?;
+                    c.kind = CommandKind::Target as u32;
+                    c.target = [t.east_m, t.north_m, t.up_m, t.east_mps, t.north_mps, t.up_mps];
+                }
+                None => return Err("setpoint: one of angles or target is required".to_owned()),
+            }
+            Ok::<_, String>(c)
+        })();
+        match checked {
+            Ok(c) => self.forward(q, c, Path::Command),
+            Err(e) => Self::reply(&q, &refused(e)),
+        }
+    }
+
+    fn active_kind(&self) -> Option<(ActiveGains, ControllerKind)> {
+        let a = (*self.active.lock().expect("active gains"))?;
+        Some((a, controller_of_code(a.gains.controller)?))
+    }
+
+    fn gains(&self, q: Query) {
+        let Some(payload) = q.payload().map(|p| p.to_bytes().into_owned()) else {
+            // `tune get`: the controller's own report.
+            match self.active_kind().and_then(|(a, _)| a.gains.decode().ok().map(|g| (a, g))) {
+                Some((a, g)) => {
+                    let _ = q.reply(q.key_expr().clone(), convert::gains_to_proto(&g, a.version).encode_to_vec()).wait();
+                }
+                None => {
+                    let _ = q.reply_err("no controller has reported its gains yet (is the station running?)").wait();
+                }
+            }
+            return;
+        };
+        let checked = (|| {
+            let g = v1::Gains::decode(payload.as_slice()).map_err(|e| format!("malformed Gains: {e}"))?;
+            let gains = convert::gains_from_proto(&g)?;
+            gains.validate().map_err(|e| e.to_string())?;
+            if let Some((_, running)) = self.active_kind()
+                && gains.kind() != running
+            {
+                return Err(format!("controller: the station runs {running}, not {}", gains.kind()));
+            }
+            Ok::<_, String>(ControllerCommand { kind: CommandKind::Gains as u32, gains: GainsPayload::encode(&gains), ..Default::default() })
+        })();
+        match checked {
+            Ok(c) => self.forward(q, c, Path::Command),
+            Err(e) => Self::reply(&q, &refused(e)),
+        }
+    }
+
+    fn mode(&self, q: Query) {
+        let checked = (|| {
+            let bytes = q.payload().map(|p| p.to_bytes().into_owned()).ok_or("mode: a ModeRequest payload is required")?;
+            let req = v1::ModeRequest::decode(bytes.as_slice()).map_err(|e| format!("malformed ModeRequest: {e}"))?;
+            let mode = match v1::Mode::try_from(req.mode) {
+                Ok(v1::Mode::Run) => Mode::Run,
+                Ok(v1::Mode::Hold) => Mode::Hold,
+                Ok(v1::Mode::Estop) => Mode::Estop,
+                _ => return Err(format!("mode: {} is not RUN, HOLD or ESTOP", req.mode)),
             };
-            if let Err(e) = track.validate(&config.limits) {
-                return convert::reply_err(e.to_string(), version);
-            }
-            let mut c = s.command(CommandKind::Target);
-            c.target = [t.east_m, t.north_m, t.up_m, t.east_mps, t.north_mps, t.up_mps];
-            c
+            Ok::<_, String>(ControllerCommand { kind: CommandKind::Mode as u32, mode: mode as u32, ..Default::default() })
+        })();
+        match checked {
+            Ok(c) => self.forward(q, c, Path::Mode),
+            Err(e) => Self::reply(&q, &refused(e)),
         }
-        None => return convert::reply_err("setpoint: one of angles or target is required", version),
-    };
-    if tx.send(cmd).is_err() {
-        return convert::reply_err("the bridge is shutting down", version);
     }
-    convert::reply_ok(version)
-}
-
-fn gains_reply(payload: Option<&[u8]>, shared: &Mutex<Shared>, tx: &mpsc::Sender<ControllerCommand>) -> Vec<u8> {
-    let mut s = shared.lock().expect("bridge state");
-    let version = s.gains_version;
-    let Some(bytes) = payload else { return convert::gains_to_proto(&s.gains, version).encode_to_vec() };
-    let reply = (|| {
-        let g = v1::Gains::decode(bytes).map_err(|e| format!("malformed Gains: {e}"))?;
-        let gains = convert::gains_from_proto(&g)?;
-        gains.validate().map_err(|e| e.to_string())?;
-        if gains.kind() != s.gains.kind() {
-            return Err(format!("controller: the station runs {}, not {}", s.gains.kind(), gains.kind()));
-        }
-        let mut c = s.command(CommandKind::Gains);
-        c.gains = GainsPayload::encode(&gains);
-        tx.send(c).map_err(|_| "the bridge is shutting down".to_owned())?;
-        s.gains = gains;
-        s.gains_version += 1;
-        Ok(s.gains_version)
-    })();
-    match reply {
-        Ok(v) => convert::reply_ok(v),
-        Err(e) => convert::reply_err(e, version),
-    }
-    .encode_to_vec()
-}
-
-fn mode_reply(payload: Option<&[u8]>, shared: &Mutex<Shared>, tx: &mpsc::Sender<ControllerCommand>) -> v1::CommandReply {
-    let mut s = shared.lock().expect("bridge state");
-    let version = s.gains_version;
-    let Some(bytes) = payload else { return convert::reply_err("mode: a ModeRequest payload is required", version) };
-    let req = match v1::ModeRequest::decode(bytes) {
-        Ok(r) => r,
-        Err(e) => return convert::reply_err(format!("malformed ModeRequest: {e}"), version),
-    };
-    let mode = match v1::Mode::try_from(req.mode) {
-        Ok(v1::Mode::Run) => Mode::Run,
-        Ok(v1::Mode::Hold) => Mode::Hold,
-        Ok(v1::Mode::Estop) => Mode::Estop,
-        _ => return convert::reply_err(format!("mode: {} is not RUN, HOLD or ESTOP", req.mode), version),
-    };
-    let mut c = s.command(CommandKind::Mode);
-    c.mode = mode as u32;
-    if tx.send(c).is_err() {
-        return convert::reply_err("the bridge is shutting down", version);
-    }
-    convert::reply_ok(version)
 }
 
 /// Runs until a signal.
 pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError> {
     let unit = config.unit.as_str();
-    let session = zenoh::open(config.zenoh.clone()).wait().map_err(|e| err("opening the Zenoh session", e))?;
-    let (tx, rx) = mpsc::channel::<ControllerCommand>();
-    let shared = Arc::new(Mutex::new(Shared { gains: config.gains, gains_version: 1, next_id: 0 }));
+    let node = services::node(&format!("apdl-bridge-{unit}")).map_err(|e| err("iceoryx2", e))?;
+    let telemetry_rx = services::telemetry_receiver(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
+    let command_tx = services::command_sender(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
+    let mode_tx = services::mode_sender(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
+    let reply_rx = services::reply_receiver(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
+    let gains_rx = services::gains_receiver(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
 
-    let payload = |q: &zenoh::query::Query| q.payload().map(|p| p.to_bytes().into_owned());
-    let _setpoint = {
-        let (config, shared, tx) = (config.clone(), Arc::clone(&shared), tx.clone());
-        session
-            .declare_queryable(keys::setpoint(unit))
-            .callback(move |q| {
-                let r = setpoint_reply(payload(&q).as_deref(), &config, &shared, &tx);
-                let _ = q.reply(q.key_expr().clone(), r.encode_to_vec()).wait();
-            })
-            .wait()
-            .map_err(|e| err("declaring cmd/setpoint", e))?
+    let session = zenoh::open(config.zenoh.clone()).wait().map_err(|e| err("opening the Zenoh session", e))?;
+    let (tx, rx) = mpsc::channel::<Forward>();
+    let edge = Arc::new(Edge {
+        config: config.clone(),
+        active: std::sync::Mutex::new(None),
+        pending: [AtomicUsize::new(0), AtomicUsize::new(0)],
+        tx: std::sync::Mutex::new(tx),
+    });
+    let declare = |key: String, handle: fn(&Edge, Query)| {
+        let edge = Arc::clone(&edge);
+        session.declare_queryable(key.clone()).callback(move |q| handle(&edge, q)).wait().map_err(|e| err(&format!("declaring {key}"), e))
     };
-    let _gains = {
-        let (shared, tx) = (Arc::clone(&shared), tx.clone());
-        session
-            .declare_queryable(keys::gains(unit))
-            .callback(move |q| {
-                let r = gains_reply(payload(&q).as_deref(), &shared, &tx);
-                let _ = q.reply(q.key_expr().clone(), r).wait();
-            })
-            .wait()
-            .map_err(|e| err("declaring cmd/gains", e))?
-    };
-    let _mode = {
-        let (shared, tx) = (Arc::clone(&shared), tx.clone());
-        session
-            .declare_queryable(keys::mode(unit))
-            .callback(move |q| {
-                let r = mode_reply(payload(&q).as_deref(), &shared, &tx);
-                let _ = q.reply(q.key_expr().clone(), r.encode_to_vec()).wait();
-            })
-            .wait()
-            .map_err(|e| err("declaring cmd/mode", e))?
-    };
+    let _setpoint = declare(keys::setpoint(unit), Edge::setpoint)?;
+    let _gains = declare(keys::gains(unit), Edge::gains)?;
+    let _mode = declare(keys::mode(unit), Edge::mode)?;
     let telemetry_pub = session.declare_publisher(keys::telemetry(unit)).wait().map_err(|e| err("declaring telemetry", e))?;
     let status_pub = session.declare_publisher(keys::status(unit)).wait().map_err(|e| err("declaring status", e))?;
     let _alive = session.liveliness().declare_token(keys::alive(unit)).wait().map_err(|e| err("declaring the liveliness token", e))?;
 
-    let node = services::node(&format!("apdl-bridge-{unit}")).map_err(|e| err("iceoryx2", e))?;
-    let telemetry_rx = services::telemetry_receiver(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
-    let command_tx = services::command_sender(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
-
     let period = 1.0 / config.telemetry_hz;
     let mut next_t: Option<f64> = None;
     let mut published = 0u64;
+    let mut next_id = 0u64;
+    let mut waiting: HashMap<u64, (Query, Instant, Path)> = HashMap::new();
     let mut last_status = Instant::now() - Duration::from_secs(2);
-    let mut last_key = (u32::MAX, u32::MAX, 0u64);
-    let mut latest: Option<Telemetry> = None;
+    let mut last_key = (u32::MAX, u32::MAX, 0u64, false);
+    let mut latest: Option<(Telemetry, Instant)> = None;
     while !shutdown.requested() {
-        while let Ok(c) = rx.try_recv() {
-            command_tx.send(c, false).map_err(|e| err("forwarding a command", e))?;
+        while let Some(a) = gains_rx.try_next().map_err(|e| err("reading the active gains", e))? {
+            *edge.active.lock().expect("active gains") = Some(a);
+        }
+        while let Ok(mut f) = rx.try_recv() {
+            next_id += 1;
+            f.command.id = next_id;
+            let port = if f.path == Path::Mode { &mode_tx } else { &command_tx };
+            // The pending limit is below the buffer, so a send only fails if the service is broken.
+            match port.send(f.command, false) {
+                Ok(()) => {
+                    waiting.insert(next_id, (f.query, Instant::now(), f.path));
+                }
+                Err(e) => {
+                    edge.pending[f.path as usize].fetch_sub(1, Ordering::SeqCst);
+                    Edge::reply(&f.query, &refused(format!("could not forward the command to the controller: {e}")));
+                }
+            }
+        }
+        while let Some(r) = reply_rx.try_next().map_err(|e| err("reading replies", e))? {
+            // The controller published the active set before this reply.
+            while let Some(a) = gains_rx.try_next().map_err(|e| err("reading the active gains", e))? {
+                *edge.active.lock().expect("active gains") = Some(a);
+            }
+            if let Some((q, _, path)) = waiting.remove(&r.id) {
+                edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
+                let text = r.text().to_owned();
+                let accepted = r.accepted != 0;
+                let reply = v1::CommandReply {
+                    accepted,
+                    error: if accepted { String::new() } else { text.clone() },
+                    message: if accepted { text } else { String::new() },
+                    gains_version: r.gains_version,
+                    mode: mode_to_proto(r.mode),
+                    busy: false,
+                };
+                Edge::reply(&q, &reply);
+            }
+        }
+        let expired: Vec<u64> = waiting.iter().filter(|(_, (_, at, _))| at.elapsed() > REPLY_TIMEOUT).map(|(id, _)| *id).collect();
+        for id in expired {
+            if let Some((q, _, path)) = waiting.remove(&id) {
+                edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
+                Edge::reply(&q, &refused(format!("no answer from the controller within {} s (is it running?); it may still apply the command", REPLY_TIMEOUT.as_secs())));
+            }
         }
         while let Some(t) = telemetry_rx.try_next().map_err(|e| err("reading telemetry", e))? {
-            if t.faults & faults::STALE_STATE != 0 && t.seq == latest.map_or(u64::MAX, |l| l.seq) {
-                latest = Some(Telemetry { faults: t.faults, ..latest.unwrap_or(t) });
+            let now = Instant::now();
+            if t.faults & faults::STALE_STATE != 0 && latest.is_some_and(|(l, _)| l.seq == t.seq) {
+                latest = latest.map(|(l, _)| (Telemetry { faults: t.faults, mode: t.mode, ..l }, now));
                 continue;
             }
             // A restarted plant counts time from 0 again.
@@ -259,18 +333,25 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
                 let n = next_t.map_or(t.t_s, |n| n) + period;
                 next_t = Some(if n < t.t_s { t.t_s + period } else { n });
             }
-            latest = Some(t);
+            latest = Some((t, now));
         }
-        if let Some(t) = latest {
-            let key = (t.mode, t.faults, t.gains_version);
-            if key != last_key || last_status.elapsed() >= Duration::from_secs(1) {
-                let gains = shared.lock().expect("bridge state").gains;
-                let _ = status_pub.put(status_of(&t, &gains).encode_to_vec()).wait();
-                last_key = key;
-                last_status = Instant::now();
-            }
+        let (t, age) = match latest {
+            Some((t, at)) => (t, at.elapsed()),
+            None => (Telemetry { mode: u32::MAX, ..Telemetry::default() }, Duration::MAX),
+        };
+        let stale = age > STALE_AFTER;
+        let key = (t.mode, t.faults, t.gains_version, stale);
+        if key != last_key || last_status.elapsed() >= Duration::from_secs(1) {
+            let controller = edge.active_kind().map_or("unknown", |(_, k)| k.name());
+            let age = if latest.is_some() { age } else { Duration::from_secs(u32::MAX as u64) };
+            let _ = status_pub.put(status_of(&t, controller, age).encode_to_vec()).wait();
+            last_key = key;
+            last_status = Instant::now();
         }
         std::thread::sleep(Duration::from_millis(1));
+    }
+    for (_, (q, _, _)) in waiting.drain() {
+        Edge::reply(&q, &refused("the bridge is shutting down; the command may or may not have been applied"));
     }
     Ok(())
 }

@@ -1,8 +1,7 @@
-//! The controller side of the hard loop. Per cycle: take commands (never blocking), wait
-//! for the next state, step the core's controller, publish torque, publish telemetry.
-//! Nothing here holds control math; that is `apdl-core`.
+//! The controller side of the hard loop. Per cycle: read (commands, never blocking; the
+//! state), update (the core's supervisor), write (replies, torque, telemetry). Nothing
+//! here holds control or safety logic; that is `apdl-core`.
 
-pub mod commands;
 pub mod run;
 
-pub use run::{ControllerLoopConfig, ControllerSummary, ReferenceSource, run, run_observed};
+pub use run::{ControllerLoopConfig, ControllerSummary, run, run_observed};

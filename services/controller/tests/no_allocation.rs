@@ -5,7 +5,8 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use apdl_controller::{ControllerLoopConfig, ReferenceSource, run_observed};
+use apdl_controller::{ControllerLoopConfig, run_observed};
+use apdl_core::supervisor::{Idle, SupervisorConfig};
 use apdl_core::State4;
 use apdl_core::config::{ControllerKind, ControllerOptions};
 use apdl_core::plant::{PlantConfig, RigidBodyModel};
@@ -72,18 +73,11 @@ fn controller_loop_allocations() -> usize {
     let plant = plant_thread(unit.clone(), CYCLES, shutdown.clone());
     let config = ControllerLoopConfig {
         unit,
-        rate_hz: 1000.0,
         gains: ControllerKind::Rnfttsm.paper_gains(),
-        options: ControllerOptions::default(),
-        model: RigidBodyModel::paper(),
-        reference: ReferenceSource::Paper,
-        stale_periods: 5,
-        safe_torque_nm: [0.0; 2],
+        supervision: SupervisorConfig::new(1e-3, ControllerOptions::default(), RigidBodyModel::paper(), Idle::Paper),
         wait: WaitMode::Event,
         peer_waits_on_events: true,
         cycles: Some(CYCLES),
-        limits: apdl_core::reference::MotionLimits::default(),
-        geometry: Default::default(),
     };
     COUNT.with(|c| c.set(0));
     // Armed from cycle 200 to the last cycle: start-up and tear-down are not the loop.
@@ -112,9 +106,17 @@ fn bare_relay_allocations() -> usize {
     let torque = services::torque_sender(&node, &unit).unwrap();
     let commands = services::command_receiver(&node, &unit).unwrap();
     let telemetry = services::telemetry_sender(&node, &unit).unwrap();
+    let gains = services::gains_sender(&node, &unit).unwrap();
     COUNT.with(|c| c.set(0));
     let mut n = 0;
+    let mut next_gains_ns = 0;
     while n < CYCLES {
+        // The controller's twice-a-second gains report: the same traffic.
+        let now = apdl_runtime::monotonic_ns();
+        if now >= next_gains_ns {
+            gains.send(Default::default(), false).unwrap();
+            next_gains_ns = now + apdl_controller::run::GAINS_REPEAT_NS;
+        }
         while commands.try_next().unwrap().is_some() {}
         let Some(s) = state.newest().unwrap() else {
             state.wait(std::time::Duration::from_millis(1)).unwrap();

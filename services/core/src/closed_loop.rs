@@ -1,12 +1,14 @@
-//! Controller and simulated plant sampled together: the controller reads the plant at
-//! t_k = k T, its torque is held over [t_k, t_{k+1}) (zero-order hold).
+//! The supervisor and the simulated plant sampled together: the supervisor reads the plant
+//! at t_k = k T, its torque is held over [t_k, t_{k+1}) (zero-order hold).
 //!
-//! The real-time processes run the same two halves in two processes; in lockstep they
-//! reproduce this loop step for step.
+//! The real-time processes run the same two halves in two processes, the controller
+//! process around the same [`Supervisor`]; in lockstep they reproduce this loop step for
+//! step.
 
-use crate::control::{ControlOutput, Controller, StepInput};
+use crate::control::ControlOutput;
 use crate::plant::{Measurement, Simulator};
-use crate::reference::{Reference, Trajectory};
+use crate::reference::Reference;
+use crate::supervisor::Supervisor;
 
 /// One control period as seen by the loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -17,23 +19,18 @@ pub struct LoopSample {
     pub theta_true_rad: crate::Axes,
     pub reference: Reference,
     pub output: ControlOutput,
+    /// The supervisor's [`crate::faults`] bits.
+    pub faults: u32,
 }
 
-/// Runs `steps` control periods of `period_s`, handing each sample to `sink`.
-pub fn run(
-    controller: &mut dyn Controller,
-    plant: &mut Simulator,
-    trajectory: &dyn Trajectory,
-    period_s: f64,
-    steps: u64,
-    mut sink: impl FnMut(&LoopSample),
-) {
+/// Runs `steps` control periods, handing each sample to `sink`.
+pub fn run(supervisor: &mut Supervisor, plant: &mut Simulator, steps: u64, mut sink: impl FnMut(&LoopSample)) {
+    let period_s = supervisor.config().period_s;
     for k in 0..steps {
         let theta_true_rad = plant.state().fixed_rows::<2>(0).into_owned();
         let measurement = plant.measure();
-        let reference = trajectory.sample(k as f64 * period_s);
-        let output = controller.step(&StepInput { measurement, reference, period_s });
-        sink(&LoopSample { step: k, measurement, theta_true_rad, reference, output });
-        plant.advance_to(&output.torque_nm, (k + 1) as f64 * period_s);
+        let cycle = supervisor.cycle(&measurement);
+        sink(&LoopSample { step: k, measurement, theta_true_rad, reference: cycle.reference, output: cycle.output, faults: cycle.faults });
+        plant.advance_to(&cycle.output.torque_nm, (k + 1) as f64 * period_s);
     }
 }

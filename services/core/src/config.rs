@@ -15,20 +15,25 @@ pub fn ensure(ok: bool, field: &str, rule: &str) -> Result<(), ConfigError> {
     if ok { Ok(()) } else { Err(ConfigError { field: field.to_owned(), rule: rule.to_owned() }) }
 }
 
-fn positive(v: &[f64; 2], field: &str) -> Result<(), ConfigError> {
+/// The field name is built only on failure: validation runs on the loop thread.
+fn per_axis(v: &[f64; 2], field: &str, ok: impl Fn(f64) -> bool, rule: &str) -> Result<(), ConfigError> {
     for (i, x) in v.iter().enumerate() {
-        ensure(x.is_finite(), &format!("{field}[{i}]"), "must be a finite number")?;
-        ensure(*x > 0.0, &format!("{field}[{i}]"), "must be > 0")?;
+        if !x.is_finite() {
+            return Err(ConfigError { field: format!("{field}[{i}]"), rule: "must be a finite number".into() });
+        }
+        if !ok(*x) {
+            return Err(ConfigError { field: format!("{field}[{i}]"), rule: rule.into() });
+        }
     }
     Ok(())
 }
 
+fn positive(v: &[f64; 2], field: &str) -> Result<(), ConfigError> {
+    per_axis(v, field, |x| x > 0.0, "must be > 0")
+}
+
 fn non_negative(v: &[f64; 2], field: &str) -> Result<(), ConfigError> {
-    for (i, x) in v.iter().enumerate() {
-        ensure(x.is_finite(), &format!("{field}[{i}]"), "must be a finite number")?;
-        ensure(*x >= 0.0, &format!("{field}[{i}]"), "must be >= 0")?;
-    }
-    Ok(())
+    per_axis(v, field, |x| x >= 0.0, "must be >= 0")
 }
 
 fn odd(v: u32, field: &str) -> Result<(), ConfigError> {
@@ -382,3 +387,144 @@ impl ControllerOptions {
         self.differentiator.validate()
     }
 }
+
+/// One named value of a gain set, borrowed for reading or writing.
+#[derive(Debug)]
+pub enum Slot<'a> {
+    /// Per axis, [azimuth, pitch].
+    Pair(&'a mut [f64; 2]),
+    Scalar(&'a mut f64),
+    /// A positive odd integer exponent.
+    Odd(&'a mut u32),
+    Flag(&'a mut bool),
+}
+
+impl Slot<'_> {
+    /// How many numbers it takes.
+    pub fn len(&self) -> usize {
+        if matches!(self, Slot::Pair(_)) { 2 } else { 1 }
+    }
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+}
+
+/// Most numbers any gain set has ([`Gains::to_values`]).
+pub const MAX_GAIN_VALUES: usize = 24;
+
+impl Gains {
+    /// Every value of the set in its fixed order, by name: the one schema that the link
+    /// payload and the command line's flags are made from.
+    pub fn visit(&mut self, f: &mut dyn FnMut(&'static str, Slot<'_>)) {
+        match self {
+            Self::Rnfttsm(g) | Self::Nfttsm(g) => {
+                f("beta", Slot::Pair(&mut g.beta));
+                f("k1", Slot::Pair(&mut g.k1));
+                f("k2", Slot::Pair(&mut g.k2));
+                f("m", Slot::Odd(&mut g.m));
+                f("n", Slot::Odd(&mut g.n));
+                f("p", Slot::Odd(&mut g.p));
+                f("q", Slot::Odd(&mut g.q));
+                f("h", Slot::Pair(&mut g.h));
+                f("switching_gain", Slot::Pair(&mut g.switching_gain));
+                f("literal", Slot::Flag(&mut g.literal));
+                f("gain_cap", Slot::Scalar(&mut g.gain_cap));
+            }
+            Self::Sofntsm(g) => {
+                f("alpha", Slot::Pair(&mut g.alpha));
+                f("gamma1", Slot::Scalar(&mut g.gamma1));
+                f("lambda", Slot::Pair(&mut g.lambda));
+                f("gamma2", Slot::Scalar(&mut g.gamma2));
+                f("k_proportional", Slot::Pair(&mut g.k_proportional));
+                f("k_integral_initial", Slot::Pair(&mut g.k_integral_initial));
+                f("adaptation_rate", Slot::Pair(&mut g.adaptation_rate));
+                f("dead_zone_rad", Slot::Pair(&mut g.dead_zone_rad));
+                f("k_integral_max", Slot::Pair(&mut g.k_integral_max));
+            }
+            Self::Pd(g) => {
+                f("kp", Slot::Pair(&mut g.kp));
+                f("kd", Slot::Pair(&mut g.kd));
+            }
+        }
+    }
+
+    /// The names of this controller's values, in order.
+    pub fn field_names(&self) -> Vec<&'static str> {
+        let mut names = Vec::new();
+        self.clone().visit(&mut |n, _| names.push(n));
+        names
+    }
+
+    /// The values flattened in [`Gains::visit`] order; returns how many.
+    pub fn to_values(&self, out: &mut [f64; MAX_GAIN_VALUES]) -> usize {
+        let mut i = 0;
+        self.clone().visit(&mut |_, slot| {
+            let n = slot.len();
+            match slot {
+                Slot::Pair(v) => out[i..i + 2].copy_from_slice(v),
+                Slot::Scalar(v) => out[i] = *v,
+                Slot::Odd(v) => out[i] = f64::from(*v),
+                Slot::Flag(v) => out[i] = f64::from(u8::from(*v)),
+            }
+            i += n;
+        });
+        i
+    }
+
+    /// A set of `kind` from values in [`Gains::visit`] order, not yet validated.
+    pub fn from_values(kind: ControllerKind, values: &[f64]) -> Result<Self, ConfigError> {
+        let mut g = kind.paper_gains();
+        let mut i = 0;
+        let mut err = None;
+        g.visit(&mut |name, slot| {
+            let n = slot.len();
+            let Some(v) = values.get(i..i + n) else {
+                err.get_or_insert(ConfigError { field: name.into(), rule: "missing".into() });
+                return;
+            };
+            if let Err(e) = write_slot(name, slot, v) {
+                err.get_or_insert(e);
+            }
+            i += n;
+        });
+        err.map_or(Ok(g), Err)
+    }
+
+    /// Sets the value called `name` (per-axis values take two numbers).
+    pub fn set_field(&mut self, name: &str, values: &[f64]) -> Result<(), ConfigError> {
+        let mut found = None;
+        self.visit(&mut |n, slot| {
+            if n == name {
+                found = Some(if slot.len() != values.len() {
+                    Err(ConfigError { field: n.into(), rule: format!("takes {} number(s), got {}", slot.len(), values.len()) })
+                } else {
+                    write_slot(n, slot, values)
+                });
+            }
+        });
+        found.unwrap_or_else(|| {
+            Err(ConfigError {
+                field: name.into(),
+                rule: format!("{} has no such gain; its gains are {}", self.kind(), self.field_names().join(", ")),
+            })
+        })
+    }
+}
+
+fn write_slot(name: &'static str, slot: Slot<'_>, v: &[f64]) -> Result<(), ConfigError> {
+    match slot {
+        Slot::Pair(p) => *p = [v[0], v[1]],
+        Slot::Scalar(s) => *s = v[0],
+        Slot::Odd(o) => {
+            let x = v[0];
+            ensure(x.is_finite() && x >= 1.0 && x <= f64::from(u32::MAX) && x.fract() == 0.0, name, "must be a positive odd integer")?;
+            *o = x as u32;
+        }
+        Slot::Flag(b) => {
+            ensure(v[0] == 0.0 || v[0] == 1.0, name, "must be 0 or 1")?;
+            *b = v[0] != 0.0;
+        }
+    }
+    Ok(())
+}
+

@@ -9,18 +9,21 @@
 //!   behind one [`control::Controller`] trait.
 //! * [`reference`]: desired trajectories with their first and second derivatives.
 //! * [`bounds`]: the fixed-time settling bounds of Theorems 1 and 2.
-//! * [`closed_loop`]: controller and plant sampled together under zero-order hold.
+//! * [`supervisor`]: modes, commands, references, limits and stops around a controller.
+//! * [`closed_loop`]: the supervisor and plant sampled together under zero-order hold.
 
 pub mod bounds;
 pub mod closed_loop;
 pub mod config;
 pub mod control;
 pub mod estimate;
+pub mod faults;
 pub mod math;
 pub mod plant;
 pub mod pointing;
 pub mod record;
 pub mod reference;
+pub mod supervisor;
 
 /// Two-axis vector: index 0 is azimuth (theta1, ARP), index 1 is pitch (theta2, PRP).
 pub type Axes = nalgebra::Vector2<f64>;

@@ -4,6 +4,7 @@ use apdl_core::config::{AccelerationSource, ControllerKind, ControllerOptions, F
 use apdl_core::control::{self, Controller, GainSwapError, StepInput, flags};
 use apdl_core::plant::{Disturbance, Measurement, PlantConfig, RigidBodyModel, Simulator};
 use apdl_core::reference::{PaperReference, Reference, Trajectory};
+use apdl_core::supervisor::{Idle, Supervisor, SupervisorConfig};
 use apdl_core::{Axes, State4, closed_loop};
 
 fn build(kind: ControllerKind) -> Box<dyn Controller> {
@@ -16,6 +17,12 @@ fn input(theta: Axes, theta_dot: Axes, reference: Reference) -> StepInput {
         reference,
         period_s: 1e-3,
     }
+}
+
+
+fn supervised(kind: ControllerKind, options: ControllerOptions) -> Supervisor {
+    let config = SupervisorConfig::new(1e-3, options, RigidBodyModel::paper(), Idle::Paper);
+    Supervisor::new(&kind.paper_gains(), config).unwrap()
 }
 
 #[test]
@@ -65,10 +72,10 @@ fn tddo_recovers_the_lumped_disturbance() {
     let dist = plant_cfg.disturbance.clone();
     for source in [AccelerationSource::Measured, AccelerationSource::VelocityDifference] {
         let options = ControllerOptions { acceleration_source: source, ..ControllerOptions::default() };
-        let mut c = control::build(&ControllerKind::Rnfttsm.paper_gains(), &options, &model).unwrap();
+        let mut c = supervised(ControllerKind::Rnfttsm, options);
         let mut plant = Simulator::new(&plant_cfg, State4::new(0.2, 2.1, 0.0, -0.1));
         let mut worst: f64 = 0.0;
-        closed_loop::run(c.as_mut(), &mut plant, &PaperReference, 1e-3, 3000, |s| {
+        closed_loop::run(&mut c, &mut plant, 3000, |s| {
             if s.step < 10 {
                 return;
             }
@@ -90,12 +97,12 @@ fn tddo_uses_the_applied_torque_not_the_command() {
     cfg.uncertainty = 0.0;
     cfg.disturbance = Disturbance::none();
     cfg.torque_limit_nm = Some([5.0, 5.0]);
-    let mut c = build(ControllerKind::Rnfttsm);
+    let mut c = supervised(ControllerKind::Rnfttsm, ControllerOptions::default());
     let mut plant = Simulator::new(&cfg, State4::new(0.2, 2.1, 0.0, -0.1));
     let mut worst: f64 = 0.0;
     // The commands are far above 5 N m, so the actuator clips every one of them; the
     // estimate stays at the true d = 0 only because it is computed from the applied torque.
-    closed_loop::run(c.as_mut(), &mut plant, &PaperReference, 1e-3, 200, |s| {
+    closed_loop::run(&mut c, &mut plant, 200, |s| {
         assert!(s.measurement.applied_torque_nm.amax() <= 5.0);
         worst = worst.max(s.output.d_hat_rad_s2.amax());
     });
@@ -123,10 +130,10 @@ fn set_gains_refuses_wrong_controller_and_invalid_sets_and_changes_nothing() {
 fn simulation_is_deterministic_bit_for_bit() {
     let run = || {
         let cfg = PlantConfig::paper();
-        let mut c = build(ControllerKind::Rnfttsm);
+        let mut c = supervised(ControllerKind::Rnfttsm, ControllerOptions::default());
         let mut plant = Simulator::new(&cfg, State4::new(0.8, 3.0, 0.5, 0.5));
         let mut trace = Vec::new();
-        closed_loop::run(c.as_mut(), &mut plant, &PaperReference, 1e-3, 2000, |s| trace.push(s.output.torque_nm));
+        closed_loop::run(&mut c, &mut plant, 2000, |s| trace.push(s.output.torque_nm));
         (trace, plant.state())
     };
     let (a, xa) = run();

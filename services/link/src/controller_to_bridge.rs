@@ -60,3 +60,76 @@ pub struct Telemetry {
     /// Monotonic clock when the controller published this sample, ns.
     pub published_ns: u64,
 }
+
+/// Longest reply text, bytes.
+pub const REPLY_TEXT: usize = 384;
+
+/// The controller's answer to one command: what it did, not what was queued.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("apdl.CommandReply.v1")]
+#[repr(C)]
+pub struct CommandReply {
+    /// The command's id.
+    pub id: u64,
+    pub accepted: u32,
+    /// The mode after the command, as u32.
+    pub mode: u32,
+    pub gains_version: u64,
+    pub len: u32,
+    pub _pad: u32,
+    /// UTF-8: what happened, or why nothing did.
+    pub text: [u8; REPLY_TEXT],
+}
+
+impl Default for CommandReply {
+    fn default() -> Self {
+        Self { id: 0, accepted: 0, mode: 0, gains_version: 0, len: 0, _pad: 0, text: [0; REPLY_TEXT] }
+    }
+}
+
+/// Writes into a fixed buffer, cutting at a character boundary when full: no heap.
+struct Fixed<'a> {
+    buf: &'a mut [u8],
+    len: usize,
+}
+
+impl std::fmt::Write for Fixed<'_> {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        let room = self.buf.len() - self.len;
+        let mut n = s.len().min(room);
+        while !s.is_char_boundary(n) {
+            n -= 1;
+        }
+        self.buf[self.len..self.len + n].copy_from_slice(&s.as_bytes()[..n]);
+        self.len += n;
+        Ok(())
+    }
+}
+
+impl CommandReply {
+    pub fn new(id: u64, accepted: bool, mode: u32, gains_version: u64, text: std::fmt::Arguments<'_>) -> Self {
+        let mut r = Self { id, accepted: u32::from(accepted), mode, gains_version, ..Self::default() };
+        let mut w = Fixed { buf: &mut r.text, len: 0 };
+        let _ = std::fmt::write(&mut w, text);
+        r.len = w.len as u32;
+        r
+    }
+
+    pub fn text(&self) -> &str {
+        let n = (self.len as usize).min(REPLY_TEXT);
+        std::str::from_utf8(&self.text[..n]).unwrap_or("(reply text is not UTF-8)")
+    }
+}
+
+/// The controller's active gain set, published at start and after every change. The
+/// controller is its only keeper; the bridge answers `tune get` from this.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("apdl.ActiveGains.v1")]
+#[repr(C)]
+pub struct ActiveGains {
+    pub version: u64,
+    /// The mode, as u32.
+    pub mode: u32,
+    pub _pad: u32,
+    pub gains: crate::bridge_to_controller::GainsPayload,
+}

@@ -10,7 +10,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
 use crate::bridge_to_controller::ControllerCommand;
-use crate::controller_to_bridge::Telemetry;
+use crate::controller_to_bridge::{ActiveGains, CommandReply, Telemetry};
 use crate::controller_to_plant::TorqueCommand;
 use crate::plant_to_controller::PlantState;
 
@@ -90,6 +90,8 @@ pub fn node(name: &str) -> Result<Node<Ipc>, LinkError> {
 /// Quality of service of one publish-subscribe service.
 struct Qos {
     buffer: usize,
+    /// Samples a late subscriber still gets (the latest-value services).
+    history: usize,
 }
 
 fn open<T: Debug + ZeroCopySend + 'static>(
@@ -103,7 +105,7 @@ fn open<T: Debug + ZeroCopySend + 'static>(
         .max_publishers(4)
         .max_subscribers(8)
         .max_nodes(16)
-        .history_size(0)
+        .history_size(qos.history)
         .subscriber_max_buffer_size(qos.buffer)
         .enable_safe_overflow(true)
         .open_or_create()
@@ -191,7 +193,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
 
 fn sender<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, leaf: &str, buffer: usize) -> Result<Sender<T>, LinkError> {
     let topic = unit.service(leaf);
-    let ps = open::<T>(node, &topic, Qos { buffer })?;
+    let ps = open::<T>(node, &topic, Qos { buffer, history: history_of(leaf) })?;
     let ev = event(node, &format!("{topic}/ready"))?;
     Ok(Sender {
         publisher: ps.publisher_builder().create().map_err(|e| err(format!("publisher {topic}"), e))?,
@@ -201,7 +203,7 @@ fn sender<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, leaf
 
 fn receiver<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, leaf: &str, buffer: usize) -> Result<Receiver<T>, LinkError> {
     let topic = unit.service(leaf);
-    let ps = open::<T>(node, &topic, Qos { buffer })?;
+    let ps = open::<T>(node, &topic, Qos { buffer, history: history_of(leaf) })?;
     let ev = event(node, &format!("{topic}/ready"))?;
     Ok(Receiver {
         subscriber: ps.subscriber_builder().create().map_err(|e| err(format!("subscriber {topic}"), e))?,
@@ -209,13 +211,26 @@ fn receiver<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, le
     })
 }
 
-/// Buffer depths. State and torque: a few (only the newest counts). Commands: a burst.
+/// The active gains are a latest value: a bridge that starts later still learns them.
+fn history_of(leaf: &str) -> usize {
+    usize::from(leaf == "gains")
+}
+
+/// Buffer depths. State and torque: a few (only the newest counts). Commands and modes: a
+/// burst; the bridge keeps fewer than this waiting for replies ([`MAX_PENDING`]), so they
+/// never overflow. Replies: all of those.
 /// Telemetry: 1024 samples, so a reader that looks every few milliseconds misses nothing
 /// even in lockstep; one that falls further behind loses the oldest (safe overflow), and
 /// the loop never waits for it.
 const STATE_BUFFER: usize = 4;
 const TORQUE_BUFFER: usize = 4;
 const COMMAND_BUFFER: usize = 64;
+const MODE_BUFFER: usize = 64;
+const REPLY_BUFFER: usize = 256;
+const GAINS_BUFFER: usize = 4;
+/// Most commands (and, separately, mode requests) the bridge may have waiting for the
+/// controller's reply; more are refused as busy.
+pub const MAX_PENDING: usize = 48;
 const TELEMETRY_BUFFER: usize = 1024;
 
 pub fn state_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<PlantState>, LinkError> {
@@ -241,4 +256,22 @@ pub fn telemetry_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<Telemetr
 }
 pub fn telemetry_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<Telemetry>, LinkError> {
     receiver(node, unit, "telemetry", TELEMETRY_BUFFER)
+}
+pub fn mode_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<ControllerCommand>, LinkError> {
+    sender(node, unit, "mode", MODE_BUFFER)
+}
+pub fn mode_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<ControllerCommand>, LinkError> {
+    receiver(node, unit, "mode", MODE_BUFFER)
+}
+pub fn reply_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<CommandReply>, LinkError> {
+    sender(node, unit, "reply", REPLY_BUFFER)
+}
+pub fn reply_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<CommandReply>, LinkError> {
+    receiver(node, unit, "reply", REPLY_BUFFER)
+}
+pub fn gains_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<ActiveGains>, LinkError> {
+    sender(node, unit, "gains", GAINS_BUFFER)
+}
+pub fn gains_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<ActiveGains>, LinkError> {
+    receiver(node, unit, "gains", GAINS_BUFFER)
 }

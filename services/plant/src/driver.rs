@@ -1,7 +1,7 @@
 //! What the loop drives. The simulator is the only implementation today; a hardware drive
 //! takes its place behind the same trait.
 
-use apdl_core::plant::{Measurement, PlantConfig, Simulator};
+use apdl_core::plant::{Measurement, PlantConfig, RigidBodyModel, Simulator};
 use apdl_core::{Axes, State4};
 
 /// A two-axis plant, as ros2_control's hardware interface: read, then write.
@@ -11,23 +11,53 @@ pub trait PlantDriver {
     /// Applies `torque_nm` until plant time `until_s` (the end of this period). A
     /// simulator integrates; a drive latches the command.
     fn write(&mut self, torque_nm: &Axes, until_s: f64);
+    /// The controller is silent: the torque the drive applies on its own this period (a
+    /// drive's quick stop: gravity compensation and damping), engaging the brake once at
+    /// rest.
+    fn fallback(&mut self) -> Axes;
+    /// The controller is back: release the brake.
+    fn release(&mut self);
+    /// [`apdl_core::faults`] bits of the drive itself (brake, end stop).
+    fn faults(&self) -> u32;
     /// Whether `read` carries a measured acceleration.
     fn has_acceleration(&self) -> bool;
     /// Whether `read` carries a measured velocity (false for encoder angles only).
     fn has_velocity(&self) -> bool;
 }
 
+/// The drive's quick stop: a PD on the position where it began (ω_n = 10 rad/s,
+/// critically damped) on top of gravity compensation; the brake engages below
+/// [`BRAKE_AT_RAD_S`].
+const FALLBACK_KP_PER_S2: f64 = 100.0;
+const FALLBACK_KD_PER_S: f64 = 20.0;
+const BRAKE_AT_RAD_S: f64 = 0.02;
+
 /// The core's simulator as a driver.
 #[derive(Debug, Clone)]
 pub struct SimulatedDriver {
     sim: Simulator,
     encoder_only: Option<apdl_core::plant::EncoderConfig>,
+    /// What the drive's own compensation knows: the nominal model.
+    model: RigidBodyModel,
+    torque_limit_nm: Axes,
+    /// Where the quick stop began.
+    hold_at: Option<Axes>,
 }
 
 impl SimulatedDriver {
     /// With `config.encoder` set, it reads quantised angles only, as a real drive would.
     pub fn new(config: &PlantConfig, initial: State4) -> Self {
-        Self { sim: Simulator::new(config, initial), encoder_only: config.encoder }
+        Self {
+            sim: Simulator::new(config, initial),
+            encoder_only: config.encoder,
+            model: config.nominal,
+            torque_limit_nm: Axes::from(config.torque_limit_nm.unwrap_or([f64::MAX; 2])),
+            hold_at: None,
+        }
+    }
+
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
     }
 }
 
@@ -38,6 +68,39 @@ impl PlantDriver for SimulatedDriver {
 
     fn write(&mut self, torque_nm: &Axes, until_s: f64) {
         self.sim.advance_to(torque_nm, until_s);
+    }
+
+    fn fallback(&mut self) -> Axes {
+        if self.sim.brake_engaged() {
+            return Axes::zeros();
+        }
+        // The drive measures its own velocity (the motor's encoder), whatever it publishes.
+        let x = self.sim.state();
+        let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
+        let at = *self.hold_at.get_or_insert(theta);
+        if rate.amax() < BRAKE_AT_RAD_S && (theta - at).amax() < 0.05 {
+            self.sim.set_brake(true);
+            return Axes::zeros();
+        }
+        let mass = self.model.mass(&theta);
+        let tau = self.sim.holding_torque(&self.model) - mass * (FALLBACK_KP_PER_S2 * (theta - at) + FALLBACK_KD_PER_S * rate);
+        apdl_core::math::clamp_finite(&tau, &self.torque_limit_nm)
+    }
+
+    fn release(&mut self) {
+        self.sim.set_brake(false);
+        self.hold_at = None;
+    }
+
+    fn faults(&self) -> u32 {
+        let mut bits = 0;
+        if self.sim.brake_engaged() {
+            bits |= apdl_core::faults::BRAKE;
+        }
+        if self.sim.on_end_stop() {
+            bits |= apdl_core::faults::END_STOP;
+        }
+        bits
     }
 
     fn has_acceleration(&self) -> bool {

@@ -1,5 +1,5 @@
 //! The plant side of the hard loop: `read -> publish state -> wait for torque -> write`,
-//! once per period, with a watchdog that applies the safe torque when the controller is
+//! once per period, with a watchdog that lets the drive hold the mechanism when the controller is
 //! silent.
 
 pub mod driver;

@@ -21,9 +21,8 @@ pub struct PlantLoopConfig {
     pub lockstep: bool,
     /// Stop after this many periods (None: until a signal).
     pub cycles: Option<u64>,
-    /// No torque for this many periods -> safe torque and TORQUE_TIMEOUT.
+    /// No torque for this many periods -> the drive's own quick stop and TORQUE_TIMEOUT.
     pub torque_timeout_periods: u64,
-    pub safe_torque_nm: [f64; 2],
     /// Real time: how long after the start of a period the torque may still arrive, as a
     /// fraction of the period. Later counts as a deadline miss (the last command is held).
     pub torque_budget: f64,
@@ -40,7 +39,6 @@ impl Default for PlantLoopConfig {
             lockstep: false,
             cycles: None,
             torque_timeout_periods: 5,
-            safe_torque_nm: [0.0; 2],
             torque_budget: 0.5,
             wait: WaitMode::Event,
             peer_waits_on_events: true,
@@ -58,7 +56,7 @@ pub struct PlantSummary {
     pub latency_us: PercentileSummary,
     /// Wake-up time minus the period's deadline (real time only).
     pub jitter_us: PercentileSummary,
-    /// Periods with the safe torque applied because the controller was silent.
+    /// Periods the drive held the mechanism itself because the controller was silent.
     pub torque_timeout_periods: u64,
     /// Fault episodes, in order: ("torque-timeout", plant time s).
     pub faults: Vec<(String, f64)>,
@@ -91,8 +89,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         torque_timeout_periods: 0,
         faults: Vec::new(),
     };
-    let safe = Axes::from(config.safe_torque_nm);
-    let mut command = safe;
+    let mut command = Axes::zeros();
     let mut last_answered: Option<u64> = None;
     let mut fault_bits = 0u32;
     let mut last_latency_ns = 0u64;
@@ -123,7 +120,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             theta_dot_rad_s: m.theta_dot_rad_s.into(),
             theta_ddot_rad_s2: m.theta_ddot_rad_s2.into(),
             applied_torque_nm: m.applied_torque_nm.into(),
-            faults: fault_bits,
+            faults: fault_bits | driver.faults(),
             has_acceleration: u32::from(driver.has_acceleration()),
             has_velocity: u32::from(driver.has_velocity()),
             _pad: 0,
@@ -151,16 +148,19 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             }
             None => break,
         }
-        // Watchdog: a silent controller gets the safe torque after N periods.
+        // Watchdog: for a silent controller the drive holds the mechanism itself.
         let silent = last_answered.map_or(k + 1, |a| k - a);
         if silent >= config.torque_timeout_periods {
             if fault_bits & faults::TORQUE_TIMEOUT == 0 {
                 summary.faults.push(("torque-timeout".into(), m.t_s));
             }
             fault_bits |= faults::TORQUE_TIMEOUT;
-            command = safe;
+            command = driver.fallback();
             summary.torque_timeout_periods += 1;
         } else {
+            if fault_bits & faults::TORQUE_TIMEOUT != 0 {
+                driver.release();
+            }
             fault_bits &= !faults::TORQUE_TIMEOUT;
         }
         driver.write(&command, (k + 1) as f64 * period_s);

@@ -2,6 +2,7 @@
 
 pub mod clock;
 pub mod histogram;
+pub mod ownership;
 pub mod process;
 pub mod shutdown;
 pub mod wait;

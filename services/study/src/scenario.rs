@@ -1,10 +1,9 @@
 //! Study configuration and the runs themselves.
 
 use apdl_core::closed_loop::{self, LoopSample};
+use apdl_core::supervisor::{Idle, Supervisor, SupervisorConfig};
 use apdl_core::config::{ConfigError, ControllerKind, ControllerOptions, Gains, ensure};
-use apdl_core::control;
 use apdl_core::plant::{EncoderConfig, PlantConfig, Simulator};
-use apdl_core::reference::PaperReference;
 use apdl_core::State4;
 use serde::{Deserialize, Serialize};
 
@@ -223,10 +222,11 @@ pub fn run_one(config: &StudyConfig, gains: &Gains, initial: usize, steps: u64) 
         .initial_states
         .get(initial.wrapping_sub(1))
         .ok_or_else(|| ConfigError { field: "initial".into(), rule: format!("must be 1..={}", config.initial_states.len()) })?;
-    let mut controller = control::build(gains, &config.options, &config.plant.nominal)?;
+    let supervision = SupervisorConfig::new(config.period_s(), config.options, config.plant.nominal, Idle::Paper);
+    let mut supervisor = Supervisor::new(gains, supervision)?;
     let mut plant = Simulator::new(&config.plant, State4::from(x0));
     let mut samples = Vec::with_capacity(steps as usize);
-    closed_loop::run(controller.as_mut(), &mut plant, &PaperReference, config.period_s(), steps, |s| samples.push(*s));
+    closed_loop::run(&mut supervisor, &mut plant, steps, |s| samples.push(*s));
     Ok(Run { controller: gains.kind(), condition: config.condition(), initial, initial_state: x0, period_s: config.period_s(), samples })
 }
 

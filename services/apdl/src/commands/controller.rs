@@ -5,7 +5,8 @@ use apdl_core::Axes;
 use apdl_core::config::{ControllerOptions, Gains};
 use apdl_core::plant::RigidBodyModel;
 use apdl_core::reference::MotionLimits;
-use apdl_controller::{ControllerLoopConfig, ReferenceSource};
+use apdl_controller::ControllerLoopConfig;
+use apdl_core::supervisor::{Idle, SupervisorConfig};
 use apdl_runtime::Shutdown;
 
 use super::hard_loop::{ControllerChoice, LoopArgs, LoopScenario, write_summary};
@@ -40,25 +41,25 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     a.common.validate()?;
     let gains = gains_of(&a.choice)?;
     MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel }.validate().context("invalid motion limits")?;
+    let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "controller").map_err(|e| anyhow::anyhow!(e))?;
     let shutdown = Shutdown::on_signals()?;
     let x0 = a.common.initial_state();
+    let idle = match a.common.scenario {
+        LoopScenario::Paper => Idle::Paper,
+        LoopScenario::Hold => Idle::Hold(Axes::new(x0[0], x0[1])),
+    };
+    let options = ControllerOptions { torque_limit_nm: a.common.torque_limit, ..ControllerOptions::default() };
+    let mut supervision = SupervisorConfig::new(1.0 / a.common.rate, options, RigidBodyModel::paper(), idle);
+    supervision.motion = MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel };
+    supervision.stale_periods = a.common.timeout_periods;
+    supervision.validate().context("invalid supervision")?;
     let config = ControllerLoopConfig {
         unit: a.common.unit.clone(),
-        rate_hz: a.common.rate,
         gains,
-        options: ControllerOptions { torque_limit_nm: a.common.torque_limit, ..ControllerOptions::default() },
-        model: RigidBodyModel::paper(),
-        reference: match a.common.scenario {
-            LoopScenario::Paper => ReferenceSource::Paper,
-            LoopScenario::Hold => ReferenceSource::Hold(Axes::new(x0[0], x0[1])),
-        },
-        stale_periods: a.common.timeout_periods,
-        safe_torque_nm: a.common.safe_torque,
+        supervision,
         wait: a.common.wait,
         peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
         cycles: None,
-        limits: MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel },
-        geometry: Default::default(),
     };
     let summary = apdl_controller::run(&config, &shutdown)?;
     write_summary(&a.common.summary, &summary)

@@ -48,10 +48,8 @@ pub struct LoopArgs {
     /// (one more system call); with `spin` it does not need to.
     #[arg(long, default_value = "event")]
     pub peer_wait: WaitMode,
-    /// Torque applied (plant) or commanded (controller) when the peer is silent, N m.
-    #[arg(long, value_parser = parse_pair, default_value = "0,0")]
-    pub safe_torque: [f64; 2],
-    /// Periods of silence before the safe torque.
+    /// Periods of silence before the plant's drive holds the mechanism itself (controller
+    /// silent) or the controller reports stale state (plant silent).
     #[arg(long, default_value_t = 5)]
     pub timeout_periods: u64,
     /// Write the loop statistics here as JSON at exit.
@@ -82,7 +80,6 @@ impl LoopArgs {
             "--initial must be 1..={}",
             PAPER_INITIAL_STATES.len()
         );
-        anyhow::ensure!(self.safe_torque.iter().all(|v| v.is_finite()), "--safe-torque must be finite");
         anyhow::ensure!(self.timeout_periods >= 1, "--timeout-periods must be at least 1");
         anyhow::ensure!(self.torque_limit.iter().all(|v| v.is_finite() && *v > 0.0), "--torque-limit must be finite and > 0");
         anyhow::ensure!((16..=1 << 32).contains(&self.encoder_counts), "--encoder-counts must be in 16..=2^32");
@@ -114,8 +111,6 @@ impl LoopArgs {
             },
             "--initial".into(),
             self.initial.to_string(),
-            "--safe-torque".into(),
-            format!("{},{}", self.safe_torque[0], self.safe_torque[1]),
             "--timeout-periods".into(),
             self.timeout_periods.to_string(),
             "--torque-limit".into(),

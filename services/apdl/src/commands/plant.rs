@@ -31,10 +31,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 counts_per_rev: a.common.encoder_counts,
                 ..Default::default()
             }),
+            end_stops_rad: Some(apdl_core::plant::SCANNER_END_STOPS_RAD),
             ..PlantConfig::paper()
         },
     };
     plant.validate().context("invalid plant configuration")?;
+    let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "plant").map_err(|e| anyhow::anyhow!(e))?;
     let shutdown = Shutdown::on_signals()?;
     let config = PlantLoopConfig {
         unit: a.common.unit.clone(),
@@ -42,7 +44,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         lockstep: a.common.lockstep,
         cycles: a.common.cycles(),
         torque_timeout_periods: a.common.timeout_periods,
-        safe_torque_nm: a.common.safe_torque,
         wait: a.common.wait,
         peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
         ..PlantLoopConfig::default()

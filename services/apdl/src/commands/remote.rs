@@ -13,7 +13,6 @@ use apdl_link::Unit;
 use apdl_runtime::Shutdown;
 use zenoh::Wait;
 
-use super::hard_loop::ControllerChoice;
 use super::{parse_pair, read_toml};
 
 /// Where the station's bridge is: clients connect there, the bridge listens there.
@@ -51,29 +50,23 @@ pub struct BridgeArgs {
     /// Telemetry publication rate, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub telemetry_hz: f64,
-    #[command(flatten)]
-    pub choice: ControllerChoice,
 }
 
 pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.telemetry_hz.is_finite() && a.telemetry_hz > 0.0, "--telemetry-hz must be > 0");
     let zenoh = zenoh_config(&a.remote.zenoh_config, &a.remote.endpoint, true)?;
-    let config = BridgeConfig {
-        unit: Unit::new(&a.remote.unit)?,
-        zenoh,
-        telemetry_hz: a.telemetry_hz,
-        limits: JointLimits::default(),
-        geometry: Geometry::default(),
-        gains: super::controller::gains_of(&a.choice)?,
-    };
+    let unit = Unit::new(&a.remote.unit)?;
+    let _owner = apdl_runtime::ownership::claim(unit.as_str(), "bridge").map_err(|e| anyhow::anyhow!(e))?;
+    let config = BridgeConfig { unit, zenoh, telemetry_hz: a.telemetry_hz, limits: JointLimits::default(), geometry: Geometry::default() };
     let shutdown = Shutdown::on_signals()?;
     apdl_bridge::run(&config, &shutdown)?;
     Ok(())
 }
 
+/// Prints what the controller did, or fails with why it did nothing.
 fn show(reply: &v1::CommandReply) -> anyhow::Result<()> {
     if reply.accepted {
-        println!("accepted (gains version {})", reply.gains_version);
+        println!("{}", reply.message);
         Ok(())
     } else {
         anyhow::bail!("refused: {}", reply.error)
@@ -166,19 +159,12 @@ pub fn tune(a: TuneArgs) -> anyhow::Result<()> {
                 Some(p) => read_toml::<Gains>(p)?,
                 None => convert::gains_from_proto(&client.gains()?).map_err(|e| anyhow::anyhow!(e))?,
             };
-            match &mut gains {
-                Gains::Rnfttsm(f) | Gains::Nfttsm(f) => {
-                    f.beta = beta.unwrap_or(f.beta);
-                    f.k1 = k1.unwrap_or(f.k1);
-                    f.k2 = k2.unwrap_or(f.k2);
-                    f.h = h.unwrap_or(f.h);
-                    f.switching_gain = switching_gain.unwrap_or(f.switching_gain);
+            // By name, through the one gains schema: a flag the controller lacks is refused.
+            let flags = [("beta", beta), ("k1", k1), ("k2", k2), ("h", h), ("switching_gain", switching_gain), ("kp", kp), ("kd", kd)];
+            for (name, value) in flags {
+                if let Some(v) = value {
+                    gains.set_field(name, &v).map_err(|e| anyhow::anyhow!("--{}: {e}", name.replace('_', "-")))?;
                 }
-                Gains::Pd(p) => {
-                    p.kp = kp.unwrap_or(p.kp);
-                    p.kd = kd.unwrap_or(p.kd);
-                }
-                Gains::Sofntsm(_) => {}
             }
             show(&client.set_gains(&convert::gains_to_proto(&gains, 0))?)
         }
@@ -220,6 +206,13 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
     let sub = client.session().declare_subscriber(keys::status(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     let sample = sub.recv_timeout(Duration::from_secs(3)).map_err(|e| anyhow::anyhow!("{e}"))?.context("no status within 3 s (is the station running?)")?;
     let s = v1::Status::decode(sample.payload().to_bytes().as_ref())?;
+    if s.stale {
+        if s.cycles == 0 && s.data_age_s > 1e6 {
+            println!("STALE: the bridge is up but has heard nothing from the controller yet");
+        } else {
+            println!("STALE: no data from the controller for {:.1} s; the last known state follows", s.data_age_s);
+        }
+    }
     println!(
         "mode {:?} | controller {} (gains v{}) | t {:.3} s | cycles {} | deadline misses {} | latency {:.1} us | compute p99 {:.1} us | faults {}",
         v1::Mode::try_from(s.mode).unwrap_or(v1::Mode::Unspecified),

@@ -82,6 +82,8 @@ impl Drop for Children {
 pub fn run(a: Args) -> anyhow::Result<()> {
     a.common.validate()?;
     super::controller::gains_of(&a.choice)?;
+    // One station per unit, before anything of it starts.
+    let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "station").map_err(|e| anyhow::anyhow!(e))?;
     let shutdown = Shutdown::on_signals()?;
     let scratch = std::env::temp_dir().join(format!("apdl-up-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
@@ -121,8 +123,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else {
         let mut b = Command::new(&exe);
         b.arg("bridge")
-            .args(["--unit", a.common.unit.as_str(), "--endpoint", &a.endpoint, "--telemetry-hz", &a.telemetry_hz.to_string()])
-            .args(a.choice.to_args());
+            .args(["--unit", a.common.unit.as_str(), "--endpoint", &a.endpoint, "--telemetry-hz", &a.telemetry_hz.to_string()]);
         if let Some(p) = &a.zenoh_config {
             b.arg("--zenoh-config").arg(p);
         }
@@ -138,6 +139,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut seen_since = 0u64;
     let mut last = Telemetry::default();
     let mut plant_exit = None;
+    let mut failed: Option<String> = None;
     while plant_exit.is_none() {
         if shutdown.requested() {
             apdl_runtime::process::terminate(children.plant.id());
@@ -154,7 +156,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if let Some(c) = children.controller.try_wait()? {
             if !shutdown.requested() && plant_exit.is_none() {
                 eprintln!("\ncontroller exited ({c}); stopping the plant");
+                failed.get_or_insert(format!("the controller exited ({c})"));
             }
+            apdl_runtime::process::terminate(children.plant.id());
+        }
+        // Never half a station: a bridge that fails stops the rest.
+        if let Some(b) = children.bridge.as_mut()
+            && let Some(c) = b.try_wait()?
+            && failed.is_none()
+            && !shutdown.requested()
+        {
+            eprintln!("\nbridge exited ({c}); stopping the station");
+            failed = Some(format!("the bridge exited ({c})"));
             apdl_runtime::process::terminate(children.plant.id());
         }
     }
@@ -172,6 +185,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     if let Some(w) = recorder.as_mut() {
         w.flush()?;
+    }
+    if let Some(f) = failed {
+        anyhow::bail!("{f}; the station stopped");
     }
     let plant_exit = plant_exit.expect("loop ends when the plant exits");
     anyhow::ensure!(plant_exit.success() || shutdown.requested(), "the plant failed: {plant_exit}");
@@ -249,9 +265,9 @@ pub fn sample_of(t: &Telemetry) -> LoopSample {
             d_hat_rad_s2: t.d_hat_rad_s2.into(),
             e1_rad: t.e1_rad.into(),
             e2_rad_s: t.e2_rad_s.into(),
-            flags: 0,
-            limited: [false; 2],
+            ..ControlOutput::default()
         },
+        faults: t.faults,
     }
 }
 

@@ -53,6 +53,8 @@ pub struct ControlOutput {
     pub e1_rad: Axes,
     /// e2 = θ̇ - θ̇_d, rad/s.
     pub e2_rad_s: Axes,
+    /// What the law asked for before the torque limit, N m (u_eq + u_TDDO + u_re).
+    pub demand_nm: Axes,
     /// [`flags`] bits.
     pub flags: u32,
     /// Per axis: the command sits on the torque limit.
@@ -75,10 +77,30 @@ pub trait Controller: Send + std::fmt::Debug {
     /// Validates `gains` and takes them from the next step on. Memory is kept, so the
     /// torque changes only as much as the new gains imply. On error nothing changes.
     fn set_gains(&mut self, gains: &Gains) -> Result<(), GainSwapError>;
+    /// The output the next step would give with `gains` instead, memory untouched (for
+    /// checking a gain set against the torque it demands now).
+    fn preview(&self, gains: &Gains, input: &StepInput) -> Result<ControlOutput, GainSwapError>;
     /// One control step.
     fn step(&mut self, input: &StepInput) -> ControlOutput;
     /// Forget all memory (observer history, adapted gains).
     fn reset(&mut self);
+}
+
+/// Build the control law for `gains` after validating them and `options`, without a
+/// rate estimator: it expects measured rates (the supervisor estimates them).
+pub fn build_law(
+    gains: &Gains,
+    options: &ControllerOptions,
+    model: &RigidBodyModel,
+) -> Result<Box<dyn Controller>, crate::config::ConfigError> {
+    gains.validate()?;
+    options.validate()?;
+    Ok(match gains {
+        Gains::Rnfttsm(g) => Box::new(FixedTimeSlidingMode::rnfttsm(*g, *options, *model)),
+        Gains::Nfttsm(g) => Box::new(FixedTimeSlidingMode::nfttsm(*g, *options, *model)),
+        Gains::Sofntsm(g) => Box::new(AdaptiveSofntsm::new(*g, *options, *model)),
+        Gains::Pd(g) => Box::new(ComputedTorquePd::new(*g, *options, *model)),
+    })
 }
 
 /// Build the controller for `gains` after validating them and `options`. It estimates
@@ -88,24 +110,59 @@ pub fn build(
     options: &ControllerOptions,
     model: &RigidBodyModel,
 ) -> Result<Box<dyn Controller>, crate::config::ConfigError> {
-    gains.validate()?;
-    options.validate()?;
-    let law: Box<dyn Controller> = match gains {
-        Gains::Rnfttsm(g) => Box::new(FixedTimeSlidingMode::rnfttsm(*g, *options, *model)),
-        Gains::Nfttsm(g) => Box::new(FixedTimeSlidingMode::nfttsm(*g, *options, *model)),
-        Gains::Sofntsm(g) => Box::new(AdaptiveSofntsm::new(*g, *options, *model)),
-        Gains::Pd(g) => Box::new(ComputedTorquePd::new(*g, *options, *model)),
-    };
-    Ok(Box::new(Estimating { law, rates: RateEstimator::new(&options.differentiator), model: *model }))
+    let law = build_law(gains, options, model)?;
+    Ok(Box::new(Estimating { law, rates: RateStage::new(options, model) }))
 }
 
-/// A control law behind a rate estimator: measurements without rates (encoders) get θ̇
-/// and θ̈ from the differentiator before the law sees them.
+/// Rate estimation in front of a law: measurements without rates (encoders) get θ̇ and θ̈
+/// from the differentiator, which then runs on the torque the law commanded.
+#[derive(Debug, Clone, Copy)]
+pub struct RateStage {
+    rates: RateEstimator,
+    model: RigidBodyModel,
+}
+
+impl RateStage {
+    pub fn new(options: &ControllerOptions, model: &RigidBodyModel) -> Self {
+        Self { rates: RateEstimator::new(&options.differentiator), model: *model }
+    }
+
+    /// `input` with its rates filled in where the measurement has none.
+    pub fn fill(&mut self, input: &StepInput) -> StepInput {
+        if input.measurement.rates == Rates::Measured {
+            return *input;
+        }
+        let theta = input.measurement.theta_rad;
+        if !(math::all_finite(theta.as_slice()) && input.period_s.is_finite() && input.period_s > 0.0) {
+            self.rates.reset();
+            return *input;
+        }
+        let m = &input.measurement;
+        let (rate, accel) = self.rates.estimate(&self.model, &theta, &m.applied_torque_nm, input.period_s);
+        let mut estimated = *input;
+        estimated.measurement.theta_dot_rad_s = rate;
+        estimated.measurement.theta_ddot_rad_s2 = accel;
+        estimated
+    }
+
+    /// After the law: advance the estimate over the coming period under `torque_nm`.
+    pub fn propagate(&mut self, filled: &StepInput, torque_nm: &Axes) {
+        let m = &filled.measurement;
+        if m.rates == Rates::Absent && math::all_finite(m.theta_dot_rad_s.as_slice()) {
+            self.rates.propagate(&self.model, &m.theta_rad, &m.theta_dot_rad_s, torque_nm, filled.period_s);
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.rates.reset();
+    }
+}
+
+/// A control law behind a [`RateStage`].
 #[derive(Debug)]
 pub struct Estimating {
     law: Box<dyn Controller>,
-    rates: RateEstimator,
-    model: RigidBodyModel,
+    rates: RateStage,
 }
 
 impl Controller for Estimating {
@@ -121,22 +178,15 @@ impl Controller for Estimating {
         self.law.set_gains(gains)
     }
 
+    fn preview(&self, gains: &Gains, input: &StepInput) -> Result<ControlOutput, GainSwapError> {
+        let filled = self.rates.clone().fill(input);
+        self.law.preview(gains, &filled)
+    }
+
     fn step(&mut self, input: &StepInput) -> ControlOutput {
-        if input.measurement.rates == Rates::Measured {
-            return self.law.step(input);
-        }
-        let theta = input.measurement.theta_rad;
-        if !(math::all_finite(theta.as_slice()) && input.period_s.is_finite() && input.period_s > 0.0) {
-            self.rates.reset();
-            return self.law.step(input);
-        }
-        let m = &input.measurement;
-        let (rate, accel) = self.rates.estimate(&self.model, &theta, &m.applied_torque_nm, input.period_s);
-        let mut estimated = *input;
-        estimated.measurement.theta_dot_rad_s = rate;
-        estimated.measurement.theta_ddot_rad_s2 = accel;
-        let out = self.law.step(&estimated);
-        self.rates.propagate(&self.model, &theta, &rate, &out.torque_nm, input.period_s);
+        let filled = self.rates.fill(input);
+        let out = self.law.step(&filled);
+        self.rates.propagate(&filled, &out.torque_nm);
         out
     }
 
@@ -200,6 +250,7 @@ pub(crate) fn rejected_output() -> ControlOutput {
 /// still gives a finite torque: the limit in the direction the sum points, or zero.
 pub(crate) fn finish(mut out: ControlOutput, limit_nm: &[f64; 2]) -> ControlOutput {
     let raw = out.u_eq_nm + out.u_tddo_nm + out.u_re_nm;
+    out.demand_nm = raw;
     for i in 0..2 {
         let l = limit_nm[i];
         let v = raw[i];

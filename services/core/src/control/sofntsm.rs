@@ -59,6 +59,12 @@ impl Controller for AdaptiveSofntsm {
         Ok(())
     }
 
+    fn preview(&self, gains: &Gains, input: &StepInput) -> Result<ControlOutput, GainSwapError> {
+        let mut trial = self.clone();
+        trial.set_gains(gains)?;
+        Ok(trial.step(input))
+    }
+
     fn step(&mut self, input: &StepInput) -> ControlOutput {
         let Some(Tracking { ss, e1, e2 }) = tracking(&self.model, input) else {
             return rejected_output();

@@ -8,4 +8,4 @@ pub mod simulator;
 
 pub use disturbance::{Disturbance, Sinusoid};
 pub use model::{RigidBodyModel, StateSpace};
-pub use simulator::{EncoderConfig, Measurement, PlantConfig, Rates, Simulator};
+pub use simulator::{EncoderConfig, Measurement, PlantConfig, Rates, SCANNER_END_STOPS_RAD, Simulator};

@@ -23,7 +23,14 @@ pub struct PlantConfig {
     /// Angle encoders: `None` measures θ, θ̇ and θ̈ exactly (Assumption 3, the paper);
     /// `Some` publishes quantised angles only.
     pub encoder: Option<EncoderConfig>,
+    /// Hard end stops [[azimuth lo, hi], [pitch lo, hi]], rad: a joint that reaches one
+    /// stops there (inelastic). `None`: free joints (the paper's study).
+    pub end_stops_rad: Option<[[f64; 2]; 2]>,
 }
+
+/// End stops of the scanner: 0.15 rad beyond the default joint limits.
+pub const SCANNER_END_STOPS_RAD: [[f64; 2]; 2] =
+    [[-std::f64::consts::PI - 0.15, std::f64::consts::PI + 0.15], [-0.25, 3.35]];
 
 /// An absolute angle encoder on each joint.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -66,6 +73,7 @@ impl PlantConfig {
             integration_step_s: 1e-4,
             torque_limit_nm: None,
             encoder: None,
+            end_stops_rad: None,
         }
     }
 
@@ -88,6 +96,9 @@ impl PlantConfig {
                 "plant.encoder.noise_counts_rms",
                 "must be finite and >= 0",
             )?;
+        }
+        if let Some(stops) = self.end_stops_rad {
+            ensure(stops.iter().all(|[lo, hi]| lo.is_finite() && hi.is_finite() && lo < hi), "plant.end_stops_rad", "each pair must be finite with lo < hi")?;
         }
         let terms = self.disturbance.azimuth.iter().chain(&self.disturbance.pitch);
         for s in terms {
@@ -137,6 +148,11 @@ pub struct Simulator {
     t_s: f64,
     applied_nm: Axes,
     encoder: Option<Encoder>,
+    end_stops_rad: Option<[[f64; 2]; 2]>,
+    /// The holding brake: while engaged, the joints do not move (its capacity is taken to
+    /// exceed every torque the motors and gravity can make).
+    brake: bool,
+    on_end_stop: bool,
 }
 
 /// Quantisation and noise of [`EncoderConfig`].
@@ -175,7 +191,35 @@ impl Simulator {
                 noise_counts_rms: e.noise_counts_rms,
                 rng: rand::SeedableRng::seed_from_u64(e.seed),
             }),
+            end_stops_rad: config.end_stops_rad,
+            brake: false,
+            on_end_stop: false,
         }
+    }
+
+    /// Engages or releases the holding brake.
+    pub fn set_brake(&mut self, engaged: bool) {
+        self.brake = engaged;
+        if engaged {
+            self.x[2] = 0.0;
+            self.x[3] = 0.0;
+        }
+    }
+
+    pub fn brake_engaged(&self) -> bool {
+        self.brake
+    }
+
+    /// Whether a joint sat on an end stop during the last advance.
+    pub fn on_end_stop(&self) -> bool {
+        self.on_end_stop
+    }
+
+    /// The torque that cancels Coriolis and gravity of `model` at the current state: what
+    /// a drive's own gravity compensation applies.
+    pub fn holding_torque(&self, model: &RigidBodyModel) -> Axes {
+        let (theta, theta_dot) = split(&self.x);
+        model.state_space(&theta, &theta_dot).map_or(Axes::zeros(), |ss| -(ss.mass * ss.drift))
     }
 
     pub fn state(&self) -> State4 {
@@ -200,6 +244,9 @@ impl Simulator {
             };
         }
         let tau = self.applied_nm + self.disturbance.at(self.t_s);
+        if self.brake {
+            return Measurement { t_s: self.t_s, theta_rad: theta, applied_torque_nm: self.applied_nm, ..Measurement::default() };
+        }
         Measurement {
             t_s: self.t_s,
             theta_rad: theta,
@@ -233,9 +280,26 @@ impl Simulator {
         let n = (span / self.max_step_s).ceil().max(1.0);
         let h = span / n;
         let t0 = self.t_s;
+        self.on_end_stop = false;
         for i in 0..n as u64 {
             let t = t0 + i as f64 * h;
+            if self.brake {
+                break;
+            }
             self.x = rk4(&self.truth, &self.disturbance, &tau, t, &self.x, h);
+            if let Some(stops) = self.end_stops_rad {
+                for j in 0..2 {
+                    let [lo, hi] = stops[j];
+                    if self.x[j] <= lo || self.x[j] >= hi {
+                        // Inelastic stop: the joint stays on it until driven away.
+                        self.x[j] = self.x[j].clamp(lo, hi);
+                        if (self.x[j] <= lo && self.x[j + 2] < 0.0) || (self.x[j] >= hi && self.x[j + 2] > 0.0) {
+                            self.x[j + 2] = 0.0;
+                        }
+                        self.on_end_stop = true;
+                    }
+                }
+            }
         }
         self.t_s = t_end_s;
     }

@@ -1,0 +1,124 @@
+//! What an operator can ask of the supervisor, and what it answers.
+
+use nalgebra::Vector3;
+
+use super::envelope::EnvelopeError;
+use crate::Axes;
+use crate::config::{ConfigError, ControllerKind, Gains};
+use crate::pointing::PointingError;
+
+/// Operating mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u32)]
+pub enum Mode {
+    /// Track the reference.
+    #[default]
+    Run = 0,
+    /// Come to rest where the reference is, and hold.
+    Hold = 1,
+    /// Controlled stop: brake within the torque limits, then hold, until RUN or HOLD.
+    Estop = 2,
+}
+
+impl Mode {
+    pub fn from_u32(v: u32) -> Option<Self> {
+        match v {
+            0 => Some(Self::Run),
+            1 => Some(Self::Hold),
+            2 => Some(Self::Estop),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Run => "run",
+            Self::Hold => "hold",
+            Self::Estop => "estop",
+        }
+    }
+}
+
+/// A ship in the station's ENU frame moving at constant velocity from when it is applied.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TargetSpec {
+    pub position_m: Vector3<f64>,
+    pub velocity_mps: Vector3<f64>,
+}
+
+/// One command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// Go to and hold [azimuth, pitch], rad.
+    Angles(Axes),
+    Target(TargetSpec),
+    Gains(Gains),
+    Mode(Mode),
+}
+
+/// What an applied command did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Applied {
+    /// The reference is on its way to `goal`, arriving in about `arrival_s`.
+    Goal { goal: Axes, arrival_s: f64 },
+    /// Tracking a target, now at `aim`; caught in about `arrival_s`.
+    Target { aim: Axes, arrival_s: f64 },
+    Gains { version: u64 },
+    /// `from` -> `to`. For ESTOP, `stop_s` is how long braking takes.
+    Mode { from: Mode, to: Mode, stop_s: f64 },
+}
+
+impl std::fmt::Display for Applied {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Self::Goal { goal, arrival_s } => write!(
+                f,
+                "going to azimuth {:.4} rad ({:.2} deg), pitch {:.4} rad ({:.2} deg); arrives in about {arrival_s:.1} s",
+                goal[0],
+                goal[0].to_degrees(),
+                goal[1],
+                goal[1].to_degrees()
+            ),
+            Self::Target { aim, arrival_s } => write!(
+                f,
+                "tracking the target, now at azimuth {:.4} rad ({:.2} deg), pitch {:.4} rad ({:.2} deg); caught in about {arrival_s:.1} s",
+                aim[0],
+                aim[0].to_degrees(),
+                aim[1],
+                aim[1].to_degrees()
+            ),
+            Self::Gains { version } => write!(f, "gains version {version} active"),
+            Self::Mode { from, to: Mode::Estop, stop_s } if from != Mode::Estop => {
+                write!(f, "mode estop: braking, at rest in about {stop_s:.1} s, then holding")
+            }
+            Self::Mode { from, to, .. } => write!(f, "mode {} (was {})", to.name(), from.name()),
+        }
+    }
+}
+
+/// Why a command was refused. Nothing changed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Refusal {
+    #[error("the station is stopped (estop): send `mode run` or `mode hold` first")]
+    Stopped,
+    #[error("{0}")]
+    Pointing(#[from] PointingError),
+    #[error("gains are for `{given}` but the station runs `{running}`")]
+    WrongController { running: ControllerKind, given: ControllerKind },
+    #[error("invalid gains: {0}")]
+    Invalid(#[from] ConfigError),
+    #[error("gains outside the safe envelope: {0}")]
+    Envelope(#[from] EnvelopeError),
+    #[error(
+        "gains would demand {demand_nm:.4e} N m on the {axis} at the current state, beyond its {limit_nm} N m limit (the running set needs {running_nm:.1} N m)"
+    )]
+    Demand { axis: &'static str, demand_nm: f64, limit_nm: f64, running_nm: f64 },
+}
+
+/// The answer to one command, with the state it left.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reply {
+    pub outcome: Result<Applied, Refusal>,
+    pub mode: Mode,
+    pub gains_version: u64,
+}

@@ -1,0 +1,84 @@
+//! The envelope a gain set must lie in before a running station takes it: the paper's
+//! conditions and the sampled-time condition. The torque a set would demand at the
+//! current state is checked by the supervisor, which knows that state.
+
+use crate::config::{FixedTimeGains, Gains, PdGains};
+
+/// Largest band (3βT/c)² of the smoothed root, rad, that the envelope allows. Above it
+/// the sampled law departs from (4.1) over a large part of the operating range; at 1 kHz
+/// and c = 0.5 it bounds β by about 37 (the paper's β = 8 gives 2.3e-3 rad).
+pub const MAX_ROOT_BAND_RAD: f64 = 0.05;
+
+/// PD: largest kd T and kp T² (the discrete computed-torque loop e'' = -kp e - kd e' is
+/// a contraction well inside these; the paper's PD has 0.04 and 4e-4 at 1 kHz).
+pub const MAX_PD_KD_T: f64 = 0.5;
+pub const MAX_PD_KP_T2: f64 = 0.1;
+
+/// Why a gain set lies outside the envelope. No heap: it is built on the loop thread.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum EnvelopeError {
+    #[error(
+        "h[{axis}] = {h:.4e} is at or below 2 beta^2 = {bound:.4e}: Remark 1 (the saturation of (4.21)) fails for every e1 != 0"
+    )]
+    Remark1 { axis: usize, h: f64, bound: f64 },
+    #[error(
+        "beta[{axis}] = {beta:.4e}: at T = {period_s:.2e} s the sampled law departs from (4.1) within |e1| < {band_rad:.3e} rad, beyond the {max_rad} rad allowed; beta must be <= {beta_max:.4}"
+    )]
+    SampledBeta { axis: usize, beta: f64, period_s: f64, band_rad: f64, max_rad: f64, beta_max: f64 },
+    #[error("kd[{axis}] = {kd:.4e}: kd T = {product:.3e} exceeds {max} at T = {period_s:.2e} s (the sampled loop rings or diverges)")]
+    PdDamping { axis: usize, kd: f64, product: f64, max: f64, period_s: f64 },
+    #[error("kp[{axis}] = {kp:.4e}: kp T^2 = {product:.3e} exceeds {max} at T = {period_s:.2e} s (the sampled loop rings or diverges)")]
+    PdStiffness { axis: usize, kp: f64, product: f64, max: f64, period_s: f64 },
+}
+
+/// Largest β of the sampled-time condition for period `period_s` and gain cap `c`.
+pub fn beta_max(period_s: f64, gain_cap: f64) -> f64 {
+    gain_cap * MAX_ROOT_BAND_RAD.sqrt() / (3.0 * period_s)
+}
+
+fn fixed_time(g: &FixedTimeGains, period_s: f64) -> Result<(), EnvelopeError> {
+    for i in 0..2 {
+        let bound = 2.0 * g.beta[i] * g.beta[i];
+        // Remark 1 at e1 = 0: the weakest form of h > 2β²(|e1| + 1)².
+        if !(g.h[i] > bound) {
+            return Err(EnvelopeError::Remark1 { axis: i, h: g.h[i], bound });
+        }
+        // The band of the smoothed root (surface.rs): (3βT/c)².
+        let band = (3.0 * g.beta[i] * period_s / g.gain_cap).powi(2);
+        if !(band <= MAX_ROOT_BAND_RAD) {
+            return Err(EnvelopeError::SampledBeta {
+                axis: i,
+                beta: g.beta[i],
+                period_s,
+                band_rad: band,
+                max_rad: MAX_ROOT_BAND_RAD,
+                beta_max: beta_max(period_s, g.gain_cap),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn pd(g: &PdGains, period_s: f64) -> Result<(), EnvelopeError> {
+    for i in 0..2 {
+        let d = g.kd[i] * period_s;
+        if !(d <= MAX_PD_KD_T) {
+            return Err(EnvelopeError::PdDamping { axis: i, kd: g.kd[i], product: d, max: MAX_PD_KD_T, period_s });
+        }
+        let p = g.kp[i] * period_s * period_s;
+        if !(p <= MAX_PD_KP_T2) {
+            return Err(EnvelopeError::PdStiffness { axis: i, kp: g.kp[i], product: p, max: MAX_PD_KP_T2, period_s });
+        }
+    }
+    Ok(())
+}
+
+/// Checks a gain set that already passed [`Gains::validate`] for control period `period_s`.
+/// SOFNTSM has no closed-form condition here; its torque at the current state is checked.
+pub fn check(gains: &Gains, period_s: f64) -> Result<(), EnvelopeError> {
+    match gains {
+        Gains::Rnfttsm(g) | Gains::Nfttsm(g) => fixed_time(g, period_s),
+        Gains::Pd(g) => pd(g, period_s),
+        Gains::Sofntsm(_) => Ok(()),
+    }
+}

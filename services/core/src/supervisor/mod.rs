@@ -1,0 +1,575 @@
+//! The station's supervisor: modes, commands, the choice of reference, the joint limits,
+//! divergence and stops, around one controller. Pure and clock-free: commands, mode and
+//! measurements go in; the step's reference and torque, fault bits and the reply to each
+//! command come out. The controller process and [`crate::closed_loop`] both run it, so
+//! lockstep equals simulate by construction. Not in the paper, which studies the law only.
+
+pub mod command;
+pub mod envelope;
+
+pub use command::{Applied, Command, Mode, Refusal, Reply, TargetSpec};
+
+use crate::config::{ConfigError, ControllerKind, ControllerOptions, Gains, PdGains};
+use crate::control::{self, ComputedTorquePd, ControlOutput, Controller, RateStage, StepInput};
+use crate::faults;
+use crate::plant::kinematics::Geometry;
+use crate::plant::{Measurement, RigidBodyModel};
+use crate::pointing::{JointLimits, TargetTrack};
+use crate::reference::{MotionLimits, PaperReference, Reference, Trajectory, Transition};
+use crate::Axes;
+
+/// What the reference is before any setpoint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Idle {
+    /// (5.5), in plant time: the paper's study.
+    Paper,
+    /// Come to rest at these angles.
+    Hold(Axes),
+}
+
+/// How the supervisor protects the mechanism.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SupervisorConfig {
+    /// Control period T, s.
+    pub period_s: f64,
+    pub options: ControllerOptions,
+    pub model: RigidBodyModel,
+    /// Where the reference may go; targets outside are dropped.
+    pub limits: JointLimits,
+    /// Measured angles beyond the limits by more than this stop the station, rad.
+    pub soft_margin_rad: f64,
+    /// Transitions to a new setpoint.
+    pub motion: MotionLimits,
+    /// Deceleration of a controlled stop, rad/s² per axis.
+    pub stop_decel_rad_s2: [f64; 2],
+    pub geometry: Geometry,
+    pub idle: Idle,
+    /// Periods without a state before STALE_STATE.
+    pub stale_periods: u64,
+    /// Periods the torque may sit on its limit while the error grows before DIVERGING.
+    pub divergence_periods: u64,
+    /// Errors below this never count as divergence, rad.
+    pub divergence_min_error_rad: f64,
+    /// An error beyond this is divergence at once, rad.
+    pub max_error_rad: f64,
+}
+
+impl SupervisorConfig {
+    /// Defaults for a station at `period_s`.
+    pub fn new(period_s: f64, options: ControllerOptions, model: RigidBodyModel, idle: Idle) -> Self {
+        Self {
+            period_s,
+            options,
+            model,
+            limits: JointLimits::default(),
+            soft_margin_rad: 0.05,
+            motion: MotionLimits::default(),
+            // Azimuth 250 N m on 17.4 kg m² gives 14 rad/s², pitch (120 - 22) N m on
+            // 2.5 kg m² 39: 4 rad/s² leaves most of it for the error and the disturbance.
+            stop_decel_rad_s2: [4.0; 2],
+            geometry: Geometry::default(),
+            idle,
+            stale_periods: 5,
+            divergence_periods: (0.2 / period_s).round().max(1.0) as u64,
+            divergence_min_error_rad: 0.02,
+            // The study starts up to 1.25 rad off its reference; half a turn is never normal.
+            max_error_rad: std::f64::consts::PI,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        use crate::config::ensure;
+        ensure(self.period_s.is_finite() && self.period_s > 0.0, "period_s", "must be finite and > 0")?;
+        self.options.validate()?;
+        self.motion.validate()?;
+        ensure(self.stop_decel_rad_s2.iter().all(|a| a.is_finite() && *a > 0.0), "stop_decel_rad_s2", "must be finite and > 0")?;
+        ensure(self.soft_margin_rad.is_finite() && self.soft_margin_rad >= 0.0, "soft_margin_rad", "must be finite and >= 0")?;
+        let l = &self.limits;
+        ensure(l.azimuth_rad[0] < l.azimuth_rad[1] && l.pitch_rad[0] < l.pitch_rad[1], "limits", "lower must be below upper")?;
+        ensure(self.stale_periods >= 1 && self.divergence_periods >= 1, "stale_periods", "must be >= 1")?;
+        Ok(())
+    }
+}
+
+/// The stop law: computed-torque PD on the nominal model (gravity compensated), whatever
+/// the running gains. ω_n = 20 rad/s, critically damped.
+const STOP_GAINS: PdGains = PdGains { kp: [400.0; 2], kd: [40.0; 2] };
+
+/// One cycle's result.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Cycle {
+    pub reference: Reference,
+    pub output: ControlOutput,
+    /// [`faults`] bits of the supervisor.
+    pub faults: u32,
+    pub mode: Mode,
+}
+
+/// See the module documentation.
+#[derive(Debug)]
+pub struct Supervisor {
+    config: SupervisorConfig,
+    law: Box<dyn Controller>,
+    stop_law: ComputedTorquePd,
+    rates: RateStage,
+    mode: Mode,
+    gains_version: u64,
+    /// Moves the reference to a goal or onto a target.
+    transition: Option<Transition>,
+    target: Option<TargetTrack>,
+    /// The transition has caught the target: the reference is the target's own.
+    locked: bool,
+    rerouting: bool,
+    /// The braking reference of a stop.
+    braking: Transition,
+    last_reference: Reference,
+    last_input: Option<StepInput>,
+    last_output: ControlOutput,
+    silent_periods: u64,
+    /// Faults kept until the next RUN, HOLD or setpoint.
+    latched: u32,
+    pinned_periods: u64,
+    pinned_from_rad: f64,
+}
+
+fn wrap_pi(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+/// Rough time for a transition over `d` rad: accelerate, cruise, brake, settle.
+fn travel_time_s(d: f64, v: f64, a: f64) -> f64 {
+    let d = d.abs();
+    let t = if d > v * v / a { d / v + v / a } else { 2.0 * (d / a).sqrt() };
+    if d > 0.0 { t + 0.15 } else { 0.0 }
+}
+
+impl Supervisor {
+    pub fn new(gains: &Gains, config: SupervisorConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let law = control::build_law(gains, &config.options, &config.model)?;
+        let here = match config.idle {
+            Idle::Hold(a) => a,
+            Idle::Paper => PaperReference.sample(0.0).theta_rad,
+        };
+        Ok(Self {
+            law,
+            stop_law: ComputedTorquePd::new(STOP_GAINS, config.options, config.model),
+            rates: RateStage::new(&config.options, &config.model),
+            mode: Mode::Run,
+            gains_version: 1,
+            transition: None,
+            target: None,
+            locked: false,
+            rerouting: false,
+            braking: Transition::at_rest(here, config.motion),
+            last_reference: Reference::hold(here),
+            last_input: None,
+            last_output: ControlOutput::default(),
+            silent_periods: 0,
+            latched: 0,
+            pinned_periods: 0,
+            pinned_from_rad: 0.0,
+            config,
+        })
+    }
+
+    pub fn config(&self) -> &SupervisorConfig {
+        &self.config
+    }
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+    pub fn kind(&self) -> ControllerKind {
+        self.law.kind()
+    }
+    pub fn gains(&self) -> Gains {
+        self.law.gains()
+    }
+    pub fn gains_version(&self) -> u64 {
+        self.gains_version
+    }
+
+    fn reply(&self, outcome: Result<Applied, Refusal>) -> Reply {
+        Reply { outcome, mode: self.mode, gains_version: self.gains_version }
+    }
+
+    /// Where the reference is at the start of the coming period.
+    fn now(&self) -> Reference {
+        if self.last_input.is_none() {
+            return self.last_reference;
+        }
+        if self.mode == Mode::Estop { self.braking.now() } else { self.last_reference.advanced(self.config.period_s) }
+    }
+
+    fn clamp_to_limits(&self, theta: Axes) -> Axes {
+        let l = &self.config.limits;
+        Axes::new(theta[0].clamp(l.azimuth_rad[0], l.azimuth_rad[1]), theta[1].clamp(l.pitch_rad[0], l.pitch_rad[1]))
+    }
+
+    /// Where `r` comes to rest braking at `decel`, inside the joint limits.
+    fn stopping_point(&self, r: &Reference, decel: [f64; 2]) -> Axes {
+        let v = r.theta_dot_rad_s;
+        let p = r.theta_rad + Axes::new(v[0] * v[0].abs() / (2.0 * decel[0]), v[1] * v[1].abs() / (2.0 * decel[1]));
+        self.clamp_to_limits(p)
+    }
+
+    fn arrival_s(&self, from: &Axes, goal: &Axes) -> f64 {
+        let m = &self.config.motion;
+        (0..2).map(|i| travel_time_s(goal[i] - from[i], m.max_rate_rad_s[i], m.max_accel_rad_s2[i])).fold(0.0, f64::max)
+    }
+
+    /// Applies one command between cycles. A refused command changes nothing.
+    pub fn command(&mut self, cmd: &Command) -> Reply {
+        let outcome = match *cmd {
+            Command::Angles(goal) => self.go_to(goal),
+            Command::Target(t) => self.track(t),
+            Command::Gains(g) => self.set_gains(&g),
+            Command::Mode(m) => Ok(self.set_mode(m)),
+        };
+        self.reply(outcome)
+    }
+
+    fn go_to(&mut self, goal: Axes) -> Result<Applied, Refusal> {
+        if self.mode == Mode::Estop {
+            return Err(Refusal::Stopped);
+        }
+        self.config.limits.check(&goal)?;
+        let from = self.now();
+        self.target = None;
+        self.locked = false;
+        self.rerouting = false;
+        self.transition = Some(Transition::new(from, goal, self.config.motion));
+        self.mode = Mode::Run;
+        self.latched = 0;
+        Ok(Applied::Goal { goal, arrival_s: self.arrival_s(&from.theta_rad, &goal) })
+    }
+
+    fn track(&mut self, t: TargetSpec) -> Result<Applied, Refusal> {
+        if self.mode == Mode::Estop {
+            return Err(Refusal::Stopped);
+        }
+        let t0 = self.last_input.map_or(0.0, |i| i.measurement.t_s);
+        let track = TargetTrack { geometry: self.config.geometry, t0_s: t0, position_m: t.position_m, velocity_mps: t.velocity_mps };
+        track.validate(&self.config.limits)?;
+        let from = self.now();
+        let aim = match self.place(track.sample(t0), from.theta_rad[0]) {
+            Ok((g, _)) => g.theta_rad,
+            Err(_) => return Err(Refusal::Pointing(crate::pointing::PointingError::Under(0.0, self.config.limits.pitch_rad[0]))),
+        };
+        self.target = Some(track);
+        self.locked = false;
+        self.rerouting = false;
+        self.transition = Some(Transition::new(from, from.theta_rad, self.config.motion));
+        self.mode = Mode::Run;
+        self.latched = 0;
+        Ok(Applied::Target { aim, arrival_s: self.arrival_s(&from.theta_rad, &aim) })
+    }
+
+    fn set_gains(&mut self, gains: &Gains) -> Result<Applied, Refusal> {
+        if gains.kind() != self.law.kind() {
+            return Err(Refusal::WrongController { running: self.law.kind(), given: gains.kind() });
+        }
+        gains.validate()?;
+        envelope::check(gains, self.config.period_s)?;
+        // The torque the set would demand now, on the last cycle's input.
+        if self.mode != Mode::Estop
+            && let Some(input) = self.last_input
+        {
+            let trial = self.law.preview(gains, &input).map_err(|e| match e {
+                control::GainSwapError::Invalid(c) => Refusal::Invalid(c),
+                control::GainSwapError::WrongController { running, given } => Refusal::WrongController { running, given },
+            })?;
+            let limit = self.config.options.torque_limit_nm;
+            for i in 0..2 {
+                if trial.limited[i] && !self.last_output.limited[i] {
+                    return Err(Refusal::Demand {
+                        axis: ["azimuth", "pitch"][i],
+                        demand_nm: trial.demand_nm[i],
+                        limit_nm: limit[i],
+                        running_nm: self.last_output.torque_nm[i],
+                    });
+                }
+            }
+        }
+        self.law.set_gains(gains).map_err(|e| match e {
+            control::GainSwapError::Invalid(c) => Refusal::Invalid(c),
+            control::GainSwapError::WrongController { running, given } => Refusal::WrongController { running, given },
+        })?;
+        self.gains_version += 1;
+        Ok(Applied::Gains { version: self.gains_version })
+    }
+
+    fn set_mode(&mut self, to: Mode) -> Applied {
+        let from = self.mode;
+        let mut stop_s = 0.0;
+        match (from, to) {
+            (a, b) if a == b => {}
+            (_, Mode::Estop) => {
+                let m = self.last_input.map(|i| i.measurement);
+                stop_s = self.enter_stop(m.as_ref());
+            }
+            (Mode::Estop, _) => {
+                // Bumpless: from the braking reference (at rest, where the mechanism is),
+                // with the law's memory cleared; RUN goes on to the goal it had.
+                self.law.reset();
+                // From where the mechanism is, at rest: the stop law holds it within a few
+                // mrad of the braking reference, and the running law must start at e1 = 0.
+                let here = self.last_input.map_or(self.braking.now(), |i| Reference::hold(i.measurement.theta_rad));
+                let goal = match (to, self.transition) {
+                    (Mode::Run, Some(t)) if self.target.is_none() => t.goal(),
+                    _ => here.theta_rad,
+                };
+                if to == Mode::Hold {
+                    self.target = None;
+                }
+                self.locked = false;
+                self.rerouting = false;
+                self.transition = Some(Transition::new(here, goal, self.config.motion));
+                self.last_reference = here;
+                self.latched = 0;
+            }
+            (Mode::Run, Mode::Hold) => {
+                let from_ref = self.now();
+                let goal = self.stopping_point(&from_ref, self.config.motion.max_accel_rad_s2);
+                self.target = None;
+                self.locked = false;
+                self.rerouting = false;
+                self.transition = Some(Transition::new(from_ref, goal, self.config.motion));
+            }
+            _ => {}
+        }
+        if to != Mode::Estop {
+            self.latched = 0;
+        }
+        self.mode = to;
+        Applied::Mode { from, to, stop_s }
+    }
+
+    /// Starts a controlled stop from the measured state; returns the braking time, s.
+    fn enter_stop(&mut self, m: Option<&Measurement>) -> f64 {
+        let start = match m {
+            Some(m) => Reference { theta_rad: m.theta_rad, theta_dot_rad_s: m.theta_dot_rad_s, theta_ddot_rad_s2: Axes::zeros() },
+            None => Reference::hold(self.last_reference.theta_rad),
+        };
+        let decel = self.config.stop_decel_rad_s2;
+        let goal = self.stopping_point(&start, decel);
+        self.braking = Transition::new(start, goal, MotionLimits { max_rate_rad_s: self.config.motion.max_rate_rad_s, max_accel_rad_s2: decel });
+        self.stop_law.reset();
+        self.mode = Mode::Estop;
+        self.pinned_periods = 0;
+        (0..2).map(|i| start.theta_dot_rad_s[i].abs() / decel[i]).fold(0.0, f64::max)
+    }
+
+    fn trip(&mut self, bit: u32, m: &Measurement) {
+        self.latched |= bit;
+        if self.mode != Mode::Estop {
+            self.enter_stop(Some(m));
+        }
+        self.law.reset();
+    }
+
+    /// The target's reference with its azimuth unwrapped next to `near` and kept within
+    /// the travel (the other turn when it leaves it: `true`). `Err`: a fault bit, the
+    /// target cannot be reached.
+    fn place(&self, mut g: Reference, near: f64) -> Result<(Reference, bool), u32> {
+        let l = &self.config.limits;
+        if !(g.theta_rad[1] >= l.pitch_rad[0] && g.theta_rad[1] <= l.pitch_rad[1]) {
+            return Err(faults::TARGET_LEFT_PITCH_LIMITS);
+        }
+        let az = near + wrap_pi(g.theta_rad[0] - near);
+        let inside = |a: f64| a >= l.azimuth_rad[0] && a <= l.azimuth_rad[1];
+        if inside(az) {
+            g.theta_rad[0] = az;
+            return Ok((g, false));
+        }
+        let tau = std::f64::consts::TAU;
+        let alt = [az - tau, az + tau].into_iter().find(|a| inside(*a));
+        g.theta_rad[0] = alt.unwrap_or(az.clamp(l.azimuth_rad[0], l.azimuth_rad[1]));
+        Ok((g, true))
+    }
+
+    /// The reference of RUN and HOLD: transition, target or idle, within the limits.
+    fn tracking_reference(&mut self, t_s: f64, flags: &mut u32) -> Reference {
+        let dt = self.config.period_s;
+        let motion = self.config.motion;
+        let near = self.last_reference.theta_rad[0];
+        let mut r = if let Some(track) = self.target {
+            let range = track.position_at(t_s).norm();
+            let placed = if range < self.config.limits.min_range_m { Err(faults::TARGET_TOO_NEAR) } else { self.place(track.sample(t_s), near) };
+            match placed {
+                Err(bit) => {
+                    // Drop it: come to rest within the limits from where the reference is.
+                    self.latched |= bit;
+                    self.target = None;
+                    self.locked = false;
+                    self.rerouting = false;
+                    let from = self.last_reference.advanced(dt);
+                    let goal = self.stopping_point(&from, motion.max_accel_rad_s2);
+                    let mut tr = Transition::new(from, goal, motion);
+                    let r = tr.step(dt);
+                    self.transition = Some(tr);
+                    r
+                }
+                Ok((goal, rerouted)) => {
+                    if rerouted && self.locked {
+                        self.locked = false;
+                        self.rerouting = true;
+                        self.transition = Some(Transition::new(self.last_reference.advanced(dt), goal.theta_rad, motion));
+                    }
+                    if self.locked {
+                        goal
+                    } else {
+                        let from = self.last_reference.advanced(dt);
+                        let tr = self.transition.get_or_insert_with(|| Transition::new(from, from.theta_rad, motion));
+                        tr.set_moving_goal(goal.theta_rad, goal.theta_dot_rad_s);
+                        let r = tr.step(dt);
+                        let now = tr.now();
+                        if let Ok((next, _)) = self.place(track.sample(t_s + dt), now.theta_rad[0]) {
+                            self.locked = (now.theta_rad - next.theta_rad).amax() < 1e-8
+                                && (now.theta_dot_rad_s - next.theta_dot_rad_s).amax() < 1e-7;
+                            if self.locked {
+                                self.rerouting = false;
+                            }
+                        }
+                        r
+                    }
+                }
+            }
+        } else if let Some(tr) = self.transition.as_mut() {
+            tr.step(dt)
+        } else {
+            match self.config.idle {
+                Idle::Paper => PaperReference.sample(t_s),
+                Idle::Hold(a) => Reference::hold(a),
+            }
+        };
+        // The joint limits hold every cycle, whatever the source.
+        let clamped = self.clamp_to_limits(r.theta_rad);
+        if clamped != r.theta_rad {
+            *flags |= faults::REFERENCE_LIMITED;
+            for i in 0..2 {
+                if clamped[i] != r.theta_rad[i] {
+                    r.theta_rad[i] = clamped[i];
+                    r.theta_dot_rad_s[i] = 0.0;
+                    r.theta_ddot_rad_s2[i] = 0.0;
+                }
+            }
+            if self.target.is_none()
+                && let Some(goal) = self.transition.map(|tr| self.clamp_to_limits(tr.goal()))
+            {
+                self.transition = Some(Transition::new(r.advanced(dt), goal, motion));
+            }
+        }
+        if self.rerouting {
+            *flags |= faults::REROUTING;
+        }
+        r
+    }
+
+    fn outside_soft_limits(&self, theta: &Axes) -> bool {
+        let l = &self.config.limits;
+        let m = self.config.soft_margin_rad;
+        !(theta[0] >= l.azimuth_rad[0] - m && theta[0] <= l.azimuth_rad[1] + m && theta[1] >= l.pitch_rad[0] - m && theta[1] <= l.pitch_rad[1] + m)
+    }
+
+    /// Error grown while the torque sat on its limit for `divergence_periods`, or beyond
+    /// `max_error_rad`.
+    fn diverging(&mut self, out: &ControlOutput) -> bool {
+        let e = out.e1_rad.amax();
+        if e > self.config.max_error_rad {
+            return true;
+        }
+        if !(out.limited[0] || out.limited[1]) {
+            self.pinned_periods = 0;
+            return false;
+        }
+        if self.pinned_periods == 0 {
+            self.pinned_from_rad = e;
+        }
+        self.pinned_periods += 1;
+        if self.pinned_periods < self.config.divergence_periods {
+            return false;
+        }
+        self.pinned_periods = 0;
+        e > self.pinned_from_rad && e > self.config.divergence_min_error_rad
+    }
+
+    /// One period without a new state. Returns the fault bits to report.
+    pub fn silent(&mut self) -> u32 {
+        self.silent_periods += 1;
+        let stale = if self.silent_periods >= self.config.stale_periods { faults::STALE_STATE } else { 0 };
+        stale | self.latched | if self.mode == Mode::Estop { faults::ESTOP } else { 0 }
+    }
+
+    /// The plant restarted (its time went back): forget all history.
+    pub fn restart(&mut self) {
+        self.law.reset();
+        self.stop_law.reset();
+        self.rates.reset();
+        self.last_input = None;
+    }
+
+    /// One control period on measurement `m`.
+    pub fn cycle(&mut self, m: &Measurement) -> Cycle {
+        let dt = self.config.period_s;
+        let resumed = self.silent_periods >= self.config.stale_periods && self.last_input.is_some();
+        self.silent_periods = 0;
+        if resumed {
+            // The history is broken; the drive held the mechanism meanwhile.
+            self.law.reset();
+            self.stop_law.reset();
+            self.rates.reset();
+        }
+        let mut input = self.rates.fill(&StepInput { measurement: *m, reference: Reference::default(), period_s: dt });
+        let meas = input.measurement;
+        let first = self.last_input.is_none();
+        if first || resumed {
+            // Bumpless: every plan restarts from where the mechanism is, at rest.
+            let here = Reference::hold(meas.theta_rad);
+            if self.mode == Mode::Estop {
+                self.enter_stop(Some(&meas));
+            } else if let Some(tr) = self.transition {
+                let goal = if self.target.is_some() { here.theta_rad } else { tr.goal() };
+                self.transition = Some(Transition::new(here, goal, self.config.motion));
+                self.locked = false;
+            } else if let Idle::Hold(a) = self.config.idle {
+                self.transition = Some(Transition::new(here, a, self.config.motion));
+            }
+            if self.config.idle != Idle::Paper || self.transition.is_some() {
+                self.last_reference = here;
+            }
+        }
+        if self.mode != Mode::Estop && crate::math::all_finite(meas.theta_rad.as_slice()) && self.outside_soft_limits(&meas.theta_rad) {
+            self.trip(faults::SOFT_LIMIT, &meas);
+        }
+        let mut flags = 0;
+        let mut output = ControlOutput::default();
+        if self.mode != Mode::Estop {
+            input.reference = self.tracking_reference(meas.t_s, &mut flags);
+            output = self.law.step(&input);
+            if self.diverging(&output) {
+                self.trip(faults::DIVERGING, &meas);
+                flags &= !faults::REROUTING;
+            }
+        }
+        if self.mode == Mode::Estop {
+            input.reference = self.braking.step(dt);
+            output = self.stop_law.step(&input);
+        }
+        self.rates.propagate(&input, &output.torque_nm);
+        let mut bits = flags | self.latched;
+        if output.flags & control::flags::NONFINITE_INPUT != 0 {
+            bits |= faults::BAD_STATE;
+        }
+        if output.flags & control::flags::TORQUE_LIMITED != 0 {
+            bits |= faults::TORQUE_LIMITED;
+        }
+        if self.mode == Mode::Estop {
+            bits |= faults::ESTOP;
+        }
+        self.last_reference = input.reference;
+        self.last_input = Some(input);
+        self.last_output = output;
+        Cycle { reference: input.reference, output, faults: bits, mode: self.mode }
+    }
+}

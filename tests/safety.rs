@@ -1,0 +1,335 @@
+//! The station protects its scanner from every command it accepts: the findings of the
+//! safety review, each with the real processes (`apdl up`, or plant, controller and bridge
+//! started one by one) and a real Zenoh session on loopback, each test on its own port.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use apdl_api::{Message, keys, v1};
+use apdl_bridge::client::Client;
+use apdl_bridge::config::connecting;
+use zenoh::Wait;
+
+const HUNG: Duration = Duration::from_secs(40);
+
+struct Procs(Vec<Child>);
+
+impl Drop for Procs {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = Command::new("kill").args(["-CONT", &c.id().to_string()]).status();
+            apdl_runtime::process::terminate(c.id());
+            let _ = c.wait();
+        }
+    }
+}
+
+fn unit(name: &str) -> String {
+    format!("s{}-{name}", std::process::id())
+}
+
+fn apdl(args: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_apdl")).args(args).stdout(Stdio::null()).spawn().unwrap()
+}
+
+fn ready(unit: &str, endpoint: &str) -> Client {
+    let client = Client::open(connecting(endpoint).unwrap(), unit).unwrap();
+    let deadline = Instant::now() + HUNG;
+    while client.gains().is_err() {
+        assert!(Instant::now() < deadline, "station did not come up");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    client
+}
+
+fn up(name: &str, port: u16) -> (Procs, Client, String) {
+    let u = unit(name);
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let procs = Procs(vec![apdl(&["up", "--unit", &u, "--endpoint", &endpoint])]);
+    let client = ready(&u, &endpoint);
+    (procs, client, u)
+}
+
+type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+fn telemetry(c: &Client) -> Sub {
+    c.session().declare_subscriber(keys::telemetry(c.unit())).wait().unwrap()
+}
+
+fn next(sub: &Sub) -> v1::Telemetry {
+    let s = sub.recv_timeout(HUNG).unwrap().expect("telemetry");
+    v1::Telemetry::decode(s.payload().to_bytes().as_ref()).unwrap()
+}
+
+fn pair(a: &Option<v1::Axes>) -> [f64; 2] {
+    a.as_ref().map_or([f64::NAN; 2], |a| [a.azimuth, a.pitch])
+}
+
+fn angles(az: f64, pitch: f64) -> v1::Setpoint {
+    v1::Setpoint { kind: Some(v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: az, pitch_rad: pitch })) }
+}
+
+fn target(e: [f64; 3], v: [f64; 3]) -> v1::Setpoint {
+    let t = v1::Target { east_m: e[0], north_m: e[1], up_m: e[2], east_mps: v[0], north_mps: v[1], up_mps: v[2] };
+    v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(t)) }
+}
+
+const LIMIT: [f64; 2] = apdl_core::config::SCANNER_TORQUE_LIMIT_NM;
+
+fn within_torque_limits(t: &v1::Telemetry) {
+    let q = pair(&t.torque_nm);
+    assert!(q[0].abs() <= LIMIT[0] + 1e-6 && q[1].abs() <= LIMIT[1] + 1e-6, "torque {q:?} at t={}", t.t_s);
+}
+
+/// Finding 3: 200 setpoints, an ESTOP and 300 more, fired without waiting. Every command
+/// gets the controller's answer (applied, or refused as busy or stopped: never lost), and
+/// the ESTOP always lands. Then 300 gain sets: the version the bridge reports is the
+/// controller's.
+#[test]
+fn a_burst_loses_nothing_and_estop_always_lands() {
+    let (_p, c, _) = up("burst", 27461);
+    let sub = telemetry(&c);
+    let setpoint_key = keys::setpoint(c.unit());
+    for trial in 0..3 {
+        let mut pending = Vec::new();
+        for i in 0..500 {
+            if i == 200 {
+                pending.push((true, c.start(keys::mode(c.unit()), v1::ModeRequest { mode: v1::Mode::Estop as i32 }.encode_to_vec()).unwrap()));
+            }
+            let sp = angles(0.1 * (i % 5) as f64, 0.5 + 0.05 * (i % 3) as f64);
+            pending.push((false, c.start(setpoint_key.clone(), sp.encode_to_vec()).unwrap()));
+        }
+        let (mut applied, mut busy, mut stopped) = (0, 0, 0);
+        for (is_estop, p) in pending {
+            let r = p.wait().unwrap_or_else(|e| panic!("trial {trial}: a command got no answer: {e}"));
+            if is_estop {
+                assert!(r.accepted && r.mode == v1::Mode::Estop as i32, "trial {trial}: ESTOP {r:?}");
+                continue;
+            }
+            match () {
+                _ if r.accepted => applied += 1,
+                _ if r.busy => busy += 1,
+                _ if r.error.contains("stopped (estop)") => stopped += 1,
+                _ => panic!("trial {trial}: unexpected reply {r:?}"),
+            }
+        }
+        eprintln!("trial {trial}: {applied} applied, {busy} busy, {stopped} refused while stopped");
+        assert_eq!(applied + busy + stopped, 500);
+        assert!(applied > 0);
+        // The station is stopped, as the ESTOP said.
+        let t = loop {
+            let t = next(&sub);
+            if t.mode == v1::Mode::Estop as i32 {
+                break t;
+            }
+        };
+        assert!(t.faults.iter().any(|f| f == "estop"));
+        assert!(c.mode(v1::Mode::Run).unwrap().accepted);
+    }
+    // Gain sets in a burst: the reply's version is the controller's, and so is tune get's.
+    let base = c.gains().unwrap();
+    let mut pending = Vec::new();
+    for i in 0..300 {
+        let mut g = base.clone();
+        if let Some(v1::gains::Controller::Rnfttsm(f)) = g.controller.as_mut() {
+            f.beta = Some(v1::Axes { azimuth: 7.0 + 0.001 * i as f64, pitch: 8.0 });
+        }
+        pending.push(c.start(keys::gains(c.unit()), g.encode_to_vec()).unwrap());
+    }
+    let mut last_version = 1;
+    for p in pending {
+        let r = p.wait().unwrap();
+        assert!(r.accepted || r.busy, "{r:?}");
+        if r.accepted {
+            last_version = last_version.max(r.gains_version);
+        }
+    }
+    assert_eq!(c.gains().unwrap().version, last_version);
+    let t = next(&sub);
+    let t = if t.gains_version == last_version { t } else { next(&sub) };
+    assert_eq!(t.gains_version, last_version);
+}
+
+/// Finding 1: a ship crossing due west. The reference never jumps, the scanner turns the
+/// long way round within its travel and says so, torque and pitch stay within limits.
+#[test]
+fn a_ship_crossing_due_west_is_followed_without_a_spin() {
+    let (_p, c, _) = up("west", 27462);
+    let sub = telemetry(&c);
+    let r = c.setpoint(&target([-2000.0, -300.0, 30.0], [0.0, 30.0, 0.0])).unwrap();
+    assert!(r.accepted, "{}", r.error);
+    let t0 = next(&sub).t_s;
+    let mut prev: Option<v1::Telemetry> = None;
+    let mut rerouted = false;
+    let last = loop {
+        let t = next(&sub);
+        within_torque_limits(&t);
+        let (r, th) = (pair(&t.theta_ref), pair(&t.theta));
+        assert!(r[0].abs() <= std::f64::consts::PI + 1e-9, "reference azimuth {} outside the travel", r[0]);
+        assert!(th[1] > -0.15 && th[1] < 0.6, "pitch {}", th[1]);
+        if let Some(p) = &prev {
+            let q = pair(&p.theta_ref);
+            // 1 rad/s plus the ship's rate, over 10 ms, with room for a lost sample.
+            assert!((r[0] - q[0]).abs() < 0.05 && (r[1] - q[1]).abs() < 0.05, "reference jumped {q:?} -> {r:?} at t={}", t.t_s);
+        }
+        rerouted |= t.faults.iter().any(|f| f == "rerouting");
+        prev = Some(t.clone());
+        if t.t_s > t0 + 26.0 {
+            break t;
+        }
+    };
+    assert!(rerouted, "never said it turns the long way");
+    let e = pair(&last.error);
+    assert!(e[0].abs() < 1e-3 && e[1].abs() < 1e-3, "not tracking again: {e:?} {:?}", last.faults);
+}
+
+/// Finding 4: a target sinking at 100 m/s is dropped at the pitch limit, with the reason.
+#[test]
+fn a_sinking_target_is_dropped_with_the_reason() {
+    let (_p, c, _) = up("sink", 27463);
+    let sub = telemetry(&c);
+    assert!(c.setpoint(&target([2000.0, 0.0, 200.0], [0.0, 0.0, -100.0])).unwrap().accepted);
+    let t0 = next(&sub).t_s;
+    let mut dropped = false;
+    loop {
+        let t = next(&sub);
+        within_torque_limits(&t);
+        assert!(pair(&t.theta_ref)[1] >= -0.1 - 1e-9 && pair(&t.theta)[1] > -0.12, "{:?}", pair(&t.theta));
+        dropped |= t.faults.iter().any(|f| f == "target-left-pitch-limits");
+        if t.t_s > t0 + 8.0 {
+            break;
+        }
+    }
+    assert!(dropped);
+}
+
+/// Findings 5 and 6: ESTOP during a move brakes and holds (the pitch does not drop), and
+/// HOLD after it starts where the mechanism is, without a kick.
+#[test]
+fn estop_holds_and_hold_after_it_does_not_kick() {
+    let (_p, c, _) = up("stop", 27464);
+    let sub = telemetry(&c);
+    assert!(c.setpoint(&angles(1.2, 1.4)).unwrap().accepted);
+    std::thread::sleep(Duration::from_millis(700));
+    let r = c.mode(v1::Mode::Estop).unwrap();
+    assert!(r.accepted && r.message.contains("braking"), "{r:?}");
+    let stopped_at = loop {
+        let t = next(&sub);
+        if t.mode == v1::Mode::Estop as i32 {
+            break pair(&t.theta);
+        }
+    };
+    let t_stop = next(&sub).t_s;
+    let mut nonzero_error = false;
+    let mut last = None;
+    loop {
+        let t = next(&sub);
+        within_torque_limits(&t);
+        let th = pair(&t.theta);
+        assert!((th[1] - stopped_at[1]).abs() < 0.3, "pitch went from {} to {}", stopped_at[1], th[1]);
+        nonzero_error |= pair(&t.error)[0].abs() > 1e-7;
+        if t.t_s > t_stop + 2.0 {
+            last = Some(t);
+            break;
+        }
+    }
+    assert!(nonzero_error, "ESTOP telemetry reports no error at all");
+    let before = pair(&last.unwrap().torque_nm);
+    let r = c.mode(v1::Mode::Hold).unwrap();
+    assert!(r.accepted && r.message.contains("mode hold"), "{r:?}");
+    let mut prev = before;
+    let mut first = None;
+    for _ in 0..100 {
+        let t = next(&sub);
+        if t.mode != v1::Mode::Hold as i32 {
+            prev = pair(&t.torque_nm);
+            continue;
+        }
+        let q = pair(&t.torque_nm);
+        let step = (q[0] - prev[0]).abs().max((q[1] - prev[1]).abs());
+        assert!(step < 30.0, "torque step {step} N m leaving ESTOP ({prev:?} -> {q:?})");
+        first.get_or_insert((pair(&t.theta_ref), pair(&t.theta)));
+        prev = q;
+    }
+    let (r, th) = first.expect("HOLD telemetry");
+    assert!((r[0] - th[0]).abs() < 0.01 && (r[1] - th[1]).abs() < 0.01, "HOLD reference {r:?}, mechanism {th:?}");
+}
+
+/// Finding 2: the gains that destabilised the loop are refused with the reason, and the
+/// loop runs on undisturbed.
+#[test]
+fn destabilising_gains_are_refused() {
+    let (_p, c, _) = up("gains", 27465);
+    let mut g = c.gains().unwrap();
+    if let Some(v1::gains::Controller::Rnfttsm(f)) = g.controller.as_mut() {
+        f.beta = Some(v1::Axes { azimuth: 1e9, pitch: 8.0 });
+    }
+    let r = c.set_gains(&g).unwrap();
+    assert!(!r.accepted && r.error.contains("Remark 1"), "{r:?}");
+    assert_eq!(c.gains().unwrap().version, 1);
+    let sub = telemetry(&c);
+    let t = next(&sub);
+    assert!(t.faults.is_empty() && pair(&t.error)[1].abs() < 1e-3, "{t:?}");
+}
+
+/// Finding 7: a second station on a unit is refused with a clear error and the first one
+/// runs on with one clock.
+#[test]
+fn a_second_station_on_a_unit_is_refused() {
+    let (_p, c, u) = up("owner", 27466);
+    let sub = telemetry(&c);
+    for endpoint in ["tcp/127.0.0.1:27466", "tcp/127.0.0.1:27467"] {
+        let out = Command::new(env!("CARGO_BIN_EXE_apdl")).args(["up", "--unit", &u, "--endpoint", endpoint, "--for", "5s"]).output().unwrap();
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("already has a station"), "{err}");
+    }
+    let mut prev = next(&sub);
+    for _ in 0..100 {
+        let t = next(&sub);
+        assert!(t.t_s > prev.t_s && t.t_s - prev.t_s < 0.1, "two clocks: {} then {}", prev.t_s, t.t_s);
+        prev = t;
+    }
+}
+
+/// Finding 5: a hung controller (SIGSTOP for 2 s). The drive holds the pitch, status says
+/// its data is stale, and the loop resumes without a kick.
+#[test]
+fn a_hung_controller_does_not_drop_the_pitch() {
+    let u = unit("hang");
+    let endpoint = "tcp/127.0.0.1:27468";
+    let plant = apdl(&["plant", "--unit", &u]);
+    let controller = apdl(&["controller", "--unit", &u]);
+    let bridge = apdl(&["bridge", "--unit", &u, "--endpoint", endpoint]);
+    let pid = controller.id().to_string();
+    let _procs = Procs(vec![plant, controller, bridge]);
+    let c = ready(&u, endpoint);
+    let sub = telemetry(&c);
+    let status = c.session().declare_subscriber(keys::status(&u)).wait().unwrap();
+    let before = next(&sub);
+    let pitch = pair(&before.theta)[1];
+    assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    let hung = Instant::now();
+    let mut saw_stale = false;
+    while hung.elapsed() < Duration::from_secs(2) {
+        if let Ok(Some(s)) = status.recv_timeout(Duration::from_millis(200)) {
+            saw_stale |= v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap().stale;
+        }
+    }
+    assert!(Command::new("kill").args(["-CONT", &pid]).status().unwrap().success());
+    assert!(saw_stale, "status never said its data is stale");
+    // Telemetry resumes; the pitch stayed where it was, and the torque has no kick.
+    while sub.try_recv().ok().flatten().is_some() {}
+    let mut prev: Option<[f64; 2]> = None;
+    for _ in 0..200 {
+        let t = next(&sub);
+        within_torque_limits(&t);
+        let th = pair(&t.theta);
+        assert!((th[1] - pitch).abs() < 0.05, "pitch went from {pitch} to {}", th[1]);
+        let q = pair(&t.torque_nm);
+        if let Some(p) = prev {
+            assert!((q[1] - p[1]).abs() < 30.0, "torque kick {p:?} -> {q:?}");
+        }
+        prev = Some(q);
+    }
+}
