@@ -115,6 +115,15 @@ pub enum Refusal {
     Demand { axis: &'static str, demand_nm: f64, limit_nm: f64, running_nm: f64 },
 }
 
+impl From<crate::control::GainSwapError> for Refusal {
+    fn from(e: crate::control::GainSwapError) -> Self {
+        match e {
+            crate::control::GainSwapError::Invalid(c) => Self::Invalid(c),
+            crate::control::GainSwapError::WrongController { running, given } => Self::WrongController { running, given },
+        }
+    }
+}
+
 /// The answer to one command, with the state it left.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reply {

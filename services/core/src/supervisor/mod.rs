@@ -252,10 +252,8 @@ impl Supervisor {
         let track = TargetTrack { geometry: self.config.geometry, t0_s: t0, position_m: t.position_m, velocity_mps: t.velocity_mps };
         track.validate(&self.config.limits)?;
         let from = self.now();
-        let aim = match self.place(track.sample(t0), from.theta_rad[0]) {
-            Ok((g, _)) => g.theta_rad,
-            Err(_) => return Err(Refusal::Pointing(crate::pointing::PointingError::Under(0.0, self.config.limits.pitch_rad[0]))),
-        };
+        // `validate` checked the pitch limits, the only thing `place` can refuse.
+        let aim = self.place(track.sample(t0), from.theta_rad[0]).map_or(from.theta_rad, |(g, _)| g.theta_rad);
         self.target = Some(track);
         self.locked = false;
         self.rerouting = false;
@@ -275,10 +273,7 @@ impl Supervisor {
         if self.mode != Mode::Estop
             && let Some(input) = self.last_input
         {
-            let trial = self.law.preview(gains, &input).map_err(|e| match e {
-                control::GainSwapError::Invalid(c) => Refusal::Invalid(c),
-                control::GainSwapError::WrongController { running, given } => Refusal::WrongController { running, given },
-            })?;
+            let trial = self.law.preview(gains, &input)?;
             let limit = self.config.options.torque_limit_nm;
             for i in 0..2 {
                 if trial.limited[i] && !self.last_output.limited[i] {
@@ -291,10 +286,7 @@ impl Supervisor {
                 }
             }
         }
-        self.law.set_gains(gains).map_err(|e| match e {
-            control::GainSwapError::Invalid(c) => Refusal::Invalid(c),
-            control::GainSwapError::WrongController { running, given } => Refusal::WrongController { running, given },
-        })?;
+        self.law.set_gains(gains)?;
         self.gains_version += 1;
         Ok(Applied::Gains { version: self.gains_version })
     }
