@@ -115,7 +115,9 @@ fn a_burst_loses_nothing_and_estop_always_lands() {
         }
         eprintln!("trial {trial}: {applied} applied, {busy} busy, {stopped} refused while stopped");
         assert_eq!(applied + busy + stopped, 500);
-        assert!(applied > 0);
+        // ESTOP goes ahead of setpoints queued before it, so every setpoint may find the
+        // station stopped; what matters is that the station took some of the burst.
+        assert!(applied + stopped > 0, "trial {trial}: everything was busy");
         // The station is stopped, as the ESTOP said.
         let t = loop {
             let t = next(&sub);
