@@ -2,79 +2,14 @@
 //! safety review, each with the real processes (`apdl up`, or plant, controller and bridge
 //! started one by one) and a real Zenoh session on loopback, each test on its own port.
 
-use std::process::{Child, Command, Stdio};
+mod station;
+
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use apdl_api::{Message, keys, v1};
-use apdl_bridge::client::Client;
-use apdl_bridge::config::connecting;
+use station::*;
 use zenoh::Wait;
-
-const HUNG: Duration = Duration::from_secs(40);
-
-struct Procs(Vec<Child>);
-
-impl Drop for Procs {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = Command::new("kill").args(["-CONT", &c.id().to_string()]).status();
-            apdl_runtime::process::terminate(c.id());
-            let _ = c.wait();
-        }
-    }
-}
-
-fn unit(name: &str) -> String {
-    format!("s{}-{name}", std::process::id())
-}
-
-fn apdl(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_apdl")).args(args).stdout(Stdio::null()).spawn().unwrap()
-}
-
-fn ready(unit: &str, endpoint: &str) -> Client {
-    let client = Client::open(connecting(endpoint).unwrap(), unit).unwrap();
-    let deadline = Instant::now() + HUNG;
-    while client.gains().is_err() {
-        assert!(Instant::now() < deadline, "station did not come up");
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    client
-}
-
-fn up(name: &str, port: u16) -> (Procs, Client, String) {
-    let u = unit(name);
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let procs = Procs(vec![apdl(&["up", "--unit", &u, "--endpoint", &endpoint])]);
-    let client = ready(&u, &endpoint);
-    (procs, client, u)
-}
-
-type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
-
-fn telemetry(c: &Client) -> Sub {
-    c.session().declare_subscriber(keys::telemetry(c.unit())).wait().unwrap()
-}
-
-fn next(sub: &Sub) -> v1::Telemetry {
-    let s = sub.recv_timeout(HUNG).unwrap().expect("telemetry");
-    v1::Telemetry::decode(s.payload().to_bytes().as_ref()).unwrap()
-}
-
-fn pair(a: &Option<v1::Axes>) -> [f64; 2] {
-    a.as_ref().map_or([f64::NAN; 2], |a| [a.azimuth, a.pitch])
-}
-
-fn angles(az: f64, pitch: f64) -> v1::Setpoint {
-    v1::Setpoint { kind: Some(v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: az, pitch_rad: pitch })) }
-}
-
-fn target(e: [f64; 3], v: [f64; 3]) -> v1::Setpoint {
-    let t = v1::Target { east_m: e[0], north_m: e[1], up_m: e[2], east_mps: v[0], north_mps: v[1], up_mps: v[2] };
-    v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(t)) }
-}
-
-const LIMIT: [f64; 2] = apdl_core::config::SCANNER_TORQUE_LIMIT_NM;
 
 fn within_torque_limits(t: &v1::Telemetry) {
     let q = pair(&t.torque_nm);
@@ -223,20 +158,18 @@ fn estop_holds_and_hold_after_it_does_not_kick() {
     };
     let t_stop = next(&sub).t_s;
     let mut nonzero_error = false;
-    let mut last = None;
-    loop {
+    let last = loop {
         let t = next(&sub);
         within_torque_limits(&t);
         let th = pair(&t.theta);
         assert!((th[1] - stopped_at[1]).abs() < 0.3, "pitch went from {} to {}", stopped_at[1], th[1]);
         nonzero_error |= pair(&t.error)[0].abs() > 1e-7;
         if t.t_s > t_stop + 2.0 {
-            last = Some(t);
-            break;
+            break t;
         }
-    }
+    };
     assert!(nonzero_error, "ESTOP telemetry reports no error at all");
-    let before = pair(&last.unwrap().torque_nm);
+    let before = pair(&last.torque_nm);
     let r = c.mode(v1::Mode::Hold).unwrap();
     assert!(r.accepted && r.message.contains("mode hold"), "{r:?}");
     let mut prev = before;

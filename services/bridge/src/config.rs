@@ -7,6 +7,9 @@ use apdl_link::Unit;
 /// Where the bridge listens by default: peer mode, one machine, no router.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
 
+/// Largest Zenoh message the bridge reassembles, bytes (Zenoh's default is 1 GiB).
+pub const MAX_MESSAGE_BYTES: usize = 64 * 1024;
+
 #[derive(Debug, Clone)]
 pub struct BridgeConfig {
     pub unit: Unit,

@@ -10,8 +10,7 @@ use std::time::{Duration, Instant};
 use apdl_api::v1;
 use apdl_api::{Message, convert, keys};
 use apdl_core::config::ControllerKind;
-use apdl_core::pointing::TargetTrack;
-use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPayload, Mode, controller_of_code};
+use apdl_link::bridge_to_controller::{ControllerCommand, Mode, controller_of_code};
 use apdl_link::controller_to_bridge::{ActiveGains, Telemetry};
 use apdl_link::services::MAX_PENDING;
 use apdl_link::{faults, services};
@@ -20,6 +19,7 @@ use zenoh::Wait;
 use zenoh::query::Query;
 
 use crate::BridgeConfig;
+use crate::checks::{self, MAX_PAYLOAD_BYTES};
 
 /// The bridge could not start or lost a port.
 #[derive(Debug, thiserror::Error)]
@@ -122,7 +122,7 @@ struct Forward {
 
 /// What the queryables share with the loop.
 struct Edge {
-    config: BridgeConfig,
+    checks: checks::Edge,
     /// The controller's active gains, as it last reported them.
     active: std::sync::Mutex<Option<ActiveGains>>,
     pending: [AtomicUsize; 2],
@@ -148,33 +148,14 @@ impl Edge {
         }
     }
 
+    /// The payload of `q`, copied only when it is within the size limit.
+    fn payload(q: &Query) -> Option<Vec<u8>> {
+        q.payload().map(|p| if p.len() > MAX_PAYLOAD_BYTES { vec![0; MAX_PAYLOAD_BYTES + 1] } else { p.to_bytes().into_owned() })
+    }
+
     fn setpoint(&self, q: Query) {
-        let checked = (|| {
-            let bytes = q.payload().map(|p| p.to_bytes().into_owned()).ok_or("setpoint: a Setpoint payload is required")?;
-            let sp = v1::Setpoint::decode(bytes.as_slice()).map_err(|e| format!("malformed Setpoint: {e}"))?;
-            let mut c = ControllerCommand::default();
-            match sp.kind {
-                Some(v1::setpoint::Kind::Angles(a)) => {
-                    self.config.limits.check(&apdl_core::Axes::new(a.azimuth_rad, a.pitch_rad)).map_err(|e| e.to_string())?;
-                    c.kind = CommandKind::HoldAngles as u32;
-                    c.angles_rad = [a.azimuth_rad, a.pitch_rad];
-                }
-                Some(v1::setpoint::Kind::Target(t)) => {
-                    let track = TargetTrack {
-                        geometry: self.config.geometry,
-                        t0_s: 0.0,
-                        position_m: [t.east_m, t.north_m, t.up_m].into(),
-                        velocity_mps: [t.east_mps, t.north_mps, t.up_mps].into(),
-                    };
-                    track.validate(&self.config.limits).map_err(|e| e.to_string())?;
-                    c.kind = CommandKind::Target as u32;
-                    c.target = [t.east_m, t.north_m, t.up_m, t.east_mps, t.north_mps, t.up_mps];
-                }
-                None => return Err("setpoint: one of angles or target is required".to_owned()),
-            }
-            Ok::<_, String>(c)
-        })();
-        match checked {
+        let bytes = Self::payload(&q);
+        match self.checks.setpoint(bytes.as_deref()) {
             Ok(c) => self.forward(q, c, Path::Command),
             Err(e) => Self::reply(&q, &refused(e)),
         }
@@ -186,7 +167,7 @@ impl Edge {
     }
 
     fn gains(&self, q: Query) {
-        let Some(payload) = q.payload().map(|p| p.to_bytes().into_owned()) else {
+        let Some(payload) = Self::payload(&q) else {
             // `tune get`: the controller's own report.
             match self.active_kind().and_then(|(a, _)| a.gains.decode().ok().map(|g| (a, g))) {
                 Some((a, g)) => {
@@ -198,17 +179,8 @@ impl Edge {
             }
             return;
         };
-        let checked = (|| {
-            let g = v1::Gains::decode(payload.as_slice()).map_err(|e| format!("malformed Gains: {e}"))?;
-            let gains = convert::gains_from_proto(&g)?;
-            gains.validate().map_err(|e| e.to_string())?;
-            if let Some((_, running)) = self.active_kind()
-                && gains.kind() != running
-            {
-                return Err(format!("controller: the station runs {running}, not {}", gains.kind()));
-            }
-            Ok::<_, String>(ControllerCommand { kind: CommandKind::Gains as u32, gains: GainsPayload::encode(&gains), ..Default::default() })
-        })();
+        let running = self.active_kind().map(|(_, k)| k);
+        let checked = checks::Edge::gains(&payload, running);
         match checked {
             Ok(c) => self.forward(q, c, Path::Command),
             Err(e) => Self::reply(&q, &refused(e)),
@@ -216,18 +188,8 @@ impl Edge {
     }
 
     fn mode(&self, q: Query) {
-        let checked = (|| {
-            let bytes = q.payload().map(|p| p.to_bytes().into_owned()).ok_or("mode: a ModeRequest payload is required")?;
-            let req = v1::ModeRequest::decode(bytes.as_slice()).map_err(|e| format!("malformed ModeRequest: {e}"))?;
-            let mode = match v1::Mode::try_from(req.mode) {
-                Ok(v1::Mode::Run) => Mode::Run,
-                Ok(v1::Mode::Hold) => Mode::Hold,
-                Ok(v1::Mode::Estop) => Mode::Estop,
-                _ => return Err(format!("mode: {} is not RUN, HOLD or ESTOP", req.mode)),
-            };
-            Ok::<_, String>(ControllerCommand { kind: CommandKind::Mode as u32, mode: mode as u32, ..Default::default() })
-        })();
-        match checked {
+        let bytes = Self::payload(&q);
+        match checks::Edge::mode(bytes.as_deref()) {
             Ok(c) => self.forward(q, c, Path::Mode),
             Err(e) => Self::reply(&q, &refused(e)),
         }
@@ -244,10 +206,15 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let reply_rx = services::reply_receiver(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
     let gains_rx = services::gains_receiver(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
 
-    let session = zenoh::open(config.zenoh.clone()).wait().map_err(|e| err("opening the Zenoh session", e))?;
+    let mut zenoh_config = config.zenoh.clone();
+    // Zenoh drops larger messages while reassembling them, before any copy reaches us.
+    zenoh_config
+        .insert_json5("transport/link/rx/max_message_size", &crate::config::MAX_MESSAGE_BYTES.to_string())
+        .map_err(|e| err("configuring Zenoh", e))?;
+    let session = zenoh::open(zenoh_config).wait().map_err(|e| err("opening the Zenoh session", e))?;
     let (tx, rx) = mpsc::channel::<Forward>();
     let edge = Arc::new(Edge {
-        config: config.clone(),
+        checks: checks::Edge { limits: config.limits, geometry: config.geometry },
         active: std::sync::Mutex::new(None),
         pending: [AtomicUsize::new(0), AtomicUsize::new(0)],
         tx: std::sync::Mutex::new(tx),
@@ -348,7 +315,9 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             last_key = key;
             last_status = Instant::now();
         }
-        std::thread::sleep(Duration::from_millis(1));
+        // Woken by the controller's next telemetry sample (so it goes out at once), or
+        // after a millisecond for the commands that Zenoh's callbacks queued meanwhile.
+        telemetry_rx.wait(Duration::from_millis(1)).map_err(|e| err("waiting for telemetry", e))?;
     }
     for (_, (q, _, _)) in waiting.drain() {
         Edge::reply(&q, &refused("the bridge is shutting down; the command may or may not have been applied"));

@@ -26,6 +26,8 @@ pub struct ControllerLoopConfig {
     pub peer_waits_on_events: bool,
     /// Stop after this many computed cycles (None: until a signal).
     pub cycles: Option<u64>,
+    /// The version of the first gain set (1, or a predecessor's count when restarted).
+    pub first_gains_version: u64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -88,6 +90,7 @@ pub fn run_observed(
     mut after_cycle: impl FnMut(u64),
 ) -> Result<ControllerSummary, LinkError> {
     let mut sup = Supervisor::new(&config.gains, config.supervision).map_err(|e| LinkError { what: "supervisor".into(), detail: e.to_string() })?;
+    sup.continue_versions_from(config.first_gains_version);
     let node = services::node(&format!("apdl-controller-{}", config.unit.as_str()))?;
     let state_rx = services::state_receiver(&node, &config.unit)?;
     let torque_tx = services::torque_sender(&node, &config.unit)?;
@@ -208,10 +211,11 @@ pub fn run_observed(
     Ok(summary)
 }
 
-/// Telemetry is best effort: a failed send is dropped, never the loop's end.
+/// Telemetry is best effort: a failed send is dropped, never the loop's end. It wakes the
+/// bridge (a non-blocking notification), so the sample leaves without a polling delay.
 fn publish(tx: &Sender<Telemetry>, t: &mut Telemetry) {
     t.published_ns = monotonic_ns();
-    let _ = tx.send(*t, false);
+    let _ = tx.send(*t, true);
 }
 
 fn fill_telemetry(t: &mut Telemetry, s: &PlantState, r: &Reference, o: &ControlOutput) {

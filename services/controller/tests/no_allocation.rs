@@ -4,8 +4,14 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use apdl_controller::{ControllerLoopConfig, run_observed};
+use apdl_core::config::Gains;
+use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPayload, Mode};
+use apdl_link::controller_to_bridge::CommandReply;
+use apdl_link::services;
 use apdl_core::supervisor::{Idle, SupervisorConfig};
 use apdl_core::State4;
 use apdl_core::config::{ControllerKind, ControllerOptions};
@@ -65,12 +71,77 @@ fn plant_thread(unit: Unit, cycles: u64, stop: Shutdown) -> std::thread::JoinHan
 
 const CYCLES: u64 = 3000;
 const WARM_UP: u64 = 200;
+/// Commands start after the warm-up, one every this many cycles.
+const COMMAND_EVERY: u64 = 150;
+
+/// What an operator sends during the armed cycles, with the answer each must get. Odd ids
+/// change the gains version or the mode (so the controller also republishes its gains).
+fn commands() -> Vec<(ControllerCommand, bool)> {
+    let paper = ControllerKind::Rnfttsm.paper_gains();
+    let with_beta = |beta: f64| {
+        let mut g = paper;
+        if let Gains::Rnfttsm(f) = &mut g {
+            f.beta = [beta, 8.0];
+        }
+        GainsPayload::encode(&g)
+    };
+    let angles = |id, a: [f64; 2]| ControllerCommand { id, kind: CommandKind::HoldAngles as u32, angles_rad: a, ..Default::default() };
+    let target = |id, t: [f64; 6]| ControllerCommand { id, kind: CommandKind::Target as u32, target: t, ..Default::default() };
+    let gains = |id, g| ControllerCommand { id, kind: CommandKind::Gains as u32, gains: g, ..Default::default() };
+    let mode = |id, m: Mode| ControllerCommand { id, kind: CommandKind::Mode as u32, mode: m as u32, ..Default::default() };
+    vec![
+        (angles(2, [0.3, 0.6]), true),
+        (angles(4, [10.0, 0.5]), false),
+        (target(6, [2000.0, 1000.0, 30.0, 0.0, 5.0, 0.0]), true),
+        (target(8, [5.0, 5.0, 1.0, 0.0, 0.0, 0.0]), false),
+        (gains(9, with_beta(7.5)), true),
+        (gains(10, with_beta(1e9)), false),
+        (gains(12, with_beta(-1.0)), false),
+        (gains(14, GainsPayload::encode(&ControllerKind::Pd.paper_gains())), false),
+        (mode(15, Mode::Hold), true),
+        (mode(17, Mode::Run), true),
+        (mode(19, Mode::Estop), true),
+        (angles(20, [0.3, 0.6]), false),
+        (mode(21, Mode::Run), true),
+        (ControllerCommand { id: 22, kind: 99, ..Default::default() }, false),
+    ]
+}
+
+/// Sends [`commands`] as the loop reaches each one's cycle; returns the replies' verdicts.
+fn feeder(unit: Unit, cycle: Arc<AtomicU64>, stop: Shutdown) -> std::thread::JoinHandle<Vec<(u64, bool)>> {
+    std::thread::spawn(move || {
+        let node = services::node(&format!("feeder-{}-{}", unit.as_str(), std::process::id())).unwrap();
+        let command_tx = services::command_sender(&node, &unit).unwrap();
+        let mode_tx = services::mode_sender(&node, &unit).unwrap();
+        let replies = services::reply_receiver(&node, &unit).unwrap();
+        let mut verdicts = Vec::new();
+        for (i, (c, _)) in commands().into_iter().enumerate() {
+            while cycle.load(Ordering::SeqCst) < WARM_UP + 50 + i as u64 * COMMAND_EVERY && !stop.requested() {
+                std::thread::sleep(std::time::Duration::from_micros(200));
+            }
+            let port = if c.kind == CommandKind::Mode as u32 { &mode_tx } else { &command_tx };
+            port.send(c, false).unwrap();
+        }
+        while !stop.requested() {
+            while let Some(r) = replies.try_next().unwrap() {
+                verdicts.push((r.id, r.accepted != 0));
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        while let Some(r) = replies.try_next().unwrap() {
+            verdicts.push((r.id, r.accepted != 0));
+        }
+        verdicts
+    })
+}
 
 /// Allocations of the controller loop over its steady state (cycles 200 to 3000).
 fn controller_loop_allocations() -> usize {
     let unit = Unit::new(&format!("alloc-c-{}", std::process::id())).unwrap();
     let shutdown = Shutdown::manual();
     let plant = plant_thread(unit.clone(), CYCLES, shutdown.clone());
+    let cycle = Arc::new(AtomicU64::new(0));
+    let feed = feeder(unit.clone(), Arc::clone(&cycle), shutdown.clone());
     let config = ControllerLoopConfig {
         unit,
         gains: ControllerKind::Rnfttsm.paper_gains(),
@@ -78,10 +149,12 @@ fn controller_loop_allocations() -> usize {
         wait: WaitMode::Event,
         peer_waits_on_events: true,
         cycles: Some(CYCLES),
+        first_gains_version: 1,
     };
     COUNT.with(|c| c.set(0));
     // Armed from cycle 200 to the last cycle: start-up and tear-down are not the loop.
     let summary = run_observed(&config, &shutdown, |n| {
+        cycle.store(n, Ordering::SeqCst);
         ARMED.with(|a| a.set((WARM_UP..CYCLES).contains(&n)));
     })
     .unwrap();
@@ -89,6 +162,10 @@ fn controller_loop_allocations() -> usize {
     shutdown.request();
     assert_eq!(plant.join().unwrap().cycles, CYCLES);
     assert_eq!(summary.cycles, CYCLES);
+    // Every command was applied or refused as it should have been.
+    let verdicts = feed.join().unwrap();
+    let expected: Vec<(u64, bool)> = commands().into_iter().map(|(c, ok)| (c.id, ok)).collect();
+    assert_eq!(verdicts, expected, "the controller's answers (id, accepted)");
     COUNT.with(Cell::get)
 }
 
@@ -97,16 +174,19 @@ fn controller_loop_allocations() -> usize {
 fn bare_relay_allocations() -> usize {
     use apdl_link::controller_to_bridge::Telemetry;
     use apdl_link::controller_to_plant::TorqueCommand;
-    use apdl_link::services;
     let unit = Unit::new(&format!("alloc-r-{}", std::process::id())).unwrap();
     let shutdown = Shutdown::manual();
     let plant = plant_thread(unit.clone(), CYCLES, shutdown.clone());
     let node = services::node(&format!("relay-{}", std::process::id())).unwrap();
     let state = services::state_receiver(&node, &unit).unwrap();
     let torque = services::torque_sender(&node, &unit).unwrap();
-    let commands = services::command_receiver(&node, &unit).unwrap();
+    let command_rx = services::command_receiver(&node, &unit).unwrap();
+    let modes = services::mode_receiver(&node, &unit).unwrap();
     let telemetry = services::telemetry_sender(&node, &unit).unwrap();
     let gains = services::gains_sender(&node, &unit).unwrap();
+    let replies = services::reply_sender(&node, &unit).unwrap();
+    let cycle = Arc::new(AtomicU64::new(0));
+    let feed = feeder(unit.clone(), Arc::clone(&cycle), shutdown.clone());
     COUNT.with(|c| c.set(0));
     let mut n = 0;
     let mut next_gains_ns = 0;
@@ -117,19 +197,29 @@ fn bare_relay_allocations() -> usize {
             gains.send(Default::default(), false).unwrap();
             next_gains_ns = now + apdl_controller::run::GAINS_REPEAT_NS;
         }
-        while commands.try_next().unwrap().is_some() {}
+        // Each command: a reply, and the gains report for those that change something.
+        for rx in [&modes, &command_rx] {
+            while let Some(c) = rx.try_next().unwrap() {
+                if c.id % 2 == 1 {
+                    gains.send(Default::default(), false).unwrap();
+                }
+                replies.send(CommandReply::new(c.id, true, 0, 1, format_args!("relayed")), false).unwrap();
+            }
+        }
         let Some(s) = state.newest().unwrap() else {
             state.wait(std::time::Duration::from_millis(1)).unwrap();
             continue;
         };
         torque.send(TorqueCommand { seq: s.seq, ..TorqueCommand::default() }, true).unwrap();
-        telemetry.send(Telemetry { seq: s.seq, ..Telemetry::default() }, false).unwrap();
+        telemetry.send(Telemetry { seq: s.seq, ..Telemetry::default() }, true).unwrap();
         n += 1;
+        cycle.store(n, Ordering::SeqCst);
         ARMED.with(|a| a.set((WARM_UP..CYCLES).contains(&n)));
     }
     ARMED.with(|a| a.set(false));
     shutdown.request();
     plant.join().unwrap();
+    assert_eq!(feed.join().unwrap().len(), commands().len());
     COUNT.with(Cell::get)
 }
 

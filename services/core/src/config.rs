@@ -1,42 +1,67 @@
 //! Gains and their validation. Every rule names the field it checks.
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 
-/// A configuration value breaks a rule.
+/// A configuration value breaks a rule. Gain sets are checked on the loop thread, so the
+/// rules of gains are static text: such an error costs no heap.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{field}: {rule}")]
+#[error("{field}{}: {rule}", Index(*.index))]
 pub struct ConfigError {
-    pub field: String,
-    pub rule: String,
+    pub field: Cow<'static, str>,
+    /// The axis (or element) of an array field.
+    pub index: Option<usize>,
+    pub rule: Cow<'static, str>,
+}
+
+struct Index(Option<usize>);
+
+impl std::fmt::Display for Index {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(i) => write!(f, "[{i}]"),
+            None => Ok(()),
+        }
+    }
+}
+
+impl ConfigError {
+    pub fn new(field: impl Into<Cow<'static, str>>, rule: impl Into<Cow<'static, str>>) -> Self {
+        Self { field: field.into(), index: None, rule: rule.into() }
+    }
+
+    pub fn at(field: &'static str, index: usize, rule: &'static str) -> Self {
+        Self { field: Cow::Borrowed(field), index: Some(index), rule: Cow::Borrowed(rule) }
+    }
 }
 
 /// `Err` naming `field` and `rule` unless `ok`.
-pub fn ensure(ok: bool, field: &str, rule: &str) -> Result<(), ConfigError> {
-    if ok { Ok(()) } else { Err(ConfigError { field: field.to_owned(), rule: rule.to_owned() }) }
+pub fn ensure(ok: bool, field: impl Into<Cow<'static, str>>, rule: impl Into<Cow<'static, str>>) -> Result<(), ConfigError> {
+    if ok { Ok(()) } else { Err(ConfigError::new(field, rule)) }
 }
 
-/// The field name is built only on failure: validation runs on the loop thread.
-fn per_axis(v: &[f64; 2], field: &str, ok: impl Fn(f64) -> bool, rule: &str) -> Result<(), ConfigError> {
+fn per_axis(v: &[f64; 2], field: &'static str, ok: impl Fn(f64) -> bool, rule: &'static str) -> Result<(), ConfigError> {
     for (i, x) in v.iter().enumerate() {
         if !x.is_finite() {
-            return Err(ConfigError { field: format!("{field}[{i}]"), rule: "must be a finite number".into() });
+            return Err(ConfigError::at(field, i, "must be a finite number"));
         }
         if !ok(*x) {
-            return Err(ConfigError { field: format!("{field}[{i}]"), rule: rule.into() });
+            return Err(ConfigError::at(field, i, rule));
         }
     }
     Ok(())
 }
 
-fn positive(v: &[f64; 2], field: &str) -> Result<(), ConfigError> {
+fn positive(v: &[f64; 2], field: &'static str) -> Result<(), ConfigError> {
     per_axis(v, field, |x| x > 0.0, "must be > 0")
 }
 
-fn non_negative(v: &[f64; 2], field: &str) -> Result<(), ConfigError> {
+fn non_negative(v: &[f64; 2], field: &'static str) -> Result<(), ConfigError> {
     per_axis(v, field, |x| x >= 0.0, "must be >= 0")
 }
 
-fn odd(v: u32, field: &str) -> Result<(), ConfigError> {
+fn odd(v: u32, field: &'static str) -> Result<(), ConfigError> {
     ensure(v > 0 && v % 2 == 1, field, "must be a positive odd integer")
 }
 
@@ -82,10 +107,7 @@ impl std::fmt::Display for ControllerKind {
 impl std::str::FromStr for ControllerKind {
     type Err = ConfigError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Self::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| ConfigError {
-            field: "controller".into(),
-            rule: format!("unknown controller `{s}`; expected one of rnfttsm, nfttsm, sofntsm, pd"),
-        })
+        Self::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| ConfigError::new("controller", format!("unknown controller `{s}`; expected one of rnfttsm, nfttsm, sofntsm, pd")))
     }
 }
 
@@ -178,7 +200,25 @@ impl FixedTimeGains {
         [c(0), c(1)]
     }
 
-    pub fn validate(&self, switching_name: &str) -> Result<Vec<String>, ConfigError> {
+    /// The rules, and warnings of what the rules allow but the paper advises against.
+    pub fn validate(&self, switching_name: &'static str) -> Result<Vec<String>, ConfigError> {
+        self.check(switching_name)?;
+        let mut warnings = Vec::new();
+        for i in 0..2 {
+            let bound = 2.0 * self.beta[i] * self.beta[i];
+            if self.h[i] <= bound {
+                warnings.push(format!(
+                    "h[{i}] = {} is at or below 2*beta^2 = {}: Remark 1 fails for every e1 != 0",
+                    crate::numbers::num(self.h[i]),
+                    crate::numbers::num(bound)
+                ));
+            }
+        }
+        Ok(warnings)
+    }
+
+    /// The rules only; no heap.
+    pub fn check(&self, switching_name: &'static str) -> Result<(), ConfigError> {
         positive(&self.beta, "beta")?;
         positive(&self.k1, "k1")?;
         positive(&self.k2, "k2")?;
@@ -194,18 +234,7 @@ impl FixedTimeGains {
             self.gain_cap.is_finite() && self.gain_cap > 0.0 && self.gain_cap <= 1.0,
             "gain_cap",
             "must be in (0, 1] (stiff gain x period)",
-        )?;
-        let mut warnings = Vec::new();
-        for i in 0..2 {
-            let bound = 2.0 * self.beta[i] * self.beta[i];
-            if self.h[i] <= bound {
-                warnings.push(format!(
-                    "h[{i}] = {} is at or below 2*beta^2 = {bound}: Remark 1 fails for every e1 != 0",
-                    self.h[i]
-                ));
-            }
-        }
-        Ok(warnings)
+        )
     }
 }
 
@@ -265,11 +294,9 @@ impl SofntsmGains {
         non_negative(&self.dead_zone_rad, "dead_zone_rad")?;
         positive(&self.k_integral_max, "k_integral_max")?;
         for i in 0..2 {
-            ensure(
-                self.k_integral_initial[i] <= self.k_integral_max[i],
-                &format!("k_integral_initial[{i}]"),
-                "must not exceed k_integral_max",
-            )?;
+            if self.k_integral_initial[i] > self.k_integral_max[i] {
+                return Err(ConfigError::at("k_integral_initial", i, "must not exceed k_integral_max"));
+            }
         }
         Ok(Vec::new())
     }
@@ -321,14 +348,28 @@ impl Gains {
     }
 
     /// Checks every rule; `Ok` carries warnings that do not make the set unusable.
+    /// The rules, and warnings (see [`FixedTimeGains::validate`]).
     pub fn validate(&self) -> Result<Vec<String>, ConfigError> {
         match self {
-            Self::Rnfttsm(g) => g.validate("switching_gain (delta_bar)"),
-            Self::Nfttsm(g) => g.validate("switching_gain (xi)"),
+            Self::Rnfttsm(g) => g.validate(Self::RNFTTSM_SWITCHING),
+            Self::Nfttsm(g) => g.validate(Self::NFTTSM_SWITCHING),
             Self::Sofntsm(g) => g.validate(),
             Self::Pd(g) => g.validate(),
         }
     }
+
+    /// The rules only, without the heap: what the loop thread runs on a gain swap.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        match self {
+            Self::Rnfttsm(g) => g.check(Self::RNFTTSM_SWITCHING),
+            Self::Nfttsm(g) => g.check(Self::NFTTSM_SWITCHING),
+            Self::Sofntsm(g) => g.validate().map(drop),
+            Self::Pd(g) => g.validate().map(drop),
+        }
+    }
+
+    const RNFTTSM_SWITCHING: &'static str = "switching_gain (delta_bar)";
+    const NFTTSM_SWITCHING: &'static str = "switching_gain (xi)";
 
     /// The fixed-time gains, for the sliding-mode controllers that have them.
     pub fn fixed_time(&self) -> Option<&FixedTimeGains> {
@@ -479,7 +520,7 @@ impl Gains {
         g.visit(&mut |name, slot| {
             let n = slot.len();
             let Some(v) = values.get(i..i + n) else {
-                err.get_or_insert(ConfigError { field: name.into(), rule: "missing".into() });
+                err.get_or_insert(ConfigError::new(name.to_owned(), "missing"));
                 return;
             };
             if let Err(e) = write_slot(name, slot, v) {
@@ -496,17 +537,14 @@ impl Gains {
         self.visit(&mut |n, slot| {
             if n == name {
                 found = Some(if slot.len() != values.len() {
-                    Err(ConfigError { field: n.into(), rule: format!("takes {} number(s), got {}", slot.len(), values.len()) })
+                    Err(ConfigError::new(n.to_owned(), format!("takes {} number(s), got {}", slot.len(), values.len())))
                 } else {
                     write_slot(n, slot, values)
                 });
             }
         });
         found.unwrap_or_else(|| {
-            Err(ConfigError {
-                field: name.into(),
-                rule: format!("{} has no such gain; its gains are {}", self.kind(), self.field_names().join(", ")),
-            })
+            Err(ConfigError::new(name.to_owned(), format!("{} has no such gain; its gains are {}", self.kind(), self.field_names().join(", "))))
         })
     }
 }

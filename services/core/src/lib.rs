@@ -19,6 +19,7 @@ pub mod control;
 pub mod estimate;
 pub mod faults;
 pub mod math;
+pub mod numbers;
 pub mod plant;
 pub mod pointing;
 pub mod record;

@@ -7,6 +7,8 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::numbers::{apart, num};
+
 use crate::Axes;
 use crate::plant::kinematics::{Geometry, pointing_direction};
 use crate::reference::Reference;
@@ -33,14 +35,40 @@ impl Default for JointLimits {
 pub enum PointingError {
     #[error("{0}: must be a finite number")]
     NotFinite(&'static str),
-    #[error("azimuth {0:.4} rad is outside the joint limits [{1:.4}, {2:.4}]")]
+    #[error("{}", Outside("azimuth", *.0, *.1, *.2))]
     AzimuthOutOfRange(f64, f64, f64),
-    #[error("pitch {0:.4} rad is outside the joint limits [{1:.4}, {2:.4}]")]
+    #[error("{}", Outside("pitch", *.0, *.1, *.2))]
     PitchOutOfRange(f64, f64, f64),
-    #[error("target is {0:.1} m away, nearer than the {1:.1} m minimum")]
+    #[error("{}", TooNear(*.0, *.1))]
     TooNear(f64, f64),
-    #[error("target is under the station: elevation {0:.4} rad is below the pitch limit {1:.4} rad")]
+    #[error("{}", Under(*.0, *.1))]
     Under(f64, f64),
+}
+
+// The texts, written without the heap (the supervisor formats them on the loop thread).
+struct Outside(&'static str, f64, f64, f64);
+struct TooNear(f64, f64);
+struct Under(f64, f64);
+
+impl std::fmt::Display for Outside {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (x, [lo, hi]) = apart(self.1, [self.2, self.3]);
+        write!(f, "{} {x} rad ({} deg) is outside the joint limits [{lo}, {hi}] rad", self.0, num(self.1.to_degrees()))
+    }
+}
+
+impl std::fmt::Display for TooNear {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (range, [min]) = apart(self.0, [self.1]);
+        write!(f, "target is {range} m away, nearer than the {min} m minimum")
+    }
+}
+
+impl std::fmt::Display for Under {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (e, [l]) = apart(self.0, [self.1]);
+        write!(f, "target is under the station: elevation {e} rad ({} deg) is below the pitch limit {l} rad", num(self.0.to_degrees()))
+    }
 }
 
 impl JointLimits {

@@ -61,7 +61,7 @@ impl GainsPayload {
     /// The gain set, not yet validated (call [`Gains::validate`]).
     pub fn decode(&self) -> Result<Gains, ConfigError> {
         let kind = controller_of_code(self.controller)
-            .ok_or_else(|| ConfigError { field: "controller".into(), rule: format!("unknown controller code {}", self.controller) })?;
+            .ok_or_else(|| ConfigError::new("controller", "is not a known controller code"))?;
         Gains::from_values(kind, &self.values)
     }
 }
@@ -87,7 +87,7 @@ pub struct ControllerCommand {
 impl ControllerCommand {
     /// The supervisor's command, or why it is not one.
     pub fn decode(&self) -> Result<Command, ConfigError> {
-        let bad = |rule: &str| ConfigError { field: "kind".into(), rule: rule.into() };
+        let bad = |rule: &'static str| ConfigError::new("kind", rule);
         Ok(match self.kind {
             k if k == CommandKind::HoldAngles as u32 => Command::Angles(self.angles_rad.into()),
             k if k == CommandKind::Target as u32 => {
@@ -96,7 +96,7 @@ impl ControllerCommand {
             }
             k if k == CommandKind::Gains as u32 => Command::Gains(self.gains.decode()?),
             k if k == CommandKind::Mode as u32 => {
-                Command::Mode(Mode::from_u32(self.mode).ok_or_else(|| ConfigError { field: "mode".into(), rule: format!("unknown mode {}", self.mode) })?)
+                Command::Mode(Mode::from_u32(self.mode).ok_or_else(|| ConfigError::new("mode", "is not a known mode"))?)
             }
             _ => return Err(bad("unknown command kind")),
         })

@@ -58,6 +58,9 @@ pub struct PlantSummary {
     pub jitter_us: PercentileSummary,
     /// Periods the drive held the mechanism itself because the controller was silent.
     pub torque_timeout_periods: u64,
+    /// Periods that passed while this process did not run (stalled, or woke more than a
+    /// period late): the drive kept its last command, or its quick stop, meanwhile.
+    pub skipped_periods: u64,
     /// Fault episodes, in order: ("torque-timeout", plant time s).
     pub faults: Vec<(String, f64)>,
 }
@@ -87,6 +90,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         latency_us: PercentileSummary::default(),
         jitter_us: PercentileSummary::default(),
         torque_timeout_periods: 0,
+        skipped_periods: 0,
         faults: Vec::new(),
     };
     let mut command = Axes::zeros();
@@ -109,7 +113,27 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
                 }
                 WaitMode::Event => sleep_until_ns(deadline_ns),
             }
-            jitter.record_ns(monotonic_ns().saturating_sub(deadline_ns));
+            let now = monotonic_ns();
+            jitter.record_ns(now.saturating_sub(deadline_ns));
+            // Woken after the next period began (the process stalled): time cannot be
+            // replayed. The drive went on without us, latching the last command until its
+            // watchdog took over; resume at the present period.
+            let present = (now - start_ns) / period_ns;
+            if present > k {
+                // A wake-up a few periods late is the machine's noise; a stall long
+                // enough for the watchdog is an episode.
+                if present - k >= config.torque_timeout_periods {
+                    summary.faults.push(("plant-stalled".into(), driver.read().t_s));
+                }
+                while k < present {
+                    command = watchdog(config, driver, &mut summary, &mut fault_bits, last_answered, k, command);
+                    driver.write(&command, (k + 1) as f64 * period_s);
+                    summary.skipped_periods += 1;
+                    k += 1;
+                }
+                last_latency_ns = 0;
+                continue;
+            }
         }
         let m = driver.read();
         let mut state = PlantState {
@@ -148,21 +172,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             }
             None => break,
         }
-        // Watchdog: for a silent controller the drive holds the mechanism itself.
-        let silent = last_answered.map_or(k + 1, |a| k - a);
-        if silent >= config.torque_timeout_periods {
-            if fault_bits & faults::TORQUE_TIMEOUT == 0 {
-                summary.faults.push(("torque-timeout".into(), m.t_s));
-            }
-            fault_bits |= faults::TORQUE_TIMEOUT;
-            command = driver.fallback();
-            summary.torque_timeout_periods += 1;
-        } else {
-            if fault_bits & faults::TORQUE_TIMEOUT != 0 {
-                driver.release();
-            }
-            fault_bits &= !faults::TORQUE_TIMEOUT;
-        }
+        command = watchdog(config, driver, &mut summary, &mut fault_bits, last_answered, k, command);
         driver.write(&command, (k + 1) as f64 * period_s);
         k += 1;
     }
@@ -181,6 +191,34 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
     summary.latency_us = latency.summary();
     summary.jitter_us = jitter.summary();
     Ok(summary)
+}
+
+/// For a controller silent `torque_timeout_periods`, the drive holds the mechanism itself
+/// (its quick stop); otherwise the latest command stands. Returns the torque to apply.
+fn watchdog(
+    config: &PlantLoopConfig,
+    driver: &mut dyn PlantDriver,
+    summary: &mut PlantSummary,
+    fault_bits: &mut u32,
+    last_answered: Option<u64>,
+    k: u64,
+    command: Axes,
+) -> Axes {
+    let silent = last_answered.map_or(k + 1, |a| k - a);
+    if silent >= config.torque_timeout_periods {
+        if *fault_bits & faults::TORQUE_TIMEOUT == 0 {
+            summary.faults.push(("torque-timeout".into(), driver.read().t_s));
+        }
+        *fault_bits |= faults::TORQUE_TIMEOUT;
+        summary.torque_timeout_periods += 1;
+        driver.fallback()
+    } else {
+        if *fault_bits & faults::TORQUE_TIMEOUT != 0 {
+            driver.release();
+        }
+        *fault_bits &= !faults::TORQUE_TIMEOUT;
+        command
+    }
 }
 
 /// Real time: the torque answering `seq`, if it comes before `until_ns`.

@@ -142,7 +142,7 @@ impl StudyConfig {
         ensure(!self.controllers.is_empty(), "controllers", "must name at least one controller")?;
         ensure(!self.initial_states.is_empty(), "initial_states", "must hold at least one state")?;
         for (i, x) in self.initial_states.iter().enumerate() {
-            ensure(x.iter().all(|v| v.is_finite()), &format!("initial_states[{i}]"), "every value must be finite")?;
+            ensure(x.iter().all(|v| v.is_finite()), format!("initial_states[{i}]"), "every value must be finite")?;
         }
         let mut warnings = Vec::new();
         for g in &self.controllers {
@@ -178,7 +178,7 @@ impl StudyConfig {
             ensure(
                 (1..=self.initial_states.len()).contains(&k),
                 "initial",
-                &format!("must be 1..={}", self.initial_states.len()),
+                format!("must be 1..={}", self.initial_states.len()),
             )?;
         }
         let gains: Vec<Gains> = match controller {
@@ -221,7 +221,7 @@ pub fn run_one(config: &StudyConfig, gains: &Gains, initial: usize, steps: u64) 
     let x0 = *config
         .initial_states
         .get(initial.wrapping_sub(1))
-        .ok_or_else(|| ConfigError { field: "initial".into(), rule: format!("must be 1..={}", config.initial_states.len()) })?;
+        .ok_or_else(|| ConfigError::new("initial", format!("must be 1..={}", config.initial_states.len())))?;
     let supervision = SupervisorConfig::new(config.period_s(), config.options, config.plant.nominal, Idle::Paper);
     let mut supervisor = Supervisor::new(gains, supervision)?;
     let mut plant = Simulator::new(&config.plant, State4::from(x0));

@@ -179,7 +179,7 @@ pub fn search(base: &StudyConfig, kind: ControllerKind, condition: Condition, it
 }
 
 fn err(e: &dyn std::fmt::Display) -> ConfigError {
-    ConfigError { field: "search".into(), rule: e.to_string() }
+    ConfigError::new("search", e.to_string())
 }
 
 /// Where every search starts: the shipped defaults (the paper's gains for the sliding

@@ -24,6 +24,10 @@ pub struct Args {
     /// Largest reference acceleration when moving to a new setpoint, rad/s² per axis.
     #[arg(long, value_parser = super::parse_pair, default_value = "2,2")]
     pub max_accel: [f64; 2],
+    /// Take over a running station (`apdl up` restarting its controller): hold wherever
+    /// the mechanism is, and number gain sets on from this version.
+    #[arg(long, hide = true)]
+    pub resume_from_version: Option<u64>,
 }
 
 pub fn gains_of(choice: &ControllerChoice) -> anyhow::Result<Gains> {
@@ -44,9 +48,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "controller").map_err(|e| anyhow::anyhow!(e))?;
     let shutdown = Shutdown::on_signals()?;
     let x0 = a.common.initial_state();
-    let idle = match a.common.scenario {
-        LoopScenario::Paper => Idle::Paper,
-        LoopScenario::Hold => Idle::Hold(Axes::new(x0[0], x0[1])),
+    let idle = match (a.resume_from_version, a.common.scenario) {
+        (Some(_), _) => Idle::Here,
+        (None, LoopScenario::Paper) => Idle::Paper,
+        (None, LoopScenario::Hold) => Idle::Hold(Axes::new(x0[0], x0[1])),
     };
     let options = ControllerOptions { torque_limit_nm: a.common.torque_limit, ..ControllerOptions::default() };
     let mut supervision = SupervisorConfig::new(1.0 / a.common.rate, options, RigidBodyModel::paper(), idle);
@@ -60,6 +65,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         wait: a.common.wait,
         peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
         cycles: None,
+        first_gains_version: a.resume_from_version.unwrap_or(1),
     };
     let summary = apdl_controller::run(&config, &shutdown)?;
     write_summary(&a.common.summary, &summary)

@@ -1,5 +1,6 @@
 pub mod bench;
 pub mod bounds;
+pub mod children;
 pub mod controller;
 pub mod hard_loop;
 pub mod plant;

@@ -1,9 +1,10 @@
-//! `apdl up`: starts the plant and the controller as separate processes of this binary,
-//! shows a live status line, records telemetry, and stops them all on Ctrl-C.
+//! `apdl up`: starts the plant, the controller and the bridge as separate processes of
+//! this binary, keeps them running (see `children`), shows a live status line, records
+//! telemetry, and stops them all on Ctrl-C.
 
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -12,11 +13,12 @@ use apdl_core::control::ControlOutput;
 use apdl_core::plant::Measurement;
 use apdl_core::record;
 use apdl_core::reference::Reference;
-use apdl_link::controller_to_bridge::Telemetry;
+use apdl_link::controller_to_bridge::{ActiveGains, Telemetry};
 use apdl_link::{faults, services};
 use apdl_runtime::Shutdown;
 use serde_json::{Value, json};
 
+use super::children::{Event, Policy, Supervised};
 use super::hard_loop::{ControllerChoice, LoopArgs};
 
 #[derive(Debug, clap::Args)]
@@ -62,23 +64,6 @@ fn wait_word(spins: bool) -> &'static str {
     if spins { "spin" } else { "event" }
 }
 
-struct Children {
-    plant: Child,
-    controller: Child,
-    bridge: Option<Child>,
-}
-
-impl Drop for Children {
-    fn drop(&mut self) {
-        for c in [Some(&mut self.plant), Some(&mut self.controller), self.bridge.as_mut()].into_iter().flatten() {
-            if matches!(c.try_wait(), Ok(None)) {
-                apdl_runtime::process::terminate(c.id());
-                let _ = c.wait();
-            }
-        }
-    }
-}
-
 pub fn run(a: Args) -> anyhow::Result<()> {
     a.common.validate()?;
     super::controller::gains_of(&a.choice)?;
@@ -103,82 +88,116 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     };
 
     let exe = std::env::current_exe()?;
-    let mut controller_cmd = Command::new(&exe);
     let spin_controller = matches!(a.spin, Spin::Controller | Spin::Both);
     let spin_plant = matches!(a.spin, Spin::Plant | Spin::Both);
-    controller_cmd
-        .arg("controller")
-        .args(a.common.to_args())
-        .args(a.choice.to_args())
-        .args(["--wait", wait_word(spin_controller), "--peer-wait", wait_word(spin_plant)])
-        .arg("--summary")
-        .arg(&controller_summary);
-    let mut plant_cmd = Command::new(&exe);
-    plant_cmd.arg("plant").args(a.common.to_args()).args(["--wait", wait_word(spin_plant), "--peer-wait", wait_word(spin_controller)]).arg("--summary").arg(&plant_summary);
-    if let Some(p) = &a.plant_config {
-        plant_cmd.arg("--plant-config").arg(p);
-    }
-    let bridge = if a.no_bridge {
-        None
-    } else {
+    // A restarted controller takes over where the last one was: the gains it ran (from
+    // its latest report), holding wherever the mechanism is.
+    let gains_file = scratch.join("active-gains.toml");
+    let controller_cmd = |resume: Option<u64>| {
+        let mut c = Command::new(&exe);
+        c.arg("controller").args(a.common.to_args());
+        match resume {
+            Some(version) => {
+                c.arg("--gains").arg(&gains_file).args(["--resume-from-version", &version.to_string()]);
+            }
+            None => {
+                c.args(a.choice.to_args());
+            }
+        }
+        c.args(["--wait", wait_word(spin_controller), "--peer-wait", wait_word(spin_plant)]).arg("--summary").arg(&controller_summary);
+        c
+    };
+    let plant_cmd = || {
+        let mut c = Command::new(&exe);
+        c.arg("plant").args(a.common.to_args()).args(["--wait", wait_word(spin_plant), "--peer-wait", wait_word(spin_controller)]).arg("--summary").arg(&plant_summary);
+        if let Some(p) = &a.plant_config {
+            c.arg("--plant-config").arg(p);
+        }
+        c
+    };
+    let bridge_cmd = || {
         let mut b = Command::new(&exe);
-        b.arg("bridge")
-            .args(["--unit", a.common.unit.as_str(), "--endpoint", &a.endpoint, "--telemetry-hz", &a.telemetry_hz.to_string()]);
+        b.arg("bridge").args(["--unit", a.common.unit.as_str(), "--endpoint", &a.endpoint, "--telemetry-hz", &a.telemetry_hz.to_string()]);
         if let Some(p) = &a.zenoh_config {
             b.arg("--zenoh-config").arg(p);
         }
-        Some(b.spawn().context("starting the bridge")?)
+        b
     };
-    let controller = controller_cmd.spawn().context("starting the controller")?;
-    let plant = plant_cmd.spawn().context("starting the plant")?;
-    let mut children = Children { plant, controller, bridge };
+    let active_gains = services::gains_receiver(&node, &a.common.unit)?;
+    let mut bridge = if a.no_bridge { None } else { Some(Supervised::start("bridge", Policy::Always, bridge_cmd())?) };
+    let mut controller = Supervised::start("controller", Policy::Always, controller_cmd(None))?;
+    let mut plant = Supervised::start("plant", Policy::OnFailure, plant_cmd())?;
 
     let status = std::io::stderr().is_terminal();
     let mut line = String::with_capacity(256);
     let mut last_status = Instant::now();
     let mut seen_since = 0u64;
     let mut last = Telemetry::default();
+    let mut last_active: Option<ActiveGains> = None;
     let mut plant_exit = None;
     let mut failed: Option<String> = None;
-    while plant_exit.is_none() {
-        if shutdown.requested() {
-            apdl_runtime::process::terminate(children.plant.id());
-        }
+    while !shutdown.requested() {
         std::thread::sleep(Duration::from_millis(1));
         seen_since += drain(&telemetry, &mut recorder, &mut line, &mut last)?;
+        while let Some(g) = active_gains.try_next()? {
+            last_active = Some(g);
+        }
         if status && last_status.elapsed() >= Duration::from_millis(250) {
             let rate = seen_since as f64 / last_status.elapsed().as_secs_f64();
             eprint!("\r{}", status_line(&last, rate));
             last_status = Instant::now();
             seen_since = 0;
         }
-        plant_exit = children.plant.try_wait()?;
-        if let Some(c) = children.controller.try_wait()? {
-            if !shutdown.requested() && plant_exit.is_none() {
-                eprintln!("\ncontroller exited ({c}); stopping the plant");
-                failed.get_or_insert(format!("the controller exited ({c})"));
+        match plant.poll(false)? {
+            Event::Finished(s) => {
+                plant_exit = Some(s);
+                break;
             }
-            apdl_runtime::process::terminate(children.plant.id());
+            Event::Restart => plant.restart(plant_cmd())?,
+            Event::GaveUp(why) => {
+                failed = Some(why);
+                break;
+            }
+            Event::Running => {}
         }
-        // Never half a station: a bridge that fails stops the rest.
-        if let Some(b) = children.bridge.as_mut()
-            && let Some(c) = b.try_wait()?
-            && failed.is_none()
-            && !shutdown.requested()
-        {
-            eprintln!("\nbridge exited ({c}); stopping the station");
-            failed = Some(format!("the bridge exited ({c})"));
-            apdl_runtime::process::terminate(children.plant.id());
+        match controller.poll(false)? {
+            Event::Restart => {
+                let resume = last_active.and_then(|g| Some((g.gains.decode().ok()?, g.version)));
+                match resume {
+                    Some((g, version)) => {
+                        std::fs::write(&gains_file, toml::to_string(&g)?)?;
+                        controller.restart(controller_cmd(Some(version)))?;
+                    }
+                    None => controller.restart(controller_cmd(None))?,
+                }
+            }
+            Event::GaveUp(why) => {
+                failed = Some(why);
+                break;
+            }
+            Event::Finished(_) | Event::Running => {}
+        }
+        if let Some(b) = bridge.as_mut() {
+            match b.poll(false)? {
+                Event::Restart => b.restart(bridge_cmd())?,
+                Event::GaveUp(why) => {
+                    failed = Some(why);
+                    break;
+                }
+                Event::Finished(_) | Event::Running => {}
+            }
         }
     }
-    // The last samples, then the controller.
+    // The plant first (it says goodbye, so the controller takes no fault), its last
+    // samples, then the controller and the bridge.
+    if plant_exit.is_none() {
+        plant_exit = plant.stop();
+    }
     std::thread::sleep(Duration::from_millis(20));
     drain(&telemetry, &mut recorder, &mut line, &mut last)?;
-    apdl_runtime::process::terminate(children.controller.id());
-    let controller_exit = children.controller.wait()?;
-    if let Some(b) = children.bridge.as_mut() {
-        apdl_runtime::process::terminate(b.id());
-        let _ = b.wait();
+    let controller_exit = controller.stop();
+    if let Some(b) = bridge.as_mut() {
+        b.stop();
     }
     if status {
         eprintln!("\r{}", status_line(&last, 0.0));
@@ -189,9 +208,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(f) = failed {
         anyhow::bail!("{f}; the station stopped");
     }
-    let plant_exit = plant_exit.expect("loop ends when the plant exits");
-    anyhow::ensure!(plant_exit.success() || shutdown.requested(), "the plant failed: {plant_exit}");
-    anyhow::ensure!(controller_exit.success() || shutdown.requested(), "the controller failed: {controller_exit}");
+    let stopped = shutdown.requested();
+    if let Some(p) = plant_exit {
+        anyhow::ensure!(p.success() || stopped, "the plant failed: {p}");
+    }
+    if let Some(c) = controller_exit {
+        anyhow::ensure!(c.success() || stopped, "the controller failed: {c}");
+    }
 
     let read = |p: &PathBuf| -> Value { std::fs::read(p).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or(Value::Null) };
     let (p, c) = (read(&plant_summary), read(&controller_summary));
@@ -210,8 +233,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         "jitter_us": p["jitter_us"],
         "compute_us": c["compute_us"],
         "torque_timeout_periods": p["torque_timeout_periods"],
+        "skipped_periods": p["skipped_periods"],
         "stale_periods": c["stale_periods"],
         "faults": fault_list,
+        "restarts": { "plant": plant.restart_count, "controller": controller.restart_count, "bridge": bridge.as_ref().map_or(0, |b| b.restart_count) },
     });
     eprintln!(
         "cycles {} | deadline misses {} | latency p50/p99 {}/{} us | jitter p99 {} us | compute p99 {} us",

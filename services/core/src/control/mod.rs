@@ -201,7 +201,7 @@ pub(crate) fn accept_gains(running: ControllerKind, gains: &Gains) -> Result<(),
     if gains.kind() != running {
         return Err(GainSwapError::WrongController { running, given: gains.kind() });
     }
-    gains.validate()?;
+    gains.check()?;
     Ok(())
 }
 

@@ -25,7 +25,9 @@ impl MotionLimits {
     pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
         for (name, v) in [("max_rate_rad_s", self.max_rate_rad_s), ("max_accel_rad_s2", self.max_accel_rad_s2)] {
             for (i, x) in v.iter().enumerate() {
-                crate::config::ensure(x.is_finite() && *x > 0.0, &format!("{name}[{i}]"), "must be finite and > 0")?;
+                if !(x.is_finite() && *x > 0.0) {
+                    return Err(crate::config::ConfigError::at(name, i, "must be finite and > 0"));
+                }
             }
         }
         Ok(())

@@ -5,6 +5,7 @@ use nalgebra::Vector3;
 use super::envelope::EnvelopeError;
 use crate::Axes;
 use crate::config::{ConfigError, ControllerKind, Gains};
+use crate::numbers::num;
 use crate::pointing::PointingError;
 
 /// Operating mode.
@@ -73,19 +74,19 @@ impl std::fmt::Display for Applied {
         match *self {
             Self::Goal { goal, arrival_s } => write!(
                 f,
-                "going to azimuth {:.4} rad ({:.2} deg), pitch {:.4} rad ({:.2} deg); arrives in about {arrival_s:.1} s",
-                goal[0],
-                goal[0].to_degrees(),
-                goal[1],
-                goal[1].to_degrees()
+                "going to azimuth {} rad ({} deg), pitch {} rad ({} deg); arrives in about {arrival_s:.1} s",
+                num(goal[0]),
+                num(goal[0].to_degrees()),
+                num(goal[1]),
+                num(goal[1].to_degrees())
             ),
             Self::Target { aim, arrival_s } => write!(
                 f,
-                "tracking the target, now at azimuth {:.4} rad ({:.2} deg), pitch {:.4} rad ({:.2} deg); caught in about {arrival_s:.1} s",
-                aim[0],
-                aim[0].to_degrees(),
-                aim[1],
-                aim[1].to_degrees()
+                "tracking the target, now at azimuth {} rad ({} deg), pitch {} rad ({} deg); caught in about {arrival_s:.1} s",
+                num(aim[0]),
+                num(aim[0].to_degrees()),
+                num(aim[1]),
+                num(aim[1].to_degrees())
             ),
             Self::Gains { version } => write!(f, "gains version {version} active"),
             Self::Mode { from, to: Mode::Estop, stop_s } if from != Mode::Estop => {

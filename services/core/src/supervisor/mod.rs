@@ -25,6 +25,9 @@ pub enum Idle {
     Paper,
     /// Come to rest at these angles.
     Hold(Axes),
+    /// Hold wherever the mechanism is at the first measurement: a controller that
+    /// restarts under a running station takes over without moving it.
+    Here,
 }
 
 /// How the supervisor protects the mechanism.
@@ -150,6 +153,7 @@ impl Supervisor {
         let here = match config.idle {
             Idle::Hold(a) => a,
             Idle::Paper => PaperReference.sample(0.0).theta_rad,
+            Idle::Here => Axes::zeros(),
         };
         Ok(Self {
             law,
@@ -187,6 +191,12 @@ impl Supervisor {
     }
     pub fn gains_version(&self) -> u64 {
         self.gains_version
+    }
+
+    /// Continues the version count of a predecessor (a restarted controller): the first
+    /// set is `version`, the next accepted one `version + 1`.
+    pub fn continue_versions_from(&mut self, version: u64) {
+        self.gains_version = version.max(1);
     }
 
     fn reply(&self, outcome: Result<Applied, Refusal>) -> Reply {
@@ -267,7 +277,7 @@ impl Supervisor {
         if gains.kind() != self.law.kind() {
             return Err(Refusal::WrongController { running: self.law.kind(), given: gains.kind() });
         }
-        gains.validate()?;
+        gains.check()?;
         envelope::check(gains, self.config.period_s)?;
         // The torque the set would demand now, on the last cycle's input.
         if self.mode != Mode::Estop
@@ -433,6 +443,8 @@ impl Supervisor {
             match self.config.idle {
                 Idle::Paper => PaperReference.sample(t_s),
                 Idle::Hold(a) => Reference::hold(a),
+                // Replaced by Hold at the first measurement.
+                Idle::Here => self.last_reference,
             }
         };
         // The joint limits hold every cycle, whatever the source.
@@ -518,6 +530,9 @@ impl Supervisor {
         if first || resumed {
             // Bumpless: every plan restarts from where the mechanism is, at rest.
             let here = Reference::hold(meas.theta_rad);
+            if self.config.idle == Idle::Here && crate::math::all_finite(meas.theta_rad.as_slice()) {
+                self.config.idle = Idle::Hold(self.clamp_to_limits(meas.theta_rad));
+            }
             if self.mode == Mode::Estop {
                 self.enter_stop(Some(&meas));
             } else if let Some(tr) = self.transition {

@@ -1,0 +1,238 @@
+//! A station survives its own processes dying or hanging, with the real processes and a
+//! real Zenoh session on loopback (each test on its own port). For each fault: what the
+//! scanner does meanwhile, and that it recovers without a manual step.
+
+mod station;
+
+use std::time::{Duration, Instant};
+
+use apdl_api::{Message, keys, v1};
+use station::*;
+use zenoh::Wait;
+
+/// Samples until `until` holds, failing after [`HUNG`].
+fn wait_for(sub: &Sub, what: &str, until: impl Fn(&v1::Telemetry) -> bool) -> v1::Telemetry {
+    let deadline = Instant::now() + HUNG;
+    loop {
+        assert!(Instant::now() < deadline, "never saw: {what}");
+        if let Some(t) = next_within(sub, Duration::from_secs(1))
+            && until(&t)
+        {
+            return t;
+        }
+    }
+}
+
+fn kill(pid: u32) {
+    assert!(apdl_runtime::process::kill(pid), "pid {pid} is gone");
+}
+
+fn signal(pid: u32, sig: &str) {
+    assert!(std::process::Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
+}
+
+/// The station's state must come from the controller after a bridge restart: the issue's
+/// findings (a restarted bridge reported v1 / beta 8, and its next tune reverted beta).
+#[test]
+fn a_killed_bridge_is_restarted_and_learns_the_station_from_the_controller() {
+    let (procs, c, u) = up("bridge-kill", 27471);
+    let up_pid = procs.0[0].id();
+    let base = c.gains().unwrap();
+    let r = c.set_gains(&with_beta(&base, [7.5, 7.5])).unwrap();
+    assert!(r.accepted, "{r:?}");
+    assert_eq!(r.gains_version, 2);
+    // Commands flow while the bridge dies: each one gets an answer or an error, none hangs.
+    let flow = {
+        let client = ready(&u, "tcp/127.0.0.1:27471");
+        std::thread::spawn(move || {
+            let mut answered = 0;
+            for i in 0..60 {
+                let started = Instant::now();
+                let _ = client.setpoint(&angles(0.01 * (i % 3) as f64, 0.5));
+                assert!(started.elapsed() < Duration::from_secs(10), "a command hung");
+                answered += 1;
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            answered
+        })
+    };
+    std::thread::sleep(Duration::from_millis(500));
+    let bridge = child_of(up_pid, "bridge").expect("the bridge runs");
+    kill(bridge);
+    // Back within seconds, a new process, with the controller's state.
+    let deadline = Instant::now() + HUNG;
+    let g = loop {
+        assert!(Instant::now() < deadline, "the bridge was not restarted");
+        if let Ok(g) = c.gains() {
+            break g;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert_ne!(child_of(up_pid, "bridge"), Some(bridge));
+    assert_eq!(g.version, 2, "tune get after the restart: {g:?}");
+    let Some(v1::gains::Controller::Rnfttsm(f)) = g.controller.as_ref() else { panic!("{g:?}") };
+    assert_eq!(f.beta.as_ref().map(|b| b.azimuth), Some(7.5));
+    // The next retune starts from the running set, not from the bridge's memory.
+    let mut next = g.clone();
+    if let Some(v1::gains::Controller::Rnfttsm(f)) = next.controller.as_mut() {
+        f.k1 = Some(v1::Axes { azimuth: 0.6, pitch: 0.6 });
+    }
+    let r = c.set_gains(&next).unwrap();
+    assert!(r.accepted && r.gains_version == 3, "{r:?}");
+    let g = c.gains().unwrap();
+    let Some(v1::gains::Controller::Rnfttsm(f)) = g.controller.as_ref() else { panic!("{g:?}") };
+    assert_eq!(f.beta.as_ref().map(|b| b.azimuth), Some(7.5), "beta reverted: {g:?}");
+    assert_eq!(flow.join().unwrap(), 60);
+}
+
+/// A restarted bridge names the controller the station runs, and refuses another's gains.
+#[test]
+fn a_restarted_bridge_knows_a_sofntsm_station() {
+    let (procs, c, _) = up_with("bridge-sofntsm", 27472, &["--controller", "sofntsm"]);
+    kill(child_of(procs.0[0].id(), "bridge").unwrap());
+    let deadline = Instant::now() + HUNG;
+    while c.gains().is_err() {
+        assert!(Instant::now() < deadline, "the bridge was not restarted");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let sub = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
+    let s = sub.recv_timeout(HUNG).unwrap().expect("status");
+    let s = v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap();
+    assert_eq!(s.controller, "sofntsm");
+    let rnfttsm = apdl_api::convert::gains_to_proto(&apdl_core::config::ControllerKind::Rnfttsm.paper_gains(), 0);
+    let r = c.set_gains(&rnfttsm).unwrap();
+    assert!(!r.accepted && r.error.contains("sofntsm"), "{r:?}");
+}
+
+/// The drive holds the scanner while the controller is gone; the new controller takes
+/// over where it stands, with the gains (and the version count) it had.
+#[test]
+fn a_killed_controller_is_restarted_and_takes_over_without_moving_the_scanner() {
+    let (procs, c, _) = up("controller-kill", 27473);
+    let sub = telemetry(&c);
+    assert!(c.setpoint(&angles(0.3, 0.8)).unwrap().accepted);
+    let base = c.gains().unwrap();
+    assert!(c.set_gains(&with_beta(&base, [7.5, 7.5])).unwrap().accepted);
+    let at = wait_for(&sub, "arrival at (0.3, 0.8)", |t| {
+        let th = pair(&t.theta);
+        (th[0] - 0.3).abs() < 1e-3 && (th[1] - 0.8).abs() < 1e-3
+    });
+    let held = pair(&at.theta);
+    kill(child_of(procs.0[0].id(), "controller").unwrap());
+    // Until the new controller runs: the drive's quick stop and brake.
+    let t = wait_for(&sub, "the new controller's first sample", |t| t.faults.is_empty() && t.gains_version >= 2 && t.t_s > at.t_s + 0.3);
+    let th = pair(&t.theta);
+    assert!((th[0] - held[0]).abs() < 0.05 && (th[1] - held[1]).abs() < 0.05, "moved from {held:?} to {th:?}");
+    // It holds where the scanner is, not at the station's start pose (0, 0.5).
+    let r = pair(&t.theta_ref);
+    assert!((r[0] - th[0]).abs() < 0.01 && (r[1] - th[1]).abs() < 0.01, "reference {r:?} at {th:?}");
+    let mut last = pair(&t.torque_nm);
+    for _ in 0..100 {
+        let t = next(&sub);
+        let q = pair(&t.torque_nm);
+        assert!((q[0] - last[0]).abs() < 30.0 && (q[1] - last[1]).abs() < 30.0, "torque step {last:?} -> {q:?}");
+        last = q;
+        let th = pair(&t.theta);
+        assert!((th[1] - held[1]).abs() < 0.05, "pitch {th:?}");
+    }
+    let g = c.gains().unwrap();
+    assert_eq!(g.version, 2, "{g:?}");
+    let Some(v1::gains::Controller::Rnfttsm(f)) = g.controller.as_ref() else { panic!("{g:?}") };
+    assert_eq!(f.beta.as_ref().map(|b| b.azimuth), Some(7.5));
+    // And it is steerable again.
+    let r = c.setpoint(&angles(0.2, 0.7)).unwrap();
+    assert!(r.accepted && r.gains_version == 2, "{r:?}");
+}
+
+/// A killed plant driver is started again; the controller takes the new plant's first
+/// state as a restart, and telemetry resumes without faults.
+#[test]
+fn a_killed_plant_is_restarted_and_control_resumes() {
+    let (procs, c, _) = up("plant-kill", 27474);
+    let sub = telemetry(&c);
+    let before = wait_for(&sub, "a second of control", |t| t.t_s > 1.0);
+    let plant = child_of(procs.0[0].id(), "plant").unwrap();
+    kill(plant);
+    let t = wait_for(&sub, "the new plant's samples", |t| t.t_s < before.t_s && t.t_s > 0.5);
+    assert!(t.faults.iter().all(|f| f == "torque-limited"), "{:?}", t.faults);
+    assert_ne!(child_of(procs.0[0].id(), "plant"), Some(plant));
+    let e = pair(&wait_for(&sub, "holding again", |t| t.t_s > 3.0).error);
+    assert!(e[0].abs() < 1e-3 && e[1].abs() < 1e-3, "error {e:?}");
+}
+
+/// A plant paused for 2 s resumes at the present period: no replay of the missed ones
+/// (before: 1364 extra deadline misses and a 0.235 rad sag).
+#[test]
+fn a_hung_plant_resumes_at_the_present_period() {
+    let summary = std::env::temp_dir().join(format!("apdl-faults-{}-hung-plant.json", std::process::id()));
+    let summary_s = summary.to_str().unwrap().to_owned();
+    let (mut procs, c, _) = up_with("plant-hung", 27475, &["--summary", &summary_s]);
+    let sub = telemetry(&c);
+    let before = wait_for(&sub, "a second of control", |t| t.t_s > 1.0);
+    let plant = child_of(procs.0[0].id(), "plant").unwrap();
+    signal(plant, "-STOP");
+    std::thread::sleep(Duration::from_secs(2));
+    signal(plant, "-CONT");
+    let after = wait_for(&sub, "samples after the pause", |t| t.t_s > before.t_s + 2.5);
+    // Plant time jumped with real time.
+    assert!(after.t_s - before.t_s < 4.0);
+    let mut worst = 0.0f64;
+    for _ in 0..200 {
+        let t = next(&sub);
+        worst = worst.max((pair(&t.theta)[1] - 0.5).abs());
+    }
+    assert!(worst < 0.05, "pitch sagged {worst} rad after the pause");
+    std::thread::sleep(Duration::from_secs(1));
+    apdl_runtime::process::terminate(procs.0[0].id());
+    let status = procs.0[0].wait().unwrap();
+    assert!(status.success(), "{status}");
+    procs.0.clear();
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
+    let _ = std::fs::remove_file(&summary);
+    let skipped = s["skipped_periods"].as_u64().unwrap();
+    let misses = s["deadline_misses"].as_u64().unwrap();
+    let cycles = s["cycles"].as_u64().unwrap();
+    eprintln!("cycles {cycles}, skipped {skipped}, deadline misses {misses}");
+    assert!((1800..=2600).contains(&skipped), "skipped {skipped}");
+    assert!(misses < 300, "{misses} deadline misses: the pause was replayed");
+}
+
+/// SIGKILL of the whole station, then `apdl up` again on the same unit and port: the
+/// locks and the shared memory the dead left behind are cleaned up without a manual step.
+#[test]
+fn sigkill_of_everything_then_a_restart_comes_up_clean() {
+    let (mut procs, c, u) = up("kill-all", 27476);
+    let up_pid = procs.0[0].id();
+    let children: Vec<u32> = ["plant", "controller", "bridge"].iter().filter_map(|r| child_of(up_pid, r)).collect();
+    assert_eq!(children.len(), 3);
+    kill(up_pid);
+    for pid in children {
+        kill(pid);
+    }
+    let _ = procs.0[0].wait();
+    procs.0.clear();
+    drop(c);
+    std::thread::sleep(Duration::from_millis(300));
+    let again = apdl(&["up", "--unit", &u, "--endpoint", "tcp/127.0.0.1:27476"]);
+    let _procs = Procs(vec![again]);
+    let c = ready(&u, "tcp/127.0.0.1:27476");
+    let sub = telemetry(&c);
+    let t = wait_for(&sub, "control", |t| t.t_s > 0.5);
+    assert!(t.faults.iter().all(|f| f == "torque-limited"), "{:?}", t.faults);
+    assert!(c.setpoint(&angles(0.1, 0.6)).unwrap().accepted);
+}
+
+/// A payload over the bridge's limit is refused with the reason; one over Zenoh's message
+/// limit never reaches the bridge. Either way the station answers the next command.
+#[test]
+fn oversized_payloads_are_refused_and_change_nothing() {
+    let (_procs, c, _) = up("oversized", 27477);
+    let key = keys::setpoint(c.unit());
+    let r = c.raw_command(key.clone(), vec![0x0a; 8 * 1024]).unwrap();
+    assert!(!r.accepted && r.error.contains("over the limit"), "{r:?}");
+    let started = Instant::now();
+    assert!(c.raw_command(key.clone(), vec![0x0a; 1 << 20]).is_err(), "a 1 MiB payload got an answer");
+    eprintln!("1 MiB payload: no answer, {:?}", started.elapsed());
+    let r = c.setpoint(&angles(0.1, 0.6)).unwrap();
+    assert!(r.accepted, "{r:?}");
+}
