@@ -114,9 +114,15 @@ fn track_ship(name: &str, port: u16, controller: &str) -> (f64, f64, f64) {
         all.push(e[0].abs().max(e[1].abs()));
         checked += 1;
         if t.t_s > t0 + 8.0 {
+            // The ship's range travels with telemetry and status (for `apdl status`).
+            let range = ((1500.0 - 4.0 * (t.t_s - t0)).powi(2) + (1300.0 + 4.5 * (t.t_s - t0)).powi(2) + 25.0f64.powi(2)).sqrt();
+            assert!((t.target_range_m - range).abs() < 5.0, "range {} vs {range}", t.target_range_m);
             break;
         }
     }
+    let status = s.client.session().declare_subscriber(keys::status(s.client.unit())).wait().unwrap();
+    let st = v1::Status::decode(status.recv_timeout(HUNG).unwrap().expect("status").payload().to_bytes().as_ref()).unwrap();
+    assert!(st.target_range_m > 1900.0 && st.error.is_some(), "{st:?}");
     assert!(checked > 200);
     let rms = (sum_sq / (2 * checked) as f64).sqrt();
     all.sort_by(f64::total_cmp);
@@ -148,7 +154,7 @@ fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
     refused(c.raw_command(keys::setpoint(c.unit()), vec![0xff, 0xff, 0xff]).unwrap(), "malformed Setpoint");
     refused(c.setpoint(&angles(f64::NAN, 0.5)).unwrap(), "azimuth_rad: must be a finite number");
     refused(c.setpoint(&angles(0.0, f64::INFINITY)).unwrap(), "pitch_rad: must be a finite number");
-    refused(c.setpoint(&angles(0.0, 4.0)).unwrap(), "pitch 4.0000 rad is outside the joint limits");
+    refused(c.setpoint(&angles(0.0, 4.0)).unwrap(), "pitch 4 rad (229.183 deg) is outside the joint limits [-0.1, 3.2] rad");
     refused(c.setpoint(&v1::Setpoint { kind: None }).unwrap(), "one of angles or target");
     let under = v1::Target { east_m: 50.0, north_m: 0.0, up_m: -400.0, ..v1::Target::default() };
     refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(under)) }).unwrap(), "under the station");
@@ -299,4 +305,83 @@ fn a_retune_during_tracking_does_not_kick_the_torque() {
 fn the_shipped_zenoh_configuration_loads() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/zenoh-peer.json5");
     zenoh::Config::from_file(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+}
+
+/// `apdl view` serves the station to Foxglove: a plain WebSocket client with Foxglove's
+/// subprotocol sees the telemetry channel advertised with its protobuf schema, subscribes,
+/// and gets messages that decode as `apdl.v1.Telemetry`.
+#[test]
+fn foxglove_sees_the_telemetry_with_its_schema() {
+    use tungstenite::client::IntoClientRequest;
+    let s = station("foxglove", 27458, &[]);
+    let ws_port = 27459u16;
+    let view = Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["view", "--unit", s.client.unit(), "--endpoint", "tcp/127.0.0.1:27458", "--port", &ws_port.to_string()])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut view = Stopped(view);
+    let mut request = format!("ws://127.0.0.1:{ws_port}").into_client_request().unwrap();
+    // The foxglove SDK's subprotocol (what the Foxglove app asks for).
+    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let deadline = Instant::now() + HUNG;
+    let (mut ws, _) = loop {
+        match tungstenite::connect(request.clone()) {
+            Ok(c) => break c,
+            Err(tungstenite::Error::Http(r)) => panic!("the Foxglove handshake was refused: {}", r.status()),
+            Err(e) => {
+                // Not listening yet.
+                assert!(Instant::now() < deadline, "apdl view did not listen: {e}");
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+    };
+    let topic = keys::telemetry(s.client.unit());
+    let mut channel_id = None;
+    let mut subscribed = false;
+    let mut decoded = 0;
+    while decoded < 5 {
+        assert!(Instant::now() < deadline, "no telemetry through Foxglove");
+        match ws.read().unwrap() {
+            tungstenite::Message::Text(text) => {
+                let m: serde_json::Value = serde_json::from_str(&text).unwrap();
+                if m["op"] == "advertise" {
+                    for c in m["channels"].as_array().unwrap() {
+                        if c["topic"] == topic.as_str() {
+                            assert_eq!(c["encoding"], "protobuf");
+                            assert_eq!(c["schemaName"], "apdl.v1.Telemetry");
+                            assert_eq!(c["schemaEncoding"], "protobuf");
+                            channel_id = c["id"].as_u64();
+                        }
+                    }
+                }
+            }
+            tungstenite::Message::Binary(b) => {
+                // Message data: opcode 1, subscription id (u32), timestamp (u64), payload.
+                assert_eq!(b[0], 1);
+                assert_eq!(u32::from_le_bytes(b[1..5].try_into().unwrap()), 1);
+                let t = v1::Telemetry::decode(&b[13..]).unwrap();
+                assert!(t.t_s > 0.0 && t.theta.is_some());
+                decoded += 1;
+            }
+            _ => {}
+        }
+        if let (Some(id), false) = (channel_id, subscribed) {
+            let sub = serde_json::json!({ "op": "subscribe", "subscriptions": [{ "id": 1, "channelId": id }] });
+            ws.send(tungstenite::Message::Text(sub.to_string().into())).unwrap();
+            subscribed = true;
+        }
+    }
+    apdl_runtime::process::terminate(view.0.id());
+    assert!(view.0.wait().unwrap().success());
+}
+
+/// A process stopped when dropped (also when a test fails).
+struct Stopped(Child);
+
+impl Drop for Stopped {
+    fn drop(&mut self) {
+        apdl_runtime::process::terminate(self.0.id());
+        let _ = self.0.wait();
+    }
 }

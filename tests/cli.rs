@@ -107,6 +107,14 @@ fn bad_input_gets_a_clear_error() {
     let out = apdl().args(["bounds", "--beta", "x,1"]).output().unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("`x` is not a number"));
+    // Negative numbers are values, as typed: the parser takes them, the rules refuse them.
+    for args in [&["bounds", "--beta", "-1,8"][..], &["bounds", "--beta", "-1"], &["bounds", "--rate", "-5"]] {
+        let out = apdl().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} accepted");
+        assert!(!err.contains("unexpected argument") && !err.contains("found"), "{args:?}: {err}");
+        assert!(err.contains("must be"), "{args:?}: {err}");
+    }
     let out = apdl().args(["simulate", "--initial", "9", "--record"]).arg(dir.join("x.csv")).output().unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("initial: must be 1..=5"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -130,4 +138,22 @@ fn sliding_phase_scenario() {
     }
     assert!(is_png(&out_dir.join("fig8_sliding_phase.png")));
     let _ = std::fs::remove_dir_all(&out_dir);
+}
+
+/// An angle a person types carries its unit; a bare number is refused with an example.
+#[test]
+fn typed_angles_need_their_unit() {
+    let out = apdl().args(["target", "--azimuth", "10", "--pitch", "35deg"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("`10` has no unit") && err.contains("10deg or 10rad"), "{err}");
+    // With units (negative ones as typed) the parser is satisfied; with no station the
+    // command then says so.
+    let out = apdl()
+        .args(["target", "--azimuth", "-10deg", "--pitch", "0.6rad", "--unit", "nobody", "--endpoint", "tcp/127.0.0.1:27998"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("no reply") && err.contains("nobody"), "{err}");
 }

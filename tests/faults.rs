@@ -142,6 +142,12 @@ fn a_killed_controller_is_restarted_and_takes_over_without_moving_the_scanner() 
     // And it is steerable again.
     let r = c.setpoint(&angles(0.2, 0.7)).unwrap();
     assert!(r.accepted && r.gains_version == 2, "{r:?}");
+    // Status tells the fault that is over from one that is active.
+    let sub = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
+    let s = sub.recv_timeout(HUNG).unwrap().expect("status");
+    let s = v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap();
+    assert!(!s.faults.iter().any(|f| f == "torque-timeout"), "{s:?}");
+    assert!(s.recent_faults.iter().any(|f| f.fault == "torque-timeout" && f.age_s < 60.0), "{s:?}");
 }
 
 /// A killed plant driver is started again; the controller takes the new plant's first
@@ -235,4 +241,86 @@ fn oversized_payloads_are_refused_and_change_nothing() {
     eprintln!("1 MiB payload: no answer, {:?}", started.elapsed());
     let r = c.setpoint(&angles(0.1, 0.6)).unwrap();
     assert!(r.accepted, "{r:?}");
+}
+
+/// With no station, `apdl record` says that nothing arrives, writes nothing and fails.
+#[test]
+fn record_with_no_station_warns_and_fails() {
+    let file = std::env::temp_dir().join(format!("apdl-faults-{}-nothing.mcap", std::process::id()));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["record", "--unit", "nobody", "--endpoint", "tcp/127.0.0.1:27478", "--for", "4s", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("no telemetry from unit nobody yet") && err.contains("nothing was recorded"), "{err}");
+    assert!(!file.exists());
+}
+
+/// A recorder paused for a second at 1 kHz telemetry: it loses nothing, or reports exactly
+/// what it lost (counted from the sequence numbers in the file itself).
+#[test]
+fn a_paused_recorder_loses_nothing_or_says_exactly_what() {
+    let (_procs, c, u) = up_with("record-pause", 27479, &["--telemetry-hz", "1000"]);
+    let file = std::env::temp_dir().join(format!("apdl-faults-{}-pause.mcap", std::process::id()));
+    let rec = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["record", "--unit", &u, "--endpoint", "tcp/127.0.0.1:27479", "--for", "6s", "--out"])
+        .arg(&file)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    signal(rec.id(), "-STOP");
+    std::thread::sleep(Duration::from_secs(1));
+    signal(rec.id(), "-CONT");
+    let out = rec.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    drop(c);
+    let bytes = std::fs::read(&file).unwrap();
+    let mut seqs = Vec::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        seqs.push(v1::Telemetry::decode(m.unwrap().data.as_ref()).unwrap().seq);
+    }
+    let _ = std::fs::remove_file(&file);
+    let missing = seqs.windows(2).map(|w| w[1].saturating_sub(w[0] + 1)).sum::<u64>();
+    let reported: u64 = err
+        .lines()
+        .find_map(|l| l.split("; lost ").nth(1)?.split(' ').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no account of losses in: {err}"));
+    eprintln!("{} samples, {missing} missing from the file, {reported} reported lost", seqs.len());
+    assert_eq!(reported, missing, "{err}");
+    assert!(seqs.len() > 4000, "{} samples in 6 s at 1 kHz", seqs.len());
+}
+
+/// With no station, `apdl watch` says after a few seconds that nothing arrives.
+#[test]
+fn watch_with_no_station_says_nothing_arrives() {
+    let mut watch = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["watch", "--unit", "nobody", "--endpoint", "tcp/127.0.0.1:27480"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(4500));
+    apdl_runtime::process::terminate(watch.id());
+    let out = watch.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no telemetry from unit nobody yet after 3 s"), "{err}");
+}
+
+/// Not in a terminal's foreground, `apdl up` draws no live line: it logs changes as lines.
+#[test]
+fn in_the_background_up_logs_changes_as_lines() {
+    let u = unit("background");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["up", "--unit", &u, "--no-bridge", "--for", "3s"])
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains('\r'), "a live line was drawn: {err:?}");
+    assert!(err.lines().any(|l| l.ends_with("mode run | gains v1 | faults none") && l.starts_with("20")), "{err}");
 }

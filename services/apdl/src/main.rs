@@ -41,10 +41,37 @@ enum Command {
     Record(commands::recording::RecordArgs),
     /// PNG plots of an MCAP recording.
     Plot(commands::recording::PlotArgs),
+    /// Serve the station's telemetry and status to Foxglove (WebSocket, protobuf).
+    View(commands::view::ViewArgs),
+    /// Print shell completions.
+    Completions(commands::docs::CompletionsArgs),
+    /// Write man pages.
+    Man(commands::docs::ManArgs),
+}
+
+/// Every numeric option takes negative values as they are typed (`--azimuth -10`,
+/// `--k1 -1,2`), not only as `--azimuth=-10`.
+fn numbers_may_be_negative(cmd: clap::Command) -> clap::Command {
+    let float = clap::builder::ValueParser::from(clap::value_parser!(f64)).type_id();
+    let pair = clap::builder::ValueParser::new(commands::parse_pair).type_id();
+    cmd.mut_args(|a| {
+        let id = a.get_value_parser().type_id();
+        if id == float {
+            a.allow_negative_numbers(true)
+        } else if id == pair {
+            a.allow_hyphen_values(true)
+        } else {
+            a
+        }
+    })
+    .mut_subcommands(numbers_may_be_negative)
 }
 
 fn main() -> std::process::ExitCode {
-    let cli = Cli::parse();
+    use clap::{CommandFactory, FromArgMatches};
+    let command = numbers_may_be_negative(Cli::command());
+    let matches = command.clone().get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let result = match cli.command {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Bounds(a) => commands::bounds::run(a),
@@ -60,6 +87,9 @@ fn main() -> std::process::ExitCode {
         Command::Watch(a) => commands::remote::watch(a),
         Command::Record(a) => commands::recording::record(a),
         Command::Plot(a) => commands::recording::plot(a),
+        Command::View(a) => commands::view::view(a),
+        Command::Completions(a) => commands::docs::completions(a, command),
+        Command::Man(a) => commands::docs::man(a, command),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -3,6 +3,7 @@
 
 pub mod convert;
 pub mod keys;
+pub mod sequence;
 
 /// Generated from `proto/apdl/v1/apdl.proto`.
 #[allow(missing_debug_implementations, clippy::all)]

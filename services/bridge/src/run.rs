@@ -73,10 +73,41 @@ pub fn telemetry_to_proto(t: &Telemetry, seq: u64) -> v1::Telemetry {
         gains_version: t.gains_version,
         faults: fault_names(t.faults),
         loop_time_ns: t.published_ns,
+        target_range_m: t.target_range_m,
     }
 }
 
-fn status_of(t: &Telemetry, controller: &str, age: Duration) -> v1::Status {
+/// Faults that began recently, for status: (name, plant time, when seen).
+#[derive(Default)]
+struct RecentFaults {
+    events: std::collections::VecDeque<(&'static str, f64, Instant)>,
+    bits: u32,
+}
+
+/// How long a fault stays among the recent ones, and how many are kept.
+const RECENT_FOR: Duration = Duration::from_secs(60);
+const RECENT_MAX: usize = 16;
+
+impl RecentFaults {
+    /// Notes the faults of one sample (`torque-limited` comes with every large move: left out).
+    fn observe(&mut self, bits: u32, t_s: f64, now: Instant) {
+        let bits = bits & !faults::TORQUE_LIMITED;
+        for name in faults::names(bits & !self.bits) {
+            self.events.push_front((name, t_s, now));
+        }
+        self.bits = bits;
+        self.events.truncate(RECENT_MAX);
+        while self.events.back().is_some_and(|(_, _, at)| now.duration_since(*at) > RECENT_FOR) {
+            self.events.pop_back();
+        }
+    }
+
+    fn to_proto(&self) -> Vec<v1::FaultEvent> {
+        self.events.iter().map(|(n, t, at)| v1::FaultEvent { fault: (*n).to_owned(), t_s: *t, age_s: at.elapsed().as_secs_f64() }).collect()
+    }
+}
+
+fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaults) -> v1::Status {
     v1::Status {
         mode: mode_to_proto(t.mode),
         faults: fault_names(t.faults),
@@ -90,6 +121,9 @@ fn status_of(t: &Telemetry, controller: &str, age: Duration) -> v1::Status {
         t_s: t.t_s,
         data_age_s: age.as_secs_f64(),
         stale: age > STALE_AFTER,
+        recent_faults: recent.to_proto(),
+        error: ax(t.e1_rad),
+        target_range_m: t.target_range_m,
     }
 }
 
@@ -238,6 +272,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let mut last_status = Instant::now() - Duration::from_secs(2);
     let mut last_key = (u32::MAX, u32::MAX, 0u64, false);
     let mut latest: Option<(Telemetry, Instant)> = None;
+    let mut recent = RecentFaults::default();
     while !shutdown.requested() {
         while let Some(a) = gains_rx.try_next().map_err(|e| err("reading the active gains", e))? {
             *edge.active.lock().expect("active gains") = Some(a);
@@ -286,6 +321,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         }
         while let Some(t) = telemetry_rx.try_next().map_err(|e| err("reading telemetry", e))? {
             let now = Instant::now();
+            recent.observe(t.faults, t.t_s, now);
             if t.faults & faults::STALE_STATE != 0 && latest.is_some_and(|(l, _)| l.seq == t.seq) {
                 latest = latest.map(|(l, _)| (Telemetry { faults: t.faults, mode: t.mode, ..l }, now));
                 continue;
@@ -311,7 +347,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         if key != last_key || last_status.elapsed() >= Duration::from_secs(1) {
             let controller = edge.active_kind().map_or("unknown", |(_, k)| k.name());
             let age = if latest.is_some() { age } else { Duration::from_secs(u32::MAX as u64) };
-            let _ = status_pub.put(status_of(&t, controller, age).encode_to_vec()).wait();
+            let _ = status_pub.put(status_of(&t, controller, age, &recent).encode_to_vec()).wait();
             last_key = key;
             last_status = Instant::now();
         }

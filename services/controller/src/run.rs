@@ -195,6 +195,7 @@ pub fn run_observed(
         telemetry.faults = bits;
         telemetry.mode = cycle.mode as u32;
         telemetry.gains_version = sup.gains_version();
+        telemetry.target_range_m = sup.target_range_m(state.plant_time_s).unwrap_or(0.0);
         telemetry.commands_rejected = summary.commands_rejected;
         telemetry.cycles = summary.cycles;
         telemetry.compute_ns = compute_ns;

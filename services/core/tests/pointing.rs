@@ -51,5 +51,11 @@ fn bad_targets_are_refused_with_a_reason() {
     assert!(matches!(make([f64::NAN, 0.0, 0.0]).validate(&limits), Err(PointingError::NotFinite("east_m"))));
     assert!(make([2000.0, 100.0, 10.0]).validate(&limits).is_ok());
     let err = limits.check(&apdl_core::Axes::new(0.0, 3.5)).unwrap_err().to_string();
-    assert!(err.starts_with("pitch 3.5000 rad is outside"), "{err}");
+    assert_eq!(err, "pitch 3.5 rad (200.535 deg) is outside the joint limits [-0.1, 3.2] rad");
+    // A value next to its bound gets the digits that tell them apart.
+    let err = limits.check(&apdl_core::Axes::new(3.1416, 0.5)).unwrap_err().to_string();
+    assert_eq!(err, "azimuth 3.1416 rad (180 deg) is outside the joint limits [-3.14159, 3.14159] rad");
+    let err = make([19.99, 0.0, 0.0]).validate(&limits).unwrap_err().to_string();
+    assert!(err.starts_with("target is 19.9") && err.ends_with("nearer than the 20 m minimum"), "{err}");
+    assert!(!err.contains("20 m away"), "{err}");
 }

@@ -235,10 +235,10 @@ fn replies_say_what_happened() {
     s.run(0.1, |_, _| {});
     let r = s.sup.command(&Command::Angles(Axes::new(0.3, 0.7)));
     let text = r.outcome.unwrap().to_string();
-    assert!(text.contains("going to azimuth 0.3000 rad (17.19 deg), pitch 0.7000 rad (40.11 deg)"), "{text}");
+    assert!(text.contains("going to azimuth 0.3 rad (17.1887 deg), pitch 0.7 rad (40.107 deg)"), "{text}");
     assert!(text.contains("arrives in about"), "{text}");
     let text = s.sup.command(&Command::Mode(Mode::Hold)).outcome.unwrap().to_string();
     assert_eq!(text, "mode hold (was run)");
     let e = s.sup.command(&Command::Angles(Axes::new(0.0, -1.0))).outcome.unwrap_err().to_string();
-    assert!(e.contains("pitch -1.0000 rad is outside the joint limits"), "{e}");
+    assert!(e.contains("pitch -1 rad (-57.2958 deg) is outside the joint limits [-0.1, 3.2] rad"), "{e}");
 }

@@ -59,6 +59,8 @@ pub struct Telemetry {
     pub compute: Percentiles,
     /// Monotonic clock when the controller published this sample, ns.
     pub published_ns: u64,
+    /// Range of the tracked target, m; 0 when not tracking one.
+    pub target_range_m: f64,
 }
 
 /// Longest reply text, bytes.

@@ -11,3 +11,10 @@ pub fn kill(pid: u32) -> bool {
     // SAFETY: as above.
     unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) == 0 }
 }
+
+/// Whether `fd` is a terminal and this process is in its foreground process group (so a
+/// live status line may be drawn there without overwriting another program's output).
+pub fn in_foreground(fd: i32) -> bool {
+    // SAFETY: isatty, tcgetpgrp and getpgrp read process state only.
+    unsafe { libc::isatty(fd) == 1 && libc::tcgetpgrp(fd) == libc::getpgrp() }
+}

@@ -29,14 +29,58 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
 }
 
+/// A vertical dashed line at `x`, in the legend as `label`.
+#[derive(Debug, Clone)]
+pub struct Marker {
+    pub x: f64,
+    pub label: String,
+    pub color: RGBColor,
+}
+
 /// One set of axes.
 #[derive(Debug, Clone)]
 pub struct Panel {
     pub title: String,
     pub y_label: String,
     pub series: Vec<Series>,
-    /// Vertical marker lines (x, label).
-    pub markers: Vec<(f64, String)>,
+    pub markers: Vec<Marker>,
+    /// This panel's time window, if not the figure's.
+    pub x_range: Option<(f64, f64)>,
+}
+
+impl Panel {
+    pub fn new(title: impl Into<String>, y_label: impl Into<String>, series: Vec<Series>) -> Self {
+        Self { title: title.into(), y_label: y_label.into(), series, markers: Vec::new(), x_range: None }
+    }
+}
+
+/// A tick label: as many decimals as the axis span needs, exponents for tiny or huge
+/// spans, and never `-0`.
+fn tick(v: f64, span: f64) -> String {
+    if v.abs() <= span * 1e-9 {
+        return "0".into();
+    }
+    let text = if span < 1e-2 || v.abs() >= 1e5 {
+        let t = format!("{v:.1e}");
+        t.replace(".0e", "e")
+    } else {
+        // About a dozen ticks: enough decimals for their step.
+        let decimals = (-(span / 12.0).log10()).ceil().clamp(0.0, 6.0) as usize;
+        format!("{v:.decimals$}")
+    };
+    if text.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') { "0".into() } else { text }
+}
+
+/// A legend glyph at (x, y): solid, or dashed like its line.
+macro_rules! glyph {
+    ($color:expr, $dashed:expr) => {{
+        let (color, gap) = ($color, if $dashed { 5 } else { 0 });
+        move |(x, y): (i32, i32)| {
+            EmptyElement::at((x, y))
+                + PathElement::new([(0, 0), (8, 0)], color.stroke_width(3))
+                + PathElement::new([(8 + gap, 0), (22 - gap / 5, 0)], color.stroke_width(3))
+        }
+    }};
 }
 
 /// Colours for callers outside this crate.
@@ -78,16 +122,23 @@ pub fn draw(path: &Path, title: &str, x_label: &str, x_range: (f64, f64), cols: 
     let (head, body) = root.split_vertically(50);
     head.titled(title, ("sans-serif", 30)).map_err(|e| err(&e))?;
     for (panel, area) in panels.iter().zip(body.split_evenly((rows, cols))) {
+        let x_range = panel.x_range.unwrap_or(x_range);
+        let in_window = |p: &&(f64, f64)| p.0 >= x_range.0 && p.0 <= x_range.1 && p.1.is_finite();
         let (mut lo, mut hi) = panel
             .series
             .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.1))
-            .filter(|v| v.is_finite())
+            .flat_map(|s| s.points.iter().filter(in_window).map(|p| p.1))
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
         if !lo.is_finite() {
             (lo, hi) = (-1.0, 1.0);
         }
         let pad = ((hi - lo) * 0.06).max(1e-9);
+        // Headroom above the data for the legend (upper right), so it covers no curve.
+        let entries = panel.series.iter().filter(|s| !s.label.is_empty()).count() + panel.markers.len();
+        let legend = ((entries as f64 * 21.0 + 14.0) / 370.0).min(0.6);
+        let (lo, hi) = (lo - pad, hi + pad + (hi - lo + 2.0 * pad) * legend / (1.0 - legend));
+        let pad = 0.0;
+        let span = hi - lo;
         let mut chart = ChartBuilder::on(&area)
             .caption(&panel.title, ("sans-serif", 22))
             .margin(12)
@@ -102,26 +153,31 @@ pub fn draw(path: &Path, title: &str, x_label: &str, x_range: (f64, f64), cols: 
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 18))
             .light_line_style(RGBColor(235, 235, 235))
+            .y_label_formatter(&|v| tick(*v, span))
+            .x_label_formatter(&|v| tick(*v, x_range.1 - x_range.0))
             .draw()
             .map_err(|e| err(&e))?;
+        // Only what lies in the plot area is drawn (non-finite points are dropped), so no
+        // line crosses the labels.
         for s in &panel.series {
             let style = ShapeStyle::from(&s.color).stroke_width(2);
-            let pts = s.points.iter().copied().filter(|p| p.0 >= x_range.0 && p.0 <= x_range.1);
-            let legend_color = s.color;
+            let pts = s.points.iter().filter(in_window).copied();
             let anno = if s.dashed {
                 chart.draw_series(DashedLineSeries::new(pts, 8, 5, style)).map_err(|e| err(&e))?
             } else {
                 chart.draw_series(LineSeries::new(pts, style)).map_err(|e| err(&e))?
             };
-            anno.label(&s.label).legend(move |(x, y)| PathElement::new([(x, y), (x + 22, y)], legend_color.stroke_width(3)));
+            if !s.label.is_empty() {
+                anno.label(&s.label).legend(glyph!(s.color, s.dashed));
+            }
         }
-        for (x, label) in &panel.markers {
-            let style = ShapeStyle::from(&RGBColor(120, 120, 120)).stroke_width(1);
+        for m in &panel.markers {
+            let style = ShapeStyle::from(&m.color).stroke_width(2);
             chart
-                .draw_series(DashedLineSeries::new([(*x, lo - pad), (*x, hi + pad)], 4, 4, style))
+                .draw_series(DashedLineSeries::new([(m.x, lo - pad), (m.x, hi + pad)], 6, 4, style))
                 .map_err(|e| err(&e))?
-                .label(label)
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 22, y)], RGBColor(120, 120, 120)));
+                .label(&m.label)
+                .legend(glyph!(m.color, true));
         }
         chart
             .configure_series_labels()
@@ -196,12 +252,7 @@ fn study_panels(runs: &[Run], q: Quantity, compare_initial: usize) -> Vec<Panel>
         if let Some(r) = compared.first().filter(|_| q.reference(&runs[0].samples[0], axis).is_some()) {
             series.push(Series { label: "reference".into(), color: REFERENCE, dashed: true, points: decimated(r, |s| q.reference(s, axis)) });
         }
-        panels.push(Panel {
-            title: format!("{}: controllers from x(0) no. {compare_initial}", axis_name[axis]),
-            y_label: q.unit().into(),
-            series,
-            markers: Vec::new(),
-        });
+        panels.push(Panel::new(format!("{}: controllers from x(0) no. {compare_initial}", axis_name[axis]), q.unit(), series));
     }
     for axis in 0..2 {
         let ours: Vec<&Run> = runs.iter().filter(|r| r.controller == ControllerKind::Rnfttsm).collect();
@@ -217,15 +268,54 @@ fn study_panels(runs: &[Run], q: Quantity, compare_initial: usize) -> Vec<Panel>
         if let Some(r) = ours.first().filter(|_| q.reference(&runs[0].samples[0], axis).is_some()) {
             series.push(Series { label: "reference".into(), color: REFERENCE, dashed: true, points: decimated(r, |s| q.reference(s, axis)) });
         }
-        panels.push(Panel {
-            title: format!("{}: RNFTTSM from every x(0)", axis_name[axis]),
-            y_label: q.unit().into(),
-            series,
-            markers: Vec::new(),
-        });
+        panels.push(Panel::new(format!("{}: RNFTTSM from every x(0)", axis_name[axis]), q.unit(), series));
     }
     // Grid order: row 1 azimuth (compare, all ICs), row 2 pitch.
-    vec![panels[0].clone(), panels[2].clone(), panels[1].clone(), panels[3].clone()]
+    let mut grid = vec![panels[0].clone(), panels[2].clone(), panels[1].clone(), panels[3].clone()];
+    if matches!(q, Quantity::AngleError) {
+        grid.extend(steady_error_panels(runs, compare_initial));
+    }
+    grid
+}
+
+/// Where the paper's insets look: the steady error zoomed, with the ±1e-3 rad band, and
+/// log10 |e1|, where steady errors from 1e-7 to 1e-3 rad can be compared at all.
+fn steady_error_panels(runs: &[Run], compare_initial: usize) -> Vec<Panel> {
+    let compared: Vec<&Run> = runs.iter().filter(|r| r.initial == compare_initial).collect();
+    let end = compared.first().map_or(10.0, |r| r.samples.len() as f64 * r.period_s);
+    let from = 2.0f64.min(end / 2.0);
+    let axis_name = ["Azimuth", "Pitch"];
+    let mut zoomed = Vec::new();
+    let mut logs = Vec::new();
+    for axis in 0..2 {
+        let mut series: Vec<Series> = compared
+            .iter()
+            .map(|r| Series {
+                label: r.controller.to_string().to_uppercase(),
+                color: controller_color(r.controller),
+                dashed: false,
+                points: decimated(r, |s| (r.time_s(s) >= from).then_some(s.output.e1_rad[axis])),
+            })
+            .collect();
+        for (sign, label) in [(1.0, "+-1e-3 rad band"), (-1.0, "")] {
+            let band = Series { label: label.into(), color: RGBColor(120, 120, 120), dashed: true, points: vec![(from, sign * 1e-3), (end, sign * 1e-3)] };
+            series.push(band);
+        }
+        let mut zoom = Panel::new(format!("{}: steady error from {from} s, zoomed", axis_name[axis]), "e1 (rad)", series);
+        zoom.x_range = Some((from, end));
+        zoomed.push(zoom);
+        let series = compared
+            .iter()
+            .map(|r| Series {
+                label: r.controller.to_string().to_uppercase(),
+                color: controller_color(r.controller),
+                dashed: false,
+                points: decimated(r, |s| Some(s.output.e1_rad[axis].abs().max(1e-12).log10())),
+            })
+            .collect();
+        logs.push(Panel::new(format!("{}: log10 |e1|", axis_name[axis]), "log10 |e1| (rad)", series));
+    }
+    zoomed.into_iter().chain(logs).collect()
 }
 
 /// Figures 4 to 7 into `dir`: returns the files written.
@@ -267,7 +357,17 @@ pub fn sliding_phase_figure(dir: &Path, cases: &[SlidingCase]) -> Result<String,
                     points: c.trajectory[axis].clone(),
                 })
                 .collect(),
-            markers: cases.iter().map(|c| (c.analytic_s[axis], format!("Theorem 1: {:.4} s", c.analytic_s[axis]))).collect(),
+            // Each bound in its case's colour, dashed as in the legend.
+            markers: cases
+                .iter()
+                .enumerate()
+                .map(|(i, c)| Marker {
+                    x: c.analytic_s[axis],
+                    label: format!("Theorem 1, beta = {}: {:.4} s", c.beta[axis], c.analytic_s[axis]),
+                    color: IC_COLORS[i % IC_COLORS.len()],
+                })
+                .collect(),
+            x_range: None,
         })
         .collect();
     let until = cases.iter().flat_map(|c| c.trajectory[0].last().map(|p| p.0)).fold(0.0, f64::max);
@@ -297,12 +397,9 @@ pub fn compare_figure(dir: &Path, runs: &[Run]) -> Result<String, FigureError> {
                     }),
                 })
                 .collect();
-            panels.push(Panel {
-                title: format!("{condition}: {} from x(0) no. {shown}", axis_name[axis]),
-                y_label: "log10 |e1| (rad)".into(),
-                series,
-                markers: vec![(1.5, "1.5 s".into())],
-            });
+            let mut panel = Panel::new(format!("{condition}: {} from x(0) no. {shown}", axis_name[axis]), "log10 |e1| (rad)", series);
+            panel.markers = vec![Marker { x: 1.5, label: "1.5 s".into(), color: RGBColor(120, 120, 120) }];
+            panels.push(panel);
         }
     }
     let until = runs.first().map_or(10.0, |r| r.samples.len() as f64 * r.period_s);

@@ -44,6 +44,16 @@ enum What {
         #[arg(long = "for", value_parser = humantime::parse_duration, default_value = "20s")]
         duration: Duration,
     },
+    /// A long run under load: deadline misses against the machine's floor, memory of
+    /// every process every 10 s, telemetry gaps, every command answered.
+    Soak {
+        /// How long the load lasts, e.g. `10m`.
+        #[arg(long = "for", value_parser = humantime::parse_duration, default_value = "10m")]
+        duration: Duration,
+        /// How long the quiet phase before it lasts.
+        #[arg(long, value_parser = humantime::parse_duration, default_value = "60s")]
+        quiet: Duration,
+    },
     /// The echo side of the bare ping-pong (started by `bench link`).
     #[command(hide = true)]
     Pong {
@@ -59,6 +69,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         What::Link { rate, duration, pings, wait } => link(rate, duration, pings, wait),
         What::Pong { unit, wait } => pong(&Unit::new(&unit)?, wait),
         What::Api { rate, queries, duration } => api(rate, queries, duration),
+        What::Soak { duration, quiet } => super::soak::soak(duration, quiet),
     }
 }
 

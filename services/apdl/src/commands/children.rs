@@ -19,6 +19,8 @@ const FIRST_BACKOFF: Duration = Duration::from_millis(200);
 const MAX_BACKOFF: Duration = Duration::from_secs(10);
 /// A child that ran this long is healthy again: its back-off starts over.
 const HEALTHY_AFTER: Duration = Duration::from_secs(30);
+/// A first run that ends in failure sooner than this never started.
+const FAILED_TO_START: Duration = Duration::from_secs(2);
 /// More restarts than this within [`RESTART_WINDOW`] and the station gives up.
 pub const MAX_RESTARTS: usize = 5;
 const RESTART_WINDOW: Duration = Duration::from_secs(60);
@@ -73,6 +75,14 @@ impl Supervised {
                 return Ok(Event::Finished(status));
             }
             let now = Instant::now();
+            // Never half a station: a child that fails as the station starts (a port
+            // taken, a bad option) stops it at once, with the reason.
+            let error_exit = status.code().is_some_and(|c| c != 0);
+            if self.restart_count == 0 && error_exit && now.duration_since(self.started) < FAILED_TO_START {
+                let why = format!("the {} failed to start ({status})", self.name);
+                eprintln!("\n{} {why}", timestamp());
+                return Ok(Event::GaveUp(why));
+            }
             if now.duration_since(self.started) >= HEALTHY_AFTER {
                 self.backoff = FIRST_BACKOFF;
             }

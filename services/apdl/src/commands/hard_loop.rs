@@ -12,7 +12,7 @@ use super::parse_pair;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum LoopScenario {
-    /// Start at rest at azimuth 0, pitch 0.5 rad and hold there.
+    /// Start at rest at azimuth 0, pitch 0.5 rad (28.6 deg) and hold there.
     Hold,
     /// The paper's reference (5.5) from initial state `--initial K`.
     Paper,

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
+use apdl_api::sequence::SequenceGaps;
 use apdl_api::{FILE_DESCRIPTOR_SET, Message, keys, v1};
 use apdl_runtime::Shutdown;
 use apdl_study::figures::{Panel, Series, draw};
@@ -25,26 +26,82 @@ pub struct RecordArgs {
     pub duration: Option<Duration>,
 }
 
+/// How many samples the recorder holds while it is slow (a minute at 1 kHz): a pause
+/// loses nothing up to there. What it loses beyond that it counts and reports.
+const RECORD_BUFFER: usize = 60_000;
+/// Say so when nothing arrives for this long.
+const QUIET: Duration = Duration::from_secs(3);
+
 pub fn record(a: RecordArgs) -> anyhow::Result<()> {
     let client = a.remote.client()?;
-    let sub = client.session().declare_subscriber(keys::telemetry(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let unit = client.unit().to_owned();
+    let sub = client
+        .session()
+        .declare_subscriber(keys::telemetry(&unit))
+        .with(zenoh::handlers::FifoChannel::new(RECORD_BUFFER))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
     let file = std::fs::File::create(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut w = mcap::Writer::new(BufWriter::new(file))?;
     let schema = w.add_schema("apdl.v1.Telemetry", "protobuf", FILE_DESCRIPTOR_SET)?;
-    let channel = w.add_channel(schema, &keys::telemetry(client.unit()), "protobuf", &Default::default())?;
+    let channel = w.add_channel(schema, &keys::telemetry(&unit), "protobuf", &Default::default())?;
     let shutdown = Shutdown::on_signals()?;
     let started = std::time::Instant::now();
+    let mut last_arrival = started;
+    let mut warned = false;
+    let mut seq = SequenceGaps::default();
     let mut n = 0u32;
     while !shutdown.requested() && a.duration.is_none_or(|d| started.elapsed() < d) {
-        let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else { continue };
+        let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else {
+            if !warned && last_arrival.elapsed() >= QUIET {
+                let what = if n == 0 { "yet" } else { "any more" };
+                eprintln!("no telemetry from unit {unit} {what} after {} s (is the station running? see `apdl status`)", last_arrival.elapsed().as_secs());
+                warned = true;
+            }
+            continue;
+        };
+        if warned {
+            eprintln!("telemetry from unit {unit} arrives again");
+            warned = false;
+        }
+        last_arrival = std::time::Instant::now();
         let bytes = sample.payload().to_bytes();
         let t = v1::Telemetry::decode(bytes.as_ref()).context("telemetry that is not apdl.v1.Telemetry")?;
+        let lost = seq.observe(t.seq);
+        if lost > 0 {
+            eprintln!("lost {lost} telemetry samples before seq {} (t = {:.3} s)", t.seq, t.t_s);
+        }
         let time_ns = (t.t_s * 1e9) as u64;
         w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: channel, sequence: n, log_time: time_ns, publish_time: time_ns }, &bytes)?;
         n += 1;
     }
+    // The account goes into the file too, for whoever opens it later.
+    let account: std::collections::BTreeMap<String, String> = [
+        ("unit", unit.clone()),
+        ("received", seq.received.to_string()),
+        ("lost", seq.lost.to_string()),
+        ("gaps", seq.gaps.to_string()),
+        ("largest_gap", seq.largest_gap.to_string()),
+        ("bridge_restarts", seq.restarts.to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_owned(), v))
+    .collect();
+    w.write_metadata(&mcap::records::Metadata { name: "apdl.record".into(), metadata: account })?;
     w.finish()?;
-    eprintln!("recorded {n} telemetry samples to {}", a.out.display());
+    drop(w);
+    if n == 0 {
+        let _ = std::fs::remove_file(&a.out);
+        anyhow::bail!("nothing was recorded: no telemetry from unit {unit} arrived (is the station running?); {} not written", a.out.display());
+    }
+    eprintln!(
+        "recorded {n} telemetry samples to {}; lost {} in {} gaps (largest {}){}",
+        a.out.display(),
+        seq.lost,
+        seq.gaps,
+        seq.largest_gap,
+        if seq.restarts > 0 { format!("; the bridge restarted {} times", seq.restarts) } else { String::new() }
+    );
     Ok(())
 }
 
@@ -80,19 +137,21 @@ pub fn plot(a: PlotArgs) -> anyhow::Result<()> {
     let t1 = samples.last().map_or(1.0, |t| t.t_s).max(t0 + 1e-3);
     let names = ["azimuth", "pitch"];
     let mut written = Vec::new();
-    for (file, title, unit, value, reference) in [
-        ("angles.png", "Angles", "angle (rad)", (|t: &v1::Telemetry| &t.theta) as fn(&v1::Telemetry) -> &Option<v1::Axes>, Some((|t: &v1::Telemetry| &t.theta_ref) as fn(&v1::Telemetry) -> &Option<v1::Axes>)),
-        ("errors.png", "Tracking errors e1", "e1 (rad)", |t: &v1::Telemetry| &t.error, None),
-        ("torque.png", "Torque", "torque (N m)", |t: &v1::Telemetry| &t.torque_nm, None),
-        ("disturbance.png", "Disturbance estimate", "d_hat (rad/s^2)", |t: &v1::Telemetry| &t.disturbance_estimate, None),
-    ] {
+    type Field = fn(&v1::Telemetry) -> &Option<v1::Axes>;
+    let figures: [(&str, &str, &str, &str, Field, Option<Field>); 4] = [
+        ("angles.png", "Angles", "angle (rad)", "measured", |t| &t.theta, Some(|t| &t.theta_ref)),
+        ("errors.png", "Tracking errors e1", "e1 (rad)", "e1 = theta - theta_ref", |t| &t.error, None),
+        ("torque.png", "Torque", "torque (N m)", "commanded", |t| &t.torque_nm, None),
+        ("disturbance.png", "Disturbance estimate", "d_hat (rad/s^2)", "TDDO estimate", |t| &t.disturbance_estimate, None),
+    ];
+    for (file, title, unit, label, value, reference) in figures {
         let panels: Vec<Panel> = (0..2)
             .map(|axis| {
-                let mut series = vec![Series { label: "measured".into(), color: RED, dashed: false, points: get(value, axis) }];
+                let mut series = vec![Series { label: label.into(), color: RED, dashed: false, points: get(value, axis) }];
                 if let Some(r) = reference {
                     series.push(Series { label: "reference".into(), color: BLUE, dashed: true, points: get(r, axis) });
                 }
-                Panel { title: format!("{title}: {}", names[axis]), y_label: unit.into(), series, markers: Vec::new() }
+                Panel::new(format!("{title}: {}", names[axis]), unit, series)
             })
             .collect();
         draw(&a.out.join(file), &format!("{title} ({})", a.file.display()), "plant time (s)", (t0, t1), 1, &panels)?;

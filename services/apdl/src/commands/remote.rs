@@ -13,7 +13,7 @@ use apdl_link::Unit;
 use apdl_runtime::Shutdown;
 use zenoh::Wait;
 
-use super::{parse_pair, read_toml};
+use super::{Angle, parse_angle, parse_pair, read_toml};
 
 /// Where the station's bridge is: clients connect there, the bridge listens there.
 #[derive(Debug, Clone, clap::Args)]
@@ -77,12 +77,12 @@ fn show(reply: &v1::CommandReply) -> anyhow::Result<()> {
 pub struct TargetArgs {
     #[command(flatten)]
     pub remote: Remote,
-    /// Go to and hold this azimuth, degrees.
-    #[arg(long, requires = "pitch", conflicts_with = "enu")]
-    pub azimuth: Option<f64>,
-    /// ... and this pitch, degrees.
-    #[arg(long, requires = "azimuth")]
-    pub pitch: Option<f64>,
+    /// Go to and hold this azimuth, with its unit: `10deg` or `0.17rad`.
+    #[arg(long, requires = "pitch", conflicts_with = "enu", value_parser = parse_angle, allow_hyphen_values = true)]
+    pub azimuth: Option<Angle>,
+    /// ... and this pitch, with its unit: `35deg` or `0.61rad`.
+    #[arg(long, requires = "azimuth", value_parser = parse_angle, allow_hyphen_values = true)]
+    pub pitch: Option<Angle>,
     /// A ship at east, north, up metres in the station's frame.
     #[arg(long, num_args = 3, value_names = ["E", "N", "U"], allow_negative_numbers = true)]
     pub enu: Option<Vec<f64>>,
@@ -93,7 +93,7 @@ pub struct TargetArgs {
 
 pub fn target(a: TargetArgs) -> anyhow::Result<()> {
     let kind = match (&a.azimuth, &a.pitch, &a.enu) {
-        (Some(az), Some(p), None) => v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: az.to_radians(), pitch_rad: p.to_radians() }),
+        (Some(az), Some(p), None) => v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: az.0, pitch_rad: p.0 }),
         (None, None, Some(e)) => {
             let v = a.velocity.clone().unwrap_or(vec![0.0; 3]);
             v1::setpoint::Kind::Target(v1::Target { east_m: e[0], north_m: e[1], up_m: e[2], east_mps: v[0], north_mps: v[1], up_mps: v[2] })
@@ -163,7 +163,7 @@ pub fn tune(a: TuneArgs) -> anyhow::Result<()> {
             let flags = [("beta", beta), ("k1", k1), ("k2", k2), ("h", h), ("switching_gain", switching_gain), ("kp", kp), ("kd", kd)];
             for (name, value) in flags {
                 if let Some(v) = value {
-                    gains.set_field(name, &v).map_err(|e| anyhow::anyhow!("--{}: {e}", name.replace('_', "-")))?;
+                    gains.set_field(name, &v).map_err(|e| anyhow::anyhow!("--{}: {}", name.replace('_', "-"), e.rule))?;
                 }
             }
             show(&client.set_gains(&convert::gains_to_proto(&gains, 0))?)
@@ -214,7 +214,7 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
         }
     }
     println!(
-        "mode {:?} | controller {} (gains v{}) | t {:.3} s | cycles {} | deadline misses {} | latency {:.1} us | compute p99 {:.1} us | faults {}",
+        "mode {:?} | controller {} (gains v{}) | t {:.3} s | cycles {} | deadline misses {} | latency {:.1} us | compute p99 {:.1} us | active faults {}",
         v1::Mode::try_from(s.mode).unwrap_or(v1::Mode::Unspecified),
         s.controller,
         s.gains_version,
@@ -225,6 +225,24 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
         s.compute.map_or(0.0, |c| c.p99_us),
         if s.faults.is_empty() { "none".into() } else { s.faults.join(",") }
     );
+    if let Some(e) = s.error.as_ref().filter(|_| !s.stale) {
+        let (az, p) = (e.azimuth * 1e6, e.pitch * 1e6);
+        if s.target_range_m > 0.0 {
+            // The beam's miss at the ship; an azimuth error counts only by the cosine of
+            // the elevation, so this is an upper bound.
+            println!(
+                "tracking a ship {:.0} m away: pointing error azimuth {az:+.2} urad, pitch {p:+.2} urad, at most {:.2} mm at the ship",
+                s.target_range_m,
+                1e3 * s.target_range_m * (e.azimuth.powi(2) + e.pitch.powi(2)).sqrt()
+            );
+        } else {
+            println!("pointing error azimuth {az:+.2} urad, pitch {p:+.2} urad");
+        }
+    }
+    if !s.recent_faults.is_empty() {
+        let recent: Vec<String> = s.recent_faults.iter().map(|f| format!("{} {:.1} s ago (t {:.3} s)", f.fault, f.age_s, f.t_s)).collect();
+        println!("recent faults (last minute, newest first): {}", recent.join(", "));
+    }
     Ok(())
 }
 
@@ -243,17 +261,40 @@ pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
     let sub = client.session().declare_subscriber(keys::telemetry(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     let shutdown = Shutdown::on_signals()?;
     let mut n = 0;
+    let mut last_arrival = std::time::Instant::now();
+    let mut warned = false;
     while !shutdown.requested() && a.count.is_none_or(|c| n < c) {
-        let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else { continue };
+        let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else {
+            if !warned && last_arrival.elapsed() >= Duration::from_secs(3) {
+                let what = if n == 0 { "yet" } else { "any more" };
+                eprintln!("no telemetry from unit {} {what} after {} s (is the station running? see `apdl status`); still listening", client.unit(), last_arrival.elapsed().as_secs());
+                warned = true;
+            }
+            continue;
+        };
+        if warned {
+            eprintln!("telemetry arrives again");
+            warned = false;
+        }
+        last_arrival = std::time::Instant::now();
         let t = v1::Telemetry::decode(sample.payload().to_bytes().as_ref())?;
+        // The columns and their units, again every screenful.
+        if n % 20 == 0 {
+            println!(
+                "{:>8} {:>11}  {:<27} {:<21}  {:<23}  {:<20}  faults",
+                "seq", "t (s)", "theta az, pitch (rad)", "(deg)", "e1 az, pitch (rad)", "torque az, pitch (N m)"
+            );
+        }
         let p = |a: &Option<v1::Axes>| a.as_ref().map_or((0.0, 0.0), |a| (a.azimuth, a.pitch));
         let (th, er, tq) = (p(&t.theta), p(&t.error), p(&t.torque_nm));
         println!(
-            "{:>8} t={:9.3}s  theta {:+.5} {:+.5} rad  e1 {:+.2e} {:+.2e}  torque {:+8.2} {:+8.2} N m  {}",
+            "{:>8} {:>11.3}  {:+12.7} {:+12.7}   {:+9.3} {:+9.3}    {:+10.2e} {:+10.2e}   {:+9.2} {:+9.2}   {}",
             t.seq,
             t.t_s,
             th.0,
             th.1,
+            th.0.to_degrees(),
+            th.1.to_degrees(),
             er.0,
             er.1,
             tq.0,

@@ -2,7 +2,7 @@
 //! this binary, keeps them running (see `children`), shows a live status line, records
 //! telemetry, and stops them all on Ctrl-C.
 
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -50,6 +50,10 @@ pub struct Args {
     /// Telemetry publication rate of the bridge, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub telemetry_hz: f64,
+    /// Draw the live status line even when not in a terminal's foreground (by default it
+    /// is drawn only there; elsewhere changes of mode, faults and gains are logged as lines).
+    #[arg(long)]
+    pub live: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -128,7 +132,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut controller = Supervised::start("controller", Policy::Always, controller_cmd(None))?;
     let mut plant = Supervised::start("plant", Policy::OnFailure, plant_cmd())?;
 
-    let status = std::io::stderr().is_terminal();
+    // The live line only where it overwrites nothing else: a terminal, in the foreground.
+    let live = || a.live || apdl_runtime::process::in_foreground(2);
+    let mut logged: Option<(u32, u32, u64)> = None;
     let mut line = String::with_capacity(256);
     let mut last_status = Instant::now();
     let mut seen_since = 0u64;
@@ -142,9 +148,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         while let Some(g) = active_gains.try_next()? {
             last_active = Some(g);
         }
-        if status && last_status.elapsed() >= Duration::from_millis(250) {
+        if last_status.elapsed() >= Duration::from_millis(250) {
             let rate = seen_since as f64 / last_status.elapsed().as_secs_f64();
-            eprint!("\r{}", status_line(&last, rate));
+            if live() {
+                eprint!("\r{}", status_line(&last, rate));
+            } else if seen_since > 0 {
+                log_changes(&last, &mut logged);
+            }
             last_status = Instant::now();
             seen_since = 0;
         }
@@ -199,7 +209,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some(b) = bridge.as_mut() {
         b.stop();
     }
-    if status {
+    if live() {
         eprintln!("\r{}", status_line(&last, 0.0));
     }
     if let Some(w) = recorder.as_mut() {
@@ -296,13 +306,35 @@ pub fn sample_of(t: &Telemetry) -> LoopSample {
     }
 }
 
+/// In the background: one timestamped line per change of mode, faults or gains version
+/// (`torque-limited` comes and goes with every large move, so it is left out).
+fn log_changes(t: &Telemetry, logged: &mut Option<(u32, u32, u64)>) {
+    let faults = t.faults & !faults::TORQUE_LIMITED;
+    let key = (t.mode, faults, t.gains_version);
+    if *logged == Some(key) {
+        return;
+    }
+    *logged = Some(key);
+    let names: Vec<&str> = faults::names(faults).collect();
+    let mode = apdl_link::bridge_to_controller::Mode::from_u32(t.mode).map_or("unknown", |m| m.name());
+    eprintln!(
+        "{} t={:.3}s mode {mode} | gains v{} | faults {}",
+        super::children::timestamp(),
+        t.t_s,
+        t.gains_version,
+        if names.is_empty() { "none".to_owned() } else { names.join(",") }
+    );
+}
+
 fn status_line(t: &Telemetry, rate_hz: f64) -> String {
     let fault_names: Vec<&str> = faults::names(t.faults).collect();
     format!(
-        "t={:8.3}s az={:+.4} pitch={:+.4} rad | e1 {:+.1e} {:+.1e} | {:6.0} Hz | latency {:6.1} us | misses {} | {}   ",
+        "t={:8.3}s az={:+.4} pitch={:+.4} rad ({:+.2} {:+.2} deg) | e1 {:+.1e} {:+.1e} rad | {:6.0} Hz | latency {:6.1} us | misses {} | {}   ",
         t.t_s,
         t.theta_rad[0],
         t.theta_rad[1],
+        t.theta_rad[0].to_degrees(),
+        t.theta_rad[1].to_degrees(),
         t.e1_rad[0],
         t.e1_rad[1],
         rate_hz,

@@ -45,6 +45,28 @@ impl RigidBodyModel {
         }
     }
 
+    /// Every coefficient finite, and M(θ) of (2.11) positive definite at every θ: the least
+    /// m11 over θ2 is m11_const + min(m11_sin2, m11_cos2), and |m12| <= |m12_cos|, so
+    /// (that m11) m22 > m12_cos² is enough.
+    pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
+        use crate::config::ensure;
+        let all = [
+            self.m11_sin2_kgm2,
+            self.m11_cos2_kgm2,
+            self.m11_const_kgm2,
+            self.m12_cos_kgm2,
+            self.m22_kgm2,
+            self.c11,
+            self.c12,
+            self.c21,
+            self.g2_nm,
+        ];
+        ensure(all.iter().all(|v| v.is_finite() && v.abs() <= 1e4), "nominal", "every coefficient must be finite and within +-10000")?;
+        let m11_min = self.m11_const_kgm2 + self.m11_sin2_kgm2.min(self.m11_cos2_kgm2);
+        ensure(self.m22_kgm2 > 0.0 && m11_min > 0.0, "nominal", "m22 and the least m11 must be > 0")?;
+        ensure(m11_min * self.m22_kgm2 > self.m12_cos_kgm2 * self.m12_cos_kgm2, "nominal", "M(theta) must be positive definite")
+    }
+
     /// Every coefficient multiplied by `factor` (M = factor M0, C = factor C0, G = factor G0).
     pub fn scaled(&self, factor: f64) -> Self {
         Self {

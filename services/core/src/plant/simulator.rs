@@ -80,11 +80,12 @@ impl PlantConfig {
     /// Checks every number; the message names the field.
     pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
         use crate::config::ensure;
-        ensure(self.uncertainty.is_finite() && self.uncertainty > -1.0, "plant.uncertainty", "must be finite and > -1")?;
+        self.nominal.validate().map_err(|e| crate::config::ConfigError { field: format!("plant.{}", e.field).into(), ..e })?;
+        ensure(self.uncertainty.is_finite() && self.uncertainty > -1.0 && self.uncertainty <= 10.0, "plant.uncertainty", "must be in (-1, 10]")?;
         ensure(
-            self.integration_step_s.is_finite() && self.integration_step_s > 0.0,
+            (1e-7..=1e-2).contains(&self.integration_step_s),
             "plant.integration_step_s",
-            "must be finite and > 0",
+            "must be in [1e-7, 1e-2] s",
         )?;
         if let Some(l) = self.torque_limit_nm {
             ensure(l.iter().all(|v| v.is_finite() && *v > 0.0), "plant.torque_limit_nm", "must be finite and > 0")?;
@@ -101,16 +102,24 @@ impl PlantConfig {
             ensure(stops.iter().all(|[lo, hi]| lo.is_finite() && hi.is_finite() && lo < hi), "plant.end_stops_rad", "each pair must be finite with lo < hi")?;
         }
         let terms = self.disturbance.azimuth.iter().chain(&self.disturbance.pitch);
+        // Beyond these the simulation means nothing: a disturbance no actuator could answer,
+        // or one the integrator aliases.
+        let nyquist = std::f64::consts::PI / self.integration_step_s;
         for s in terms {
             ensure(
                 s.amplitude_nm.is_finite() && s.frequency_rad_s.is_finite() && s.phase_rad.is_finite(),
                 "plant.disturbance",
                 "every amplitude, frequency and phase must be finite",
             )?;
+            ensure(s.amplitude_nm.abs() <= MAX_DISTURBANCE_NM, "plant.disturbance", "every amplitude must be within +-10000 N m")?;
+            ensure(s.frequency_rad_s.abs() <= nyquist, "plant.disturbance", "every frequency must be below pi / integration_step_s")?;
         }
         Ok(())
     }
 }
+
+/// Largest disturbance amplitude a plant file may give, N m.
+const MAX_DISTURBANCE_NM: f64 = 1e4;
 
 /// Which rates a [`Measurement`] carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

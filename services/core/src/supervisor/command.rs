@@ -111,7 +111,10 @@ pub enum Refusal {
     #[error("gains outside the safe envelope: {0}")]
     Envelope(#[from] EnvelopeError),
     #[error(
-        "gains would demand {demand_nm:.4e} N m on the {axis} at the current state, beyond its {limit_nm} N m limit (the running set needs {running_nm:.1} N m)"
+        "gains would demand {} N m on the {axis} at the current state, beyond its {} N m limit (the running set needs {} N m)",
+        num(*.demand_nm),
+        num(*.limit_nm),
+        num(*.running_nm)
     )]
     Demand { axis: &'static str, demand_nm: f64, limit_nm: f64, running_nm: f64 },
 }

@@ -3,6 +3,7 @@
 //! current state is checked by the supervisor, which knows that state.
 
 use crate::config::{FixedTimeGains, Gains, PdGains};
+use crate::numbers::num;
 
 /// Largest band (3βT/c)² of the smoothed root, rad, that the envelope allows. Above it
 /// the sampled law departs from (4.1) over a large part of the operating range; at 1 kHz
@@ -18,16 +19,23 @@ pub const MAX_PD_KP_T2: f64 = 0.1;
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum EnvelopeError {
     #[error(
-        "h[{axis}] = {h:.4e} is at or below 2 beta^2 = {bound:.4e}: Remark 1 (the saturation of (4.21)) fails for every e1 != 0"
+        "h[{axis}] = {} is at or below 2 beta^2 = {}: Remark 1 (the saturation of (4.21)) fails for every e1 != 0",
+        num(*.h),
+        num(*.bound)
     )]
     Remark1 { axis: usize, h: f64, bound: f64 },
     #[error(
-        "beta[{axis}] = {beta:.4e}: at T = {period_s:.2e} s the sampled law departs from (4.1) within |e1| < {band_rad:.3e} rad, beyond the {max_rad} rad allowed; beta must be <= {beta_max:.4}"
+        "beta[{axis}] = {}: at T = {} s the sampled law departs from (4.1) within |e1| < {} rad, beyond the {} rad allowed; beta must be <= {}",
+        num(*.beta),
+        num(*.period_s),
+        num(*.band_rad),
+        num(*.max_rad),
+        num(*.beta_max)
     )]
     SampledBeta { axis: usize, beta: f64, period_s: f64, band_rad: f64, max_rad: f64, beta_max: f64 },
-    #[error("kd[{axis}] = {kd:.4e}: kd T = {product:.3e} exceeds {max} at T = {period_s:.2e} s (the sampled loop rings or diverges)")]
+    #[error("kd[{axis}] = {}: kd T = {} exceeds {max} at T = {} s (the sampled loop rings or diverges)", num(*.kd), num(*.product), num(*.period_s))]
     PdDamping { axis: usize, kd: f64, product: f64, max: f64, period_s: f64 },
-    #[error("kp[{axis}] = {kp:.4e}: kp T^2 = {product:.3e} exceeds {max} at T = {period_s:.2e} s (the sampled loop rings or diverges)")]
+    #[error("kp[{axis}] = {}: kp T^2 = {} exceeds {max} at T = {} s (the sampled loop rings or diverges)", num(*.kp), num(*.product), num(*.period_s))]
     PdStiffness { axis: usize, kp: f64, product: f64, max: f64, period_s: f64 },
 }
 

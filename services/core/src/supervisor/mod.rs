@@ -84,6 +84,7 @@ impl SupervisorConfig {
         use crate::config::ensure;
         ensure(self.period_s.is_finite() && self.period_s > 0.0, "period_s", "must be finite and > 0")?;
         self.options.validate()?;
+        self.model.validate()?;
         self.motion.validate()?;
         ensure(self.stop_decel_rad_s2.iter().all(|a| a.is_finite() && *a > 0.0), "stop_decel_rad_s2", "must be finite and > 0")?;
         ensure(self.soft_margin_rad.is_finite() && self.soft_margin_rad >= 0.0, "soft_margin_rad", "must be finite and >= 0")?;
@@ -191,6 +192,11 @@ impl Supervisor {
     }
     pub fn gains_version(&self) -> u64 {
         self.gains_version
+    }
+
+    /// How far the tracked target is at plant time `t_s`, m (None: not tracking one).
+    pub fn target_range_m(&self, t_s: f64) -> Option<f64> {
+        self.target.map(|tr| tr.position_at(t_s).norm())
     }
 
     /// Continues the version count of a predecessor (a restarted controller): the first

@@ -1,0 +1,31 @@
+//! The bridge's command decoding on arbitrary bytes: the first byte picks the queryable
+//! (setpoint, gains, mode), the rest is the payload. Refused with a reason, or a command
+//! the controller decodes and that keeps the joint limits.
+#![no_main]
+
+use apdl_bridge::checks::Edge;
+use apdl_core::config::ControllerKind;
+use apdl_core::plant::kinematics::Geometry;
+use apdl_core::pointing::JointLimits;
+use apdl_core::supervisor::Command;
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    let Some((&which, payload)) = data.split_first() else { return };
+    let edge = Edge { limits: JointLimits::default(), geometry: Geometry::default() };
+    let checked = match which % 4 {
+        0 => edge.setpoint(Some(payload)),
+        1 => Edge::gains(payload, Some(ControllerKind::Rnfttsm)),
+        2 => Edge::gains(payload, None),
+        _ => Edge::mode(Some(payload)),
+    };
+    match checked {
+        Ok(c) => match c.decode() {
+            Ok(Command::Angles(a)) => assert!(edge.limits.check(&a).is_ok(), "angles {a:?} passed the edge"),
+            Ok(Command::Gains(g)) => assert!(g.validate().is_ok(), "gains {g:?} passed the edge"),
+            Ok(_) => {}
+            Err(e) => panic!("the edge passed a command the controller cannot decode: {e}"),
+        },
+        Err(e) => assert!(!e.is_empty()),
+    }
+});
