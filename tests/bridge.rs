@@ -385,3 +385,40 @@ impl Drop for Stopped {
         let _ = self.0.wait();
     }
 }
+
+/// A ship by its AIS report (WGS84 position, speed and course over ground): the station
+/// converts it to its ENU frame from its surveyed position and tracks it; without a
+/// surveyed position the command is refused with the reason.
+#[test]
+fn a_ship_reported_by_ais_is_tracked() {
+    use apdl_core::geodesy::{Geodetic, ShipReport};
+    let here = Geodetic { latitude_deg: 53.54, longitude_deg: 9.97, height_m: 12.0 };
+    let s = station("ais", 27460, &["--station-position", "53.54,9.97,12"]);
+    let sub = telemetry(&s);
+    let ship = ShipReport { position: Geodetic { latitude_deg: 53.55, longitude_deg: 9.99, height_m: 20.0 }, speed_over_ground_kn: 8.0, course_over_ground_deg: 45.0 };
+    let geo = v1::GeoTarget { latitude_deg: 53.55, longitude_deg: 9.99, height_m: 20.0, speed_over_ground_kn: 8.0, course_over_ground_deg: 45.0 };
+    let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(geo.clone())) }).unwrap();
+    assert!(r.accepted && r.message.contains("tracking the target"), "{r:?}");
+    let t0 = next(&sub).t_s;
+    let (p, v) = ship.in_station_frame(&here);
+    loop {
+        let t = next(&sub);
+        if t.t_s < t0 + 5.0 {
+            continue;
+        }
+        let expected = (p + v * (t.t_s - t0)).norm();
+        assert!((t.target_range_m - expected).abs() < 5.0, "range {} vs {expected}", t.target_range_m);
+        let e = pair(&t.error);
+        assert!(e[0].abs() < 1e-3 && e[1].abs() < 1e-3, "error {e:?}");
+        break;
+    }
+    // Nonsense is refused at the edge; a station without a surveyed position refuses all.
+    let mut bad = geo.clone();
+    bad.speed_over_ground_kn = 600.0;
+    let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(bad)) }).unwrap();
+    assert!(!r.accepted && r.error.contains("speed_over_ground_kn"), "{r:?}");
+    drop(s);
+    let s = station("no-position", 27460, &[]);
+    let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(geo)) }).unwrap();
+    assert!(!r.accepted && r.error.contains("no surveyed position"), "{r:?}");
+}

@@ -297,7 +297,7 @@ fn a_paused_recorder_loses_nothing_or_says_exactly_what() {
 /// With no station, `apdl watch` says after a few seconds that nothing arrives.
 #[test]
 fn watch_with_no_station_says_nothing_arrives() {
-    let mut watch = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
+    let watch = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
         .args(["watch", "--unit", "nobody", "--endpoint", "tcp/127.0.0.1:27480"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
@@ -323,4 +323,61 @@ fn in_the_background_up_logs_changes_as_lines() {
     assert!(out.status.success(), "{err}");
     assert!(!err.contains('\r'), "a live line was drawn: {err:?}");
     assert!(err.lines().any(|l| l.ends_with("mode run | gains v1 | faults none") && l.starts_with("20")), "{err}");
+}
+
+/// A station and a client that meet at a Zenoh router (`apdl router`), which is killed
+/// and started again: the bridge and the client rejoin by themselves, telemetry resumes
+/// and commands are answered.
+#[test]
+fn a_restarted_router_is_rejoined_and_telemetry_resumes() {
+    let dir = std::env::temp_dir().join(format!("apdl-faults-{}-router", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let router_at = "tcp/127.0.0.1:27481";
+    let client_config = dir.join("client.json5");
+    let config = format!(r#"{{ mode: "client", connect: {{ endpoints: ["{router_at}"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"#);
+    std::fs::write(&client_config, &config).unwrap();
+    let router = || apdl(&["router", "--listen", router_at]);
+    let mut procs = Procs(vec![router()]);
+    std::thread::sleep(Duration::from_millis(500));
+    let u = unit("router");
+    procs.0.push(apdl(&["up", "--unit", &u, "--zenoh-config", client_config.to_str().unwrap()]));
+    let c = apdl_bridge::client::Client::open(zenoh::Config::from_file(&client_config).unwrap(), &u).unwrap();
+    let deadline = Instant::now() + HUNG;
+    while c.gains().is_err() {
+        assert!(Instant::now() < deadline, "the station was not reachable through the router");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let sub = telemetry(&c);
+    let before = wait_for(&sub, "telemetry through the router", |t| t.t_s > 0.5);
+    // The router dies and comes back on the same port.
+    kill(procs.0[0].id());
+    let _ = procs.0[0].wait();
+    std::thread::sleep(Duration::from_secs(1));
+    procs.0[0] = router();
+    let started = Instant::now();
+    let after = wait_for(&sub, "telemetry after the router restart", |t| t.t_s > before.t_s + 1.5);
+    eprintln!("telemetry resumed {:.1} s after the router restarted (plant time {:.2} s)", started.elapsed().as_secs_f64(), after.t_s);
+    let r = c.setpoint(&angles(0.1, 0.6)).unwrap();
+    assert!(r.accepted, "{r:?}");
+    // A second station at the same router: `status --all` lists both from their tokens.
+    let u2 = unit("router-2");
+    procs.0.push(apdl(&["up", "--unit", &u2, "--zenoh-config", client_config.to_str().unwrap(), "--no-bridge"]));
+    let b2 = apdl(&["bridge", "--unit", &u2, "--zenoh-config", client_config.to_str().unwrap()]);
+    procs.0.push(b2);
+    let deadline = Instant::now() + HUNG;
+    loop {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
+            .args(["status", "--all", "--zenoh-config", client_config.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        if text.lines().any(|l| l.starts_with(&u) && l.contains("Run")) && text.lines().any(|l| l.starts_with(&u2) && l.contains("Run")) {
+            eprintln!("{text}");
+            break;
+        }
+        assert!(Instant::now() < deadline, "status --all: {text} {}", String::from_utf8_lossy(&out.stderr));
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    drop(c);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -12,7 +12,8 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     let Some((&which, payload)) = data.split_first() else { return };
-    let edge = Edge { limits: JointLimits::default(), geometry: Geometry::default() };
+    let station = apdl_core::geodesy::Geodetic { latitude_deg: 53.54, longitude_deg: 9.97, height_m: 12.0 };
+    let edge = Edge { limits: JointLimits::default(), geometry: Geometry::default(), station: Some(station) };
     let checked = match which % 4 {
         0 => edge.setpoint(Some(payload)),
         1 => Edge::gains(payload, Some(ControllerKind::Rnfttsm)),

@@ -41,6 +41,8 @@ enum Command {
     Record(commands::recording::RecordArgs),
     /// PNG plots of an MCAP recording.
     Plot(commands::recording::PlotArgs),
+    /// Run a Zenoh router that stations and clients meet at.
+    Router(commands::router::RouterArgs),
     /// Serve the station's telemetry and status to Foxglove (WebSocket, protobuf).
     View(commands::view::ViewArgs),
     /// Print shell completions.
@@ -88,6 +90,7 @@ fn main() -> std::process::ExitCode {
         Command::Record(a) => commands::recording::record(a),
         Command::Plot(a) => commands::recording::plot(a),
         Command::View(a) => commands::view::view(a),
+        Command::Router(a) => commands::router::router(a),
         Command::Completions(a) => commands::docs::completions(a, command),
         Command::Man(a) => commands::docs::man(a, command),
     };

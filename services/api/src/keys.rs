@@ -18,3 +18,8 @@ pub fn status(unit: &str) -> String {
 pub fn alive(unit: &str) -> String {
     format!("apdl/{unit}/alive")
 }
+
+/// The unit of a key under `apdl/<unit>/`.
+pub fn unit_of(key: &str) -> Option<&str> {
+    key.strip_prefix("apdl/")?.split('/').next()
+}

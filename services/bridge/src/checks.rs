@@ -4,6 +4,7 @@
 
 use apdl_api::{Message, convert, v1};
 use apdl_core::config::ControllerKind;
+use apdl_core::geodesy::{Geodetic, ShipReport};
 use apdl_core::plant::kinematics::Geometry;
 use apdl_core::pointing::{JointLimits, TargetTrack};
 use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPayload, Mode};
@@ -18,6 +19,8 @@ pub const MAX_PAYLOAD_BYTES: usize = 4096;
 pub struct Edge {
     pub limits: JointLimits,
     pub geometry: Geometry,
+    /// The station's surveyed position, for geodetic targets.
+    pub station: Option<Geodetic>,
 }
 
 fn sized<'a>(what: &str, payload: Option<&'a [u8]>) -> Result<&'a [u8], String> {
@@ -39,20 +42,30 @@ impl Edge {
                 c.kind = CommandKind::HoldAngles as u32;
                 c.angles_rad = [a.azimuth_rad, a.pitch_rad];
             }
-            Some(v1::setpoint::Kind::Target(t)) => {
-                let track = TargetTrack {
-                    geometry: self.geometry,
-                    t0_s: 0.0,
-                    position_m: [t.east_m, t.north_m, t.up_m].into(),
-                    velocity_mps: [t.east_mps, t.north_mps, t.up_mps].into(),
+            Some(v1::setpoint::Kind::Target(t)) => self.target(&mut c, [t.east_m, t.north_m, t.up_m], [t.east_mps, t.north_mps, t.up_mps])?,
+            Some(v1::setpoint::Kind::Geo(g)) => {
+                let station = self.station.ok_or("geo: this station has no surveyed position (start it with --station-position LAT,LON,HEIGHT)")?;
+                let ship = ShipReport {
+                    position: Geodetic { latitude_deg: g.latitude_deg, longitude_deg: g.longitude_deg, height_m: g.height_m },
+                    speed_over_ground_kn: g.speed_over_ground_kn,
+                    course_over_ground_deg: g.course_over_ground_deg,
                 };
-                track.validate(&self.limits).map_err(|e| e.to_string())?;
-                c.kind = CommandKind::Target as u32;
-                c.target = [t.east_m, t.north_m, t.up_m, t.east_mps, t.north_mps, t.up_mps];
+                ship.validate().map_err(|e| e.to_string())?;
+                let (p, v) = ship.in_station_frame(&station);
+                self.target(&mut c, p.into(), v.into())?;
             }
             None => return Err("setpoint: one of angles or target is required".to_owned()),
         }
         Ok(c)
+    }
+
+    /// A target at `position_m` moving at `velocity_mps` in the station's ENU frame.
+    fn target(&self, c: &mut ControllerCommand, position_m: [f64; 3], velocity_mps: [f64; 3]) -> Result<(), String> {
+        let track = TargetTrack { geometry: self.geometry, t0_s: 0.0, position_m: position_m.into(), velocity_mps: velocity_mps.into() };
+        track.validate(&self.limits).map_err(|e| e.to_string())?;
+        c.kind = CommandKind::Target as u32;
+        c.target = [position_m[0], position_m[1], position_m[2], velocity_mps[0], velocity_mps[1], velocity_mps[2]];
+        Ok(())
     }
 
     /// A `Gains` set for the controller the station runs (`running`, once it has said).

@@ -18,6 +18,8 @@ pub struct BridgeConfig {
     pub telemetry_hz: f64,
     pub limits: JointLimits,
     pub geometry: Geometry,
+    /// The station's surveyed WGS84 position (needed for geodetic targets).
+    pub station: Option<apdl_core::geodesy::Geodetic>,
 }
 
 /// Peer mode listening on `endpoint`, multicast scouting off.

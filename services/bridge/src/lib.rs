@@ -10,3 +10,13 @@ pub mod run;
 
 pub use config::BridgeConfig;
 pub use run::run;
+
+/// A Zenoh error as a person reads it: without the source location Zenoh appends
+/// (`... at /root/.cargo/registry/.../tcp.rs:61.`).
+pub fn zenoh_message(e: &dyn std::fmt::Display) -> String {
+    let text = e.to_string();
+    match text.rfind(" at /") {
+        Some(i) if text[i..].contains(".rs:") => text[..i].trim_end_matches('.').to_owned(),
+        _ => text,
+    }
+}

@@ -27,7 +27,7 @@ use crate::checks::{self, MAX_PAYLOAD_BYTES};
 pub struct BridgeError(pub String);
 
 fn err(what: &str, e: impl std::fmt::Display) -> BridgeError {
-    BridgeError(format!("{what}: {e}"))
+    BridgeError(format!("{what}: {}", crate::zenoh_message(&e)))
 }
 
 /// How long a command may wait for the controller's reply.
@@ -248,7 +248,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let session = zenoh::open(zenoh_config).wait().map_err(|e| err("opening the Zenoh session", e))?;
     let (tx, rx) = mpsc::channel::<Forward>();
     let edge = Arc::new(Edge {
-        checks: checks::Edge { limits: config.limits, geometry: config.geometry },
+        checks: checks::Edge { limits: config.limits, geometry: config.geometry, station: config.station },
         active: std::sync::Mutex::new(None),
         pending: [AtomicUsize::new(0), AtomicUsize::new(0)],
         tx: std::sync::Mutex::new(tx),

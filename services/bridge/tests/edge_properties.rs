@@ -6,6 +6,7 @@
 use apdl_api::{Message, convert, v1};
 use apdl_bridge::checks::{Edge, MAX_PAYLOAD_BYTES};
 use apdl_core::config::{ControllerKind, ControllerOptions, SCANNER_TORQUE_LIMIT_NM};
+use apdl_core::geodesy::Geodetic;
 use apdl_core::plant::kinematics::Geometry;
 use apdl_core::plant::{PlantConfig, RigidBodyModel, Simulator};
 use apdl_core::pointing::JointLimits;
@@ -15,9 +16,10 @@ use apdl_link::bridge_to_controller::ControllerCommand;
 use proptest::prelude::*;
 
 const T: f64 = 1e-3;
+const STATION: Geodetic = Geodetic { latitude_deg: 53.54, longitude_deg: 9.97, height_m: 12.0 };
 
 fn edge() -> Edge {
-    Edge { limits: JointLimits::default(), geometry: Geometry::default() }
+    Edge { limits: JointLimits::default(), geometry: Geometry::default(), station: Some(STATION) }
 }
 
 /// Every kind of number a client can put in a double: ordinary, huge, tiny, zero, NaN,
@@ -53,7 +55,13 @@ fn setpoint() -> impl Strategy<Value = v1::Setpoint> {
     let target = (position, velocity).prop_map(|(e, v)| {
         v1::setpoint::Kind::Target(v1::Target { east_m: e[0], north_m: e[1], up_m: e[2], east_mps: v[0], north_mps: v[1], up_mps: v[2] })
     });
-    prop_oneof![1 => Just(None), 4 => angles.prop_map(Some), 4 => target.prop_map(Some)].prop_map(|kind| v1::Setpoint { kind })
+    // AIS reports around the station (a few km), sometimes anything at all.
+    let near = (-0.05..0.05f64, -0.08..0.08f64, -20.0..100.0f64, 0.0..40.0f64, 0.0..360.0f64)
+        .prop_map(|(dlat, dlon, h, sog, cog)| [STATION.latitude_deg + dlat, STATION.longitude_deg + dlon, h, sog, cog]);
+    let geo = prop_oneof![4 => near, 1 => prop::array::uniform5(nasty())].prop_map(|g| {
+        v1::setpoint::Kind::Geo(v1::GeoTarget { latitude_deg: g[0], longitude_deg: g[1], height_m: g[2], speed_over_ground_kn: g[3], course_over_ground_deg: g[4] })
+    });
+    prop_oneof![1 => Just(None), 4 => angles.prop_map(Some), 4 => target.prop_map(Some), 3 => geo.prop_map(Some)].prop_map(|kind| v1::Setpoint { kind })
 }
 
 /// Around the paper's gains (so that many sets pass the checks), with any field replaced by

@@ -18,6 +18,7 @@ pub mod config;
 pub mod control;
 pub mod estimate;
 pub mod faults;
+pub mod geodesy;
 pub mod math;
 pub mod numbers;
 pub mod plant;

@@ -43,7 +43,16 @@ pub enum PointingError {
     TooNear(f64, f64),
     #[error("{}", Under(*.0, *.1))]
     Under(f64, f64),
+    #[error("target is {} m away, beyond the {} m a plume lidar can reach (a typo?)", num(*.0), num(*.1))]
+    TooFar(f64, f64),
+    #[error("target moves at {} m/s, faster than any ship ({} m/s at most; a typo?)", num(*.0), num(*.1))]
+    TooFast(f64, f64),
 }
+
+/// Farthest target accepted, m: the lidar sees plumes a few kilometres away.
+pub const MAX_RANGE_M: f64 = 50_000.0;
+/// Fastest target accepted, m/s (about 290 knots: far beyond any ship, short of a typo).
+pub const MAX_SPEED_MPS: f64 = 150.0;
 
 // The texts, written without the heap (the supervisor formats them on the loop thread).
 struct Outside(&'static str, f64, f64, f64);
@@ -150,6 +159,13 @@ impl TargetTrack {
         let range = self.position_m.norm();
         if range < limits.min_range_m {
             return Err(PointingError::TooNear(range, limits.min_range_m));
+        }
+        if range > MAX_RANGE_M {
+            return Err(PointingError::TooFar(range, MAX_RANGE_M));
+        }
+        let speed = self.velocity_mps.norm();
+        if speed > MAX_SPEED_MPS {
+            return Err(PointingError::TooFast(speed, MAX_SPEED_MPS));
         }
         let theta = aim(&self.geometry, &self.position_m);
         if theta[1] < limits.pitch_rad[0] {

@@ -50,6 +50,9 @@ fn bad_targets_are_refused_with_a_reason() {
     assert!(matches!(make([100.0, 0.0, -500.0]).validate(&limits), Err(PointingError::Under(..))));
     assert!(matches!(make([f64::NAN, 0.0, 0.0]).validate(&limits), Err(PointingError::NotFinite("east_m"))));
     assert!(make([2000.0, 100.0, 10.0]).validate(&limits).is_ok());
+    assert!(matches!(make([1e9, 0.0, 0.0]).validate(&limits), Err(PointingError::TooFar(..))));
+    let fast = TargetTrack { velocity_mps: Vector3::new(0.0, 1e6, 0.0), ..make([2000.0, 100.0, 10.0]) };
+    assert!(matches!(fast.validate(&limits), Err(PointingError::TooFast(..))), "{:?}", fast.validate(&limits));
     let err = limits.check(&apdl_core::Axes::new(0.0, 3.5)).unwrap_err().to_string();
     assert_eq!(err, "pitch 3.5 rad (200.535 deg) is outside the joint limits [-0.1, 3.2] rad");
     // A value next to its bound gets the digits that tell them apart.

@@ -165,7 +165,14 @@ pub fn draw(path: &Path, title: &str, x_label: &str, x_range: (f64, f64), cols: 
             let anno = if s.dashed {
                 chart.draw_series(DashedLineSeries::new(pts, 8, 5, style)).map_err(|e| err(&e))?
             } else {
-                chart.draw_series(LineSeries::new(pts, style)).map_err(|e| err(&e))?
+                // Two 1-pixel lines a pixel apart, not one 2-pixel line: plotters turns a
+                // thick path into a polygon whose mitre joins shoot far out of the plot
+                // where a dense series reverses within a pixel or two (the spikes through
+                // the tick labels and titles).
+                let one_pixel = span / 380.0;
+                let thin = ShapeStyle::from(&s.color).stroke_width(1);
+                chart.draw_series(LineSeries::new(pts.clone().map(|(x, y)| (x, y + one_pixel)), thin)).map_err(|e| err(&e))?;
+                chart.draw_series(LineSeries::new(pts, thin)).map_err(|e| err(&e))?
             };
             if !s.label.is_empty() {
                 anno.label(&s.label).legend(glyph!(s.color, s.dashed));

@@ -11,8 +11,14 @@ pub struct CompletionsArgs {
 }
 
 pub fn completions(a: CompletionsArgs, mut cmd: clap::Command) -> anyhow::Result<()> {
-    clap_complete::generate(a.shell, &mut cmd, "apdl", &mut std::io::stdout());
-    Ok(())
+    use std::io::Write;
+    let mut script = Vec::new();
+    clap_complete::generate(a.shell, &mut cmd, "apdl", &mut script);
+    // `apdl completions bash | head` closes the pipe early: that is not an error.
+    match std::io::stdout().write_all(&script) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        other => Ok(other?),
+    }
 }
 
 #[derive(Debug, clap::Args)]

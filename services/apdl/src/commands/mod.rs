@@ -7,6 +7,7 @@ pub mod hard_loop;
 pub mod plant;
 pub mod recording;
 pub mod remote;
+pub mod router;
 pub mod simulate;
 pub mod soak;
 pub mod tune_search;
@@ -45,13 +46,28 @@ pub struct Angle(pub f64);
 /// Parses an [`Angle`]; a bare number is refused, since a degree and a radian differ 57-fold.
 pub fn parse_angle(s: &str) -> Result<Angle, String> {
     let t = s.trim();
-    let (number, to_rad) = if let Some(n) = t.strip_suffix("deg").or_else(|| t.strip_suffix('°')) {
-        (n, std::f64::consts::PI / 180.0)
-    } else if let Some(n) = t.strip_suffix("rad") {
-        (n, 1.0)
-    } else {
-        return Err(format!("`{s}` has no unit: write it with one, e.g. {t}deg or {t}rad"));
+    let split = t.find(|c: char| !(c.is_ascii_digit() || matches!(c, '.' | '-' | '+' | 'e' | 'E'))).unwrap_or(t.len());
+    // `1e-3rad`: the exponent's `e` belongs to the number, a unit never starts with it.
+    let (number, unit) = t.split_at(split);
+    let to_rad = match unit.trim().to_ascii_lowercase().as_str() {
+        "deg" | "°" => std::f64::consts::PI / 180.0,
+        "rad" => 1.0,
+        "mrad" => 1e-3,
+        "" => return Err(format!("`{s}` has no unit: write it with one, e.g. {t}deg or {t}rad")),
+        other => return Err(format!("`{s}`: `{other}` is not a unit of angle; write deg (or °), rad or mrad, e.g. 10deg")),
     };
-    let v: f64 = number.trim().parse().map_err(|e| format!("`{s}`: `{}` is not a number: {e}", number.trim()))?;
+    let v: f64 = number.parse().map_err(|_| format!("`{s}`: `{number}` is not a number"))?;
+    if !v.is_finite() {
+        return Err(format!("`{s}` is not a finite angle"));
+    }
     Ok(Angle(v * to_rad))
+}
+
+/// Checks that `s` is a Zenoh endpoint such as `tcp/127.0.0.1:7447`, before Zenoh does.
+pub fn check_endpoint(s: &str) -> anyhow::Result<()> {
+    let ok = s.split_once('/').is_some_and(|(proto, addr)| {
+        !proto.is_empty() && addr.rsplit_once(':').is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok_and(|p| p > 0))
+    });
+    anyhow::ensure!(ok, "`{s}` is not a Zenoh endpoint: write <protocol>/<host>:<port>, e.g. tcp/127.0.0.1:7447");
+    Ok(())
 }

@@ -19,6 +19,7 @@ use super::remote::Remote;
 pub struct RecordArgs {
     #[command(flatten)]
     pub remote: Remote,
+    /// The MCAP file to write.
     #[arg(long)]
     pub out: PathBuf,
     /// Stop after this long (default: Ctrl-C).
@@ -109,6 +110,7 @@ pub fn record(a: RecordArgs) -> anyhow::Result<()> {
 pub struct PlotArgs {
     /// An MCAP file written by `apdl record`.
     pub file: PathBuf,
+    /// Directory for the PNG plots.
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -117,8 +119,9 @@ pub struct PlotArgs {
 pub fn read_telemetry(path: &PathBuf) -> anyhow::Result<Vec<v1::Telemetry>> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let mut out = Vec::new();
-    for m in mcap::MessageStream::new(&bytes)? {
-        let m = m?;
+    let not_mcap = |e: mcap::McapError| anyhow::anyhow!("{}: not an MCAP recording ({e})", path.display());
+    for m in mcap::MessageStream::new(&bytes).map_err(not_mcap)? {
+        let m = m.map_err(not_mcap)?;
         if m.channel.schema.as_ref().is_some_and(|s| s.name == "apdl.v1.Telemetry") {
             out.push(v1::Telemetry::decode(m.data.as_ref())?);
         }

@@ -14,10 +14,12 @@ use apdl_runtime::Shutdown;
 use zenoh::Wait;
 
 use super::{Angle, parse_angle, parse_pair, read_toml};
+use apdl_core::geodesy::Geodetic;
 
 /// Where the station's bridge is: clients connect there, the bridge listens there.
 #[derive(Debug, Clone, clap::Args)]
 pub struct Remote {
+    /// The station's name (as given to `apdl up --unit`).
     #[arg(long, default_value = "apdl-1")]
     pub unit: String,
     /// The bridge's endpoint (default: the peer listener of `apdl up`).
@@ -30,16 +32,19 @@ pub struct Remote {
 
 /// The Zenoh configuration from a file, or else the default one for `endpoint`.
 fn zenoh_config(file: &Option<PathBuf>, endpoint: &str, listen: bool) -> anyhow::Result<zenoh::Config> {
+    let message = |e: zenoh::Error| anyhow::anyhow!("{}", apdl_bridge::zenoh_message(&e));
     match file {
-        Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display())),
-        None if listen => zconfig::listening(endpoint).map_err(|e| anyhow::anyhow!("{e}")),
-        None => zconfig::connecting(endpoint).map_err(|e| anyhow::anyhow!("{e}")),
+        Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), apdl_bridge::zenoh_message(&e))),
+        None => {
+            super::check_endpoint(endpoint)?;
+            if listen { zconfig::listening(endpoint).map_err(message) } else { zconfig::connecting(endpoint).map_err(message) }
+        }
     }
 }
 
 impl Remote {
     pub fn client(&self) -> anyhow::Result<Client> {
-        Ok(Client::open(zenoh_config(&self.zenoh_config, &self.endpoint, false)?, &self.unit)?)
+        Client::open(zenoh_config(&self.zenoh_config, &self.endpoint, false)?, &self.unit).map_err(|e| anyhow::anyhow!("{}", apdl_bridge::zenoh_message(&e)))
     }
 }
 
@@ -50,6 +55,19 @@ pub struct BridgeArgs {
     /// Telemetry publication rate, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub telemetry_hz: f64,
+    /// The station's surveyed WGS84 position, `LAT,LON,HEIGHT` (deg, deg, m above the
+    /// ellipsoid): needed to track ships by their AIS position (`target --geo`).
+    #[arg(long, value_parser = parse_position, allow_hyphen_values = true)]
+    pub station_position: Option<Geodetic>,
+}
+
+/// `LAT,LON,HEIGHT`.
+pub fn parse_position(s: &str) -> Result<Geodetic, String> {
+    let v: Vec<f64> = s.split(',').map(|p| p.trim().parse::<f64>().map_err(|e| format!("`{p}` is not a number: {e}"))).collect::<Result<_, _>>()?;
+    let [lat, lon, h] = v[..] else { return Err(format!("expected LAT,LON,HEIGHT (deg, deg, m), got `{s}`")) };
+    let g = Geodetic { latitude_deg: lat, longitude_deg: lon, height_m: h };
+    g.validate("station-position").map_err(|e| e.to_string())?;
+    Ok(g)
 }
 
 pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
@@ -57,7 +75,7 @@ pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
     let zenoh = zenoh_config(&a.remote.zenoh_config, &a.remote.endpoint, true)?;
     let unit = Unit::new(&a.remote.unit)?;
     let _owner = apdl_runtime::ownership::claim(unit.as_str(), "bridge").map_err(|e| anyhow::anyhow!(e))?;
-    let config = BridgeConfig { unit, zenoh, telemetry_hz: a.telemetry_hz, limits: JointLimits::default(), geometry: Geometry::default() };
+    let config = BridgeConfig { unit, zenoh, telemetry_hz: a.telemetry_hz, limits: JointLimits::default(), geometry: Geometry::default(), station: a.station_position };
     let shutdown = Shutdown::on_signals()?;
     apdl_bridge::run(&config, &shutdown)?;
     Ok(())
@@ -89,16 +107,37 @@ pub struct TargetArgs {
     /// Its velocity, m/s.
     #[arg(long, num_args = 3, value_names = ["VE", "VN", "VU"], requires = "enu", allow_negative_numbers = true)]
     pub velocity: Option<Vec<f64>>,
+    /// A ship by its AIS position: latitude and longitude (deg, WGS84) and optionally the
+    /// height to point at (m above the ellipsoid, default 0). The station needs its own
+    /// surveyed position (`apdl up --station-position`).
+    #[arg(long, num_args = 2..=3, value_names = ["LAT", "LON", "HEIGHT"], conflicts_with_all = ["enu", "azimuth"])]
+    pub geo: Option<Vec<f64>>,
+    /// With --geo: speed over ground, knots.
+    #[arg(long, requires = "geo", default_value_t = 0.0)]
+    pub sog: f64,
+    /// With --geo: course over ground, degrees clockwise from true north.
+    #[arg(long, requires = "geo", default_value_t = 0.0)]
+    pub cog: f64,
 }
 
 pub fn target(a: TargetArgs) -> anyhow::Result<()> {
+    if let Some(g) = &a.geo {
+        let geo = v1::GeoTarget {
+            latitude_deg: g[0],
+            longitude_deg: g[1],
+            height_m: g.get(2).copied().unwrap_or(0.0),
+            speed_over_ground_kn: a.sog,
+            course_over_ground_deg: a.cog,
+        };
+        return show(&a.remote.client()?.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(geo)) })?);
+    }
     let kind = match (&a.azimuth, &a.pitch, &a.enu) {
         (Some(az), Some(p), None) => v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: az.0, pitch_rad: p.0 }),
         (None, None, Some(e)) => {
             let v = a.velocity.clone().unwrap_or(vec![0.0; 3]);
             v1::setpoint::Kind::Target(v1::Target { east_m: e[0], north_m: e[1], up_m: e[2], east_mps: v[0], north_mps: v[1], up_mps: v[2] })
         }
-        _ => anyhow::bail!("give --azimuth and --pitch, or --enu E N U [--velocity VE VN VU]"),
+        _ => anyhow::bail!("give --azimuth and --pitch, or --enu E N U [--velocity VE VN VU], or --geo LAT LON [HEIGHT] [--sog KN --cog DEG]"),
     };
     show(&a.remote.client()?.setpoint(&v1::Setpoint { kind: Some(kind) })?)
 }
@@ -123,22 +162,28 @@ pub enum Tune {
     Set {
         #[command(flatten)]
         remote: Remote,
-        /// A complete gain set in TOML.
+        /// A complete gain set in TOML (`tune get` prints one), applied before the flags.
         #[arg(long)]
         file: Option<PathBuf>,
+        /// β of (4.1), RNFTTSM/NFTTSM: one value for both axes, or azimuth,pitch.
         #[arg(long, value_parser = parse_pair)]
         beta: Option<[f64; 2]>,
+        /// k1 of the surface (4.1): one value, or azimuth,pitch.
         #[arg(long, value_parser = parse_pair)]
         k1: Option<[f64; 2]>,
+        /// k2 of the surface (4.1): one value, or azimuth,pitch.
         #[arg(long, value_parser = parse_pair)]
         k2: Option<[f64; 2]>,
+        /// h of the saturation (4.21): one value, or azimuth,pitch.
         #[arg(long, value_parser = parse_pair)]
         h: Option<[f64; 2]>,
-        /// δ̄ (RNFTTSM) or Ξ (NFTTSM).
+        /// δ̄ (RNFTTSM) or Ξ (NFTTSM): one value, or azimuth,pitch.
         #[arg(long, value_parser = parse_pair)]
         switching_gain: Option<[f64; 2]>,
+        /// PD stiffness, 1/s²: one value, or azimuth,pitch.
         #[arg(long, value_parser = parse_pair)]
         kp: Option<[f64; 2]>,
+        /// PD damping, 1/s: one value, or azimuth,pitch.
         #[arg(long, value_parser = parse_pair)]
         kd: Option<[f64; 2]>,
     },
@@ -161,9 +206,16 @@ pub fn tune(a: TuneArgs) -> anyhow::Result<()> {
             };
             // By name, through the one gains schema: a flag the controller lacks is refused.
             let flags = [("beta", beta), ("k1", k1), ("k2", k2), ("h", h), ("switching_gain", switching_gain), ("kp", kp), ("kd", kd)];
+            anyhow::ensure!(file.is_some() || flags.iter().any(|(_, v)| v.is_some()), "nothing to set: give a gain flag (e.g. --beta 7,7) or --file FILE");
+            let flag = |n: &str| format!("--{}", n.replace('_', "-"));
+            let fields = gains.field_names();
             for (name, value) in flags {
                 if let Some(v) = value {
-                    gains.set_field(name, &v).map_err(|e| anyhow::anyhow!("--{}: {}", name.replace('_', "-"), e.rule))?;
+                    if !fields.contains(&name) {
+                        let own: Vec<String> = flags.iter().map(|(n, _)| *n).filter(|n| fields.contains(n)).map(flag).collect();
+                        anyhow::bail!("{}: {} has no such gain; its flags are {} (the others through --file)", flag(name), gains.kind(), own.join(", "));
+                    }
+                    gains.set_field(name, &v).map_err(|e| anyhow::anyhow!("{}: {}", flag(name), e.rule))?;
                 }
             }
             show(&client.set_gains(&convert::gains_to_proto(&gains, 0))?)
@@ -198,11 +250,60 @@ pub fn mode(a: ModeArgs) -> anyhow::Result<()> {
 pub struct StatusArgs {
     #[command(flatten)]
     pub remote: Remote,
+    /// Every live station (from the bridges' liveliness tokens), one line each.
+    #[arg(long)]
+    pub all: bool,
+}
+
+/// Every live station: its liveliness token, then its latest status.
+fn status_all(client: &Client) -> anyhow::Result<()> {
+    let alive = client.session().liveliness().get(keys::alive("*")).timeout(Duration::from_secs(2)).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut units: Vec<String> = Vec::new();
+    while let Ok(reply) = alive.recv() {
+        if let Ok(sample) = reply.result()
+            && let Some(u) = keys::unit_of(sample.key_expr().as_str())
+        {
+            units.push(u.to_owned());
+        }
+    }
+    units.sort();
+    units.dedup();
+    anyhow::ensure!(!units.is_empty(), "no live station (no liveliness token under apdl/*/alive within 2 s)");
+    let sub = client.session().declare_subscriber(keys::status("*")).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut latest: std::collections::BTreeMap<String, v1::Status> = std::collections::BTreeMap::new();
+    let until = std::time::Instant::now() + Duration::from_millis(2500);
+    while latest.len() < units.len() && std::time::Instant::now() < until {
+        if let Ok(Some(s)) = sub.recv_timeout(Duration::from_millis(100))
+            && let Some(u) = keys::unit_of(s.key_expr().as_str())
+            && let Ok(st) = v1::Status::decode(s.payload().to_bytes().as_ref())
+        {
+            latest.insert(u.to_owned(), st);
+        }
+    }
+    for u in &units {
+        match latest.get(u) {
+            Some(s) => println!(
+                "{u:<20} {}{:?} | {} (gains v{}) | t {:.1} s | deadline misses {} | active faults {}",
+                if s.stale { "STALE " } else { "" },
+                v1::Mode::try_from(s.mode).unwrap_or(v1::Mode::Unspecified),
+                s.controller,
+                s.gains_version,
+                s.t_s,
+                s.deadline_misses,
+                if s.faults.is_empty() { "none".into() } else { s.faults.join(",") }
+            ),
+            None => println!("{u:<20} alive, but no status within 2.5 s"),
+        }
+    }
+    Ok(())
 }
 
 /// Waits for the next status message and prints it.
 pub fn status(a: StatusArgs) -> anyhow::Result<()> {
     let client = a.remote.client()?;
+    if a.all {
+        return status_all(&client);
+    }
     let sub = client.session().declare_subscriber(keys::status(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     let sample = sub.recv_timeout(Duration::from_secs(3)).map_err(|e| anyhow::anyhow!("{e}"))?.context("no status within 3 s (is the station running?)")?;
     let s = v1::Status::decode(sample.payload().to_bytes().as_ref())?;

@@ -50,6 +50,10 @@ pub struct Args {
     /// Telemetry publication rate of the bridge, Hz.
     #[arg(long, default_value_t = 100.0)]
     pub telemetry_hz: f64,
+    /// The station's surveyed WGS84 position, `LAT,LON,HEIGHT`; passed to the bridge (for
+    /// `target --geo`).
+    #[arg(long, value_parser = super::remote::parse_position, allow_hyphen_values = true)]
+    pub station_position: Option<apdl_core::geodesy::Geodetic>,
     /// Draw the live status line even when not in a terminal's foreground (by default it
     /// is drawn only there; elsewhere changes of mode, faults and gains are logged as lines).
     #[arg(long)]
@@ -71,6 +75,9 @@ fn wait_word(spins: bool) -> &'static str {
 pub fn run(a: Args) -> anyhow::Result<()> {
     a.common.validate()?;
     super::controller::gains_of(&a.choice)?;
+    if a.zenoh_config.is_none() && !a.no_bridge {
+        super::check_endpoint(&a.endpoint)?;
+    }
     // One station per unit, before anything of it starts.
     let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "station").map_err(|e| anyhow::anyhow!(e))?;
     let shutdown = Shutdown::on_signals()?;
@@ -125,6 +132,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if let Some(p) = &a.zenoh_config {
             b.arg("--zenoh-config").arg(p);
         }
+        if let Some(g) = &a.station_position {
+            b.args(["--station-position", &format!("{},{},{}", g.latitude_deg, g.longitude_deg, g.height_m)]);
+        }
         b
     };
     let active_gains = services::gains_receiver(&node, &a.common.unit)?;
@@ -134,6 +144,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
     // The live line only where it overwrites nothing else: a terminal, in the foreground.
     let live = || a.live || apdl_runtime::process::in_foreground(2);
+    let mut drawing = live();
     let mut logged: Option<(u32, u32, u64)> = None;
     let mut line = String::with_capacity(256);
     let mut last_status = Instant::now();
@@ -144,16 +155,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let mut failed: Option<String> = None;
     while !shutdown.requested() {
         std::thread::sleep(Duration::from_millis(1));
-        seen_since += drain(&telemetry, &mut recorder, &mut line, &mut last)?;
+        seen_since += drain(&telemetry, &mut recorder, &mut line, &mut last, (!drawing).then_some(&mut logged))?;
         while let Some(g) = active_gains.try_next()? {
             last_active = Some(g);
         }
         if last_status.elapsed() >= Duration::from_millis(250) {
             let rate = seen_since as f64 / last_status.elapsed().as_secs_f64();
-            if live() {
+            drawing = live();
+            if drawing {
                 eprint!("\r{}", status_line(&last, rate));
-            } else if seen_since > 0 {
-                log_changes(&last, &mut logged);
             }
             last_status = Instant::now();
             seen_since = 0;
@@ -204,7 +214,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         plant_exit = plant.stop();
     }
     std::thread::sleep(Duration::from_millis(20));
-    drain(&telemetry, &mut recorder, &mut line, &mut last)?;
+    drain(&telemetry, &mut recorder, &mut line, &mut last, (!drawing).then_some(&mut logged))?;
     let controller_exit = controller.stop();
     if let Some(b) = bridge.as_mut() {
         b.stop();
@@ -264,6 +274,7 @@ fn drain(
     recorder: &mut Option<std::io::BufWriter<std::fs::File>>,
     line: &mut String,
     last: &mut Telemetry,
+    mut log: Option<&mut Option<(u32, u32, u64)>>,
 ) -> anyhow::Result<u64> {
     let mut n = 0;
     while let Some(t) = rx.try_next()? {
@@ -274,6 +285,10 @@ fn drain(
             line.clear();
             record::csv_line(line, t.t_s, &sample_of(&t));
             w.write_all(line.as_bytes())?;
+        }
+        // Every sample is looked at, so a fault of a few periods is logged too.
+        if let Some(logged) = log.as_deref_mut() {
+            log_changes(&t, logged);
         }
         *last = t;
     }

@@ -65,6 +65,8 @@ pub enum Applied {
     /// Tracking a target, now at `aim`; caught in about `arrival_s`.
     Target { aim: Axes, arrival_s: f64 },
     Gains { version: u64 },
+    /// The set sent is the one running: nothing changed.
+    GainsUnchanged { version: u64 },
     /// `from` -> `to`. For ESTOP, `stop_s` is how long braking takes.
     Mode { from: Mode, to: Mode, stop_s: f64 },
 }
@@ -92,7 +94,11 @@ impl std::fmt::Display for Applied {
             Self::Mode { from, to: Mode::Estop, stop_s } if from != Mode::Estop => {
                 write!(f, "mode estop: braking, at rest in about {stop_s:.1} s, then holding")
             }
+            Self::Mode { from: Mode::Estop, to, .. } => {
+                write!(f, "mode {} (was estop): holding where the scanner came to rest; send a new setpoint or target", to.name())
+            }
             Self::Mode { from, to, .. } => write!(f, "mode {} (was {})", to.name(), from.name()),
+            Self::GainsUnchanged { version } => write!(f, "gains unchanged: the set sent is the active one, version {version}"),
         }
     }
 }

@@ -284,6 +284,9 @@ impl Supervisor {
             return Err(Refusal::WrongController { running: self.law.kind(), given: gains.kind() });
         }
         gains.check()?;
+        if *gains == self.law.gains() {
+            return Ok(Applied::GainsUnchanged { version: self.gains_version });
+        }
         envelope::check(gains, self.config.period_s)?;
         // The torque the set would demand now, on the last cycle's input.
         if self.mode != Mode::Estop
