@@ -167,7 +167,7 @@ fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
 
     // Invalid gains: refused with the reason, the old set stays active.
     let before = c.gains().unwrap();
-    let mut bad = before.clone();
+    let mut bad = before;
     if let Some(v1::gains::Controller::Rnfttsm(f)) = bad.controller.as_mut() {
         f.q = 4;
     }
@@ -177,7 +177,7 @@ fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
     refused(c.set_gains(&pd).unwrap(), "the station runs rnfttsm, not pd");
     assert_eq!(c.gains().unwrap(), before);
     // A valid set is swapped in.
-    let mut good = before.clone();
+    let mut good = before;
     if let Some(v1::gains::Controller::Rnfttsm(f)) = good.controller.as_mut() {
         f.beta = Some(v1::Axes { azimuth: 6.0, pitch: 7.0 });
     }
@@ -397,7 +397,7 @@ fn a_ship_reported_by_ais_is_tracked() {
     let sub = telemetry(&s);
     let ship = ShipReport { position: Geodetic { latitude_deg: 53.55, longitude_deg: 9.99, height_m: 20.0 }, speed_over_ground_kn: 8.0, course_over_ground_deg: 45.0 };
     let geo = v1::GeoTarget { latitude_deg: 53.55, longitude_deg: 9.99, height_m: 20.0, speed_over_ground_kn: 8.0, course_over_ground_deg: 45.0 };
-    let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(geo.clone())) }).unwrap();
+    let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(geo)) }).unwrap();
     assert!(r.accepted && r.message.contains("tracking the target"), "{r:?}");
     let t0 = next(&sub).t_s;
     let (p, v) = ship.in_station_frame(&here);
@@ -413,7 +413,7 @@ fn a_ship_reported_by_ais_is_tracked() {
         break;
     }
     // Nonsense is refused at the edge; a station without a surveyed position refuses all.
-    let mut bad = geo.clone();
+    let mut bad = geo;
     bad.speed_over_ground_kn = 600.0;
     let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(bad)) }).unwrap();
     assert!(!r.accepted && r.error.contains("speed_over_ground_kn"), "{r:?}");

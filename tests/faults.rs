@@ -73,7 +73,7 @@ fn a_killed_bridge_is_restarted_and_learns_the_station_from_the_controller() {
     let Some(v1::gains::Controller::Rnfttsm(f)) = g.controller.as_ref() else { panic!("{g:?}") };
     assert_eq!(f.beta.as_ref().map(|b| b.azimuth), Some(7.5));
     // The next retune starts from the running set, not from the bridge's memory.
-    let mut next = g.clone();
+    let mut next = g;
     if let Some(v1::gains::Controller::Rnfttsm(f)) = next.controller.as_mut() {
         f.k1 = Some(v1::Axes { azimuth: 0.6, pitch: 0.6 });
     }

@@ -99,7 +99,7 @@ pub fn target(e: [f64; 3], v: [f64; 3]) -> v1::Setpoint {
 
 /// The RNFTTSM gains of `g` with `beta` set.
 pub fn with_beta(g: &v1::Gains, beta: [f64; 2]) -> v1::Gains {
-    let mut g = g.clone();
+    let mut g = *g;
     if let Some(v1::gains::Controller::Rnfttsm(f)) = g.controller.as_mut() {
         f.beta = Some(v1::Axes { azimuth: beta[0], pitch: beta[1] });
     }

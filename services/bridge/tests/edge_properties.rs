@@ -84,7 +84,7 @@ fn fixed_time() -> impl Strategy<Value = v1::FixedTimeGains> {
         any::<bool>(),
     )
         .prop_map(move |(beta, k1, k2, h, sw, m, p, cap, literal)| {
-            let mut g = paper.clone();
+            let mut g = paper;
             g.beta = beta.unwrap_or(g.beta);
             g.k1 = k1.unwrap_or(g.k1);
             g.k2 = k2.unwrap_or(g.k2);

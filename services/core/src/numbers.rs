@@ -110,6 +110,7 @@ mod tests {
     use super::*;
 
     #[test]
+    #[allow(clippy::approx_constant)] // 3.1416 next to pi is the point
     fn reads_as_a_person_would() {
         assert_eq!(num(1e308).to_string(), "1e308");
         assert_eq!(num(-2.5e-7).to_string(), "-2.5e-7");

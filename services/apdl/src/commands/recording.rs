@@ -141,7 +141,9 @@ pub fn plot(a: PlotArgs) -> anyhow::Result<()> {
     let names = ["azimuth", "pitch"];
     let mut written = Vec::new();
     type Field = fn(&v1::Telemetry) -> &Option<v1::Axes>;
-    let figures: [(&str, &str, &str, &str, Field, Option<Field>); 4] = [
+    /// File, title, unit, the series' label, the series, its reference.
+    type Figure = (&'static str, &'static str, &'static str, &'static str, Field, Option<Field>);
+    let figures: [Figure; 4] = [
         ("angles.png", "Angles", "angle (rad)", "measured", |t| &t.theta, Some(|t| &t.theta_ref)),
         ("errors.png", "Tracking errors e1", "e1 (rad)", "e1 = theta - theta_ref", |t| &t.error, None),
         ("torque.png", "Torque", "torque (N m)", "commanded", |t| &t.torque_nm, None),

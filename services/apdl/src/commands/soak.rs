@@ -56,7 +56,7 @@ fn child_of(parent: u32, role: &str) -> Option<u32> {
 /// One client's commands: even ones valid, odd ones each a different kind of invalid.
 fn command(k: u64, unit: &str) -> (String, Vec<u8>, bool) {
     let angles = |a: f64, p: f64| v1::Setpoint { kind: Some(v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: a, pitch_rad: p })) }.encode_to_vec();
-    let valid = k % 2 == 0;
+    let valid = k.is_multiple_of(2);
     if valid {
         return (keys::setpoint(unit), angles(0.002 * (k % 7) as f64, 0.5 + 0.002 * (k % 5) as f64), true);
     }
