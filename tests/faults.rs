@@ -325,9 +325,10 @@ fn in_the_background_up_logs_changes_as_lines() {
     assert!(err.lines().any(|l| l.ends_with("mode run | gains v1 | faults none") && l.starts_with("20")), "{err}");
 }
 
-/// A station and a client that meet at a Zenoh router (`apdl router`), which is killed
-/// and started again: the bridge and the client rejoin by themselves, telemetry resumes
-/// and commands are answered.
+/// A station (a peer) and a client that meet at a Zenoh router (`apdl router`). The
+/// station comes up before the router exists; the router is then killed and started
+/// again: the bridge and the client rejoin by themselves, telemetry resumes and commands
+/// are answered.
 #[test]
 fn a_restarted_router_is_rejoined_and_telemetry_resumes() {
     let dir = std::env::temp_dir().join(format!("apdl-faults-{}-router", std::process::id()));
@@ -336,11 +337,15 @@ fn a_restarted_router_is_rejoined_and_telemetry_resumes() {
     let client_config = dir.join("client.json5");
     let config = format!(r#"{{ mode: "client", connect: {{ endpoints: ["{router_at}"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"#);
     std::fs::write(&client_config, &config).unwrap();
+    let station_config = dir.join("station.json5");
+    let config = format!(r#"{{ mode: "peer", connect: {{ endpoints: ["{router_at}"] }}, listen: {{ endpoints: [] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"#);
+    std::fs::write(&station_config, &config).unwrap();
     let router = || apdl(&["router", "--listen", router_at]);
-    let mut procs = Procs(vec![router()]);
-    std::thread::sleep(Duration::from_millis(500));
     let u = unit("router");
-    procs.0.push(apdl(&["up", "--unit", &u, "--zenoh-config", client_config.to_str().unwrap()]));
+    let mut procs = Procs(vec![apdl(&["up", "--unit", &u, "--zenoh-config", station_config.to_str().unwrap()])]);
+    std::thread::sleep(Duration::from_secs(2));
+    procs.0.insert(0, router());
+    std::thread::sleep(Duration::from_millis(500));
     let c = apdl_bridge::client::Client::open(zenoh::Config::from_file(&client_config).unwrap(), &u).unwrap();
     let deadline = Instant::now() + HUNG;
     while c.gains().is_err() {
@@ -361,8 +366,8 @@ fn a_restarted_router_is_rejoined_and_telemetry_resumes() {
     assert!(r.accepted, "{r:?}");
     // A second station at the same router: `status --all` lists both from their tokens.
     let u2 = unit("router-2");
-    procs.0.push(apdl(&["up", "--unit", &u2, "--zenoh-config", client_config.to_str().unwrap(), "--no-bridge"]));
-    let b2 = apdl(&["bridge", "--unit", &u2, "--zenoh-config", client_config.to_str().unwrap()]);
+    procs.0.push(apdl(&["up", "--unit", &u2, "--zenoh-config", station_config.to_str().unwrap(), "--no-bridge"]));
+    let b2 = apdl(&["bridge", "--unit", &u2, "--zenoh-config", station_config.to_str().unwrap()]);
     procs.0.push(b2);
     let deadline = Instant::now() + HUNG;
     loop {

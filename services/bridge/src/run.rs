@@ -245,6 +245,10 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     zenoh_config
         .insert_json5("transport/link/rx/max_message_size", &crate::config::MAX_MESSAGE_BYTES.to_string())
         .map_err(|e| err("configuring Zenoh", e))?;
+    // A station comes up even when its router is not there yet (after a power cut, say),
+    // and keeps trying to reach it, as it does when the router goes away later. (This
+    // takes peer mode: a Zenoh client cannot open a session without its router.)
+    zenoh_config.insert_json5("connect/exit_on_failure", "false").map_err(|e| err("configuring Zenoh", e))?;
     let session = zenoh::open(zenoh_config).wait().map_err(|e| err("opening the Zenoh session", e))?;
     let (tx, rx) = mpsc::channel::<Forward>();
     let edge = Arc::new(Edge {

@@ -48,10 +48,11 @@ impl ShipReport {
             "speed_over_ground_kn",
             "must be within [0, 60] knots",
         )?;
+        // AIS sends 360 for "not available".
         ensure(
-            self.course_over_ground_deg.is_finite() && (0.0..=360.0).contains(&self.course_over_ground_deg),
+            self.course_over_ground_deg.is_finite() && (0.0..360.0).contains(&self.course_over_ground_deg),
             "course_over_ground_deg",
-            "must be within [0, 360] deg",
+            "must be within [0, 360) deg (360 is AIS's \"not available\")",
         )
     }
 

@@ -44,7 +44,11 @@ fn zenoh_config(file: &Option<PathBuf>, endpoint: &str, listen: bool) -> anyhow:
 
 impl Remote {
     pub fn client(&self) -> anyhow::Result<Client> {
-        Client::open(zenoh_config(&self.zenoh_config, &self.endpoint, false)?, &self.unit).map_err(|e| anyhow::anyhow!("{}", apdl_bridge::zenoh_message(&e)))
+        Client::open(zenoh_config(&self.zenoh_config, &self.endpoint, false)?, &self.unit).map_err(|e| {
+            let text = apdl_bridge::zenoh_message(&e);
+            let hint = if text.contains("Unable to connect") { " (is the router or the station at that endpoint running?)" } else { "" };
+            anyhow::anyhow!("{text}{hint}")
+        })
     }
 }
 
@@ -110,14 +114,16 @@ pub struct TargetArgs {
     /// A ship by its AIS position: latitude and longitude (deg, WGS84) and optionally the
     /// height to point at (m above the ellipsoid, default 0). The station needs its own
     /// surveyed position (`apdl up --station-position`).
-    #[arg(long, num_args = 2..=3, value_names = ["LAT", "LON", "HEIGHT"], conflicts_with_all = ["enu", "azimuth"])]
+    /// Heights are above the WGS84 ellipsoid, as GNSS gives them (not above sea level: in
+    /// Hamburg the geoid is about 40 m above the ellipsoid).
+    #[arg(long, num_args = 2..=3, value_names = ["LAT", "LON", "HEIGHT"], conflicts_with_all = ["enu", "azimuth", "velocity"])]
     pub geo: Option<Vec<f64>>,
-    /// With --geo: speed over ground, knots.
-    #[arg(long, requires = "geo", default_value_t = 0.0)]
-    pub sog: f64,
-    /// With --geo: course over ground, degrees clockwise from true north.
-    #[arg(long, requires = "geo", default_value_t = 0.0)]
-    pub cog: f64,
+    /// With --geo: speed over ground, knots (at most 60).
+    #[arg(long, requires = "geo", conflicts_with_all = ["enu", "azimuth"])]
+    pub sog: Option<f64>,
+    /// With --geo: course over ground, degrees clockwise from true north, [0, 360).
+    #[arg(long, requires = "geo", conflicts_with_all = ["enu", "azimuth"])]
+    pub cog: Option<f64>,
 }
 
 pub fn target(a: TargetArgs) -> anyhow::Result<()> {
@@ -126,8 +132,8 @@ pub fn target(a: TargetArgs) -> anyhow::Result<()> {
             latitude_deg: g[0],
             longitude_deg: g[1],
             height_m: g.get(2).copied().unwrap_or(0.0),
-            speed_over_ground_kn: a.sog,
-            course_over_ground_deg: a.cog,
+            speed_over_ground_kn: a.sog.unwrap_or(0.0),
+            course_over_ground_deg: a.cog.unwrap_or(0.0),
         };
         return show(&a.remote.client()?.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(geo)) })?);
     }
@@ -364,6 +370,7 @@ pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
     let mut n = 0;
     let mut last_arrival = std::time::Instant::now();
     let mut warned = false;
+    let mut seq = apdl_api::sequence::SequenceGaps::default();
     while !shutdown.requested() && a.count.is_none_or(|c| n < c) {
         let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else {
             if !warned && last_arrival.elapsed() >= Duration::from_secs(3) {
@@ -379,6 +386,10 @@ pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
         }
         last_arrival = std::time::Instant::now();
         let t = v1::Telemetry::decode(sample.payload().to_bytes().as_ref())?;
+        let missed = seq.observe(t.seq);
+        if missed > 0 {
+            eprintln!("missed {missed} samples before seq {}", t.seq);
+        }
         // The columns and their units, again every screenful.
         if n % 20 == 0 {
             println!(

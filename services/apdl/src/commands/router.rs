@@ -9,39 +9,49 @@ use zenoh::Wait;
 
 #[derive(Debug, clap::Args)]
 pub struct RouterArgs {
-    /// Where the router listens (one or more endpoints).
-    #[arg(long, default_value = "tcp/127.0.0.1:7448", num_args = 1..)]
-    pub listen: Vec<String>,
+    /// Where the router listens, one or more endpoints (default tcp/127.0.0.1:7448).
+    #[arg(long, num_args = 1.., conflicts_with = "zenoh_config")]
+    pub listen: Option<Vec<String>>,
     /// A Zenoh configuration (JSON5) instead of `--listen`; its mode must be `router`.
     #[arg(long)]
     pub zenoh_config: Option<PathBuf>,
 }
 
 fn config_of(a: &RouterArgs) -> anyhow::Result<zenoh::Config> {
-    let e = |e: zenoh::Error| anyhow::anyhow!("{e}");
+    let e = |e: zenoh::Error| anyhow::anyhow!("{}", apdl_bridge::zenoh_message(&e));
     let mut c = match &a.zenoh_config {
-        Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
+        Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), apdl_bridge::zenoh_message(&e)))?,
         None => {
             let mut c = zenoh::Config::default();
-            let endpoints = serde_json::to_string(&a.listen)?;
+            for l in listen(a) {
+                super::check_endpoint(&l)?;
+            }
+            let endpoints = serde_json::to_string(&listen(a))?;
             c.insert_json5("listen/endpoints", &endpoints).map_err(e)?;
             c.insert_json5("scouting/multicast/enabled", "false").map_err(e)?;
             c
         }
     };
     let mode = c.get_json("mode").unwrap_or_default();
-    anyhow::ensure!(a.zenoh_config.is_none() || mode.contains("router"), "the Zenoh configuration's mode is {mode}, not \"router\"");
+    if a.zenoh_config.is_some() && !mode.contains("router") {
+        let said = if mode == "null" || mode.is_empty() { "not set (Zenoh then runs a peer)".to_owned() } else { mode };
+        anyhow::bail!("the Zenoh configuration's mode is {said}; a router needs mode: \"router\"");
+    }
     c.insert_json5("mode", "\"router\"").map_err(e)?;
     Ok(c)
+}
+
+fn listen(a: &RouterArgs) -> Vec<String> {
+    a.listen.clone().unwrap_or_else(|| vec!["tcp/127.0.0.1:7448".to_owned()])
 }
 
 pub fn router(a: RouterArgs) -> anyhow::Result<()> {
     let config = config_of(&a)?;
     let shutdown = Shutdown::on_signals()?;
-    let session = zenoh::open(config).wait().map_err(|e| anyhow::anyhow!("starting the Zenoh router: {e}"))?;
+    let session = zenoh::open(config).wait().map_err(|e| anyhow::anyhow!("starting the Zenoh router: {}", apdl_bridge::zenoh_message(&e)))?;
     let listening = match &a.zenoh_config {
-        Some(p) => format!("as {} says", p.display()),
-        None => a.listen.join(", "),
+        Some(p) => format!("the endpoints of {}", p.display()),
+        None => listen(&a).join(", "),
     };
     eprintln!("Zenoh router {} listening on {listening}; Ctrl-C stops it", session.zid());
     while !shutdown.requested() {
