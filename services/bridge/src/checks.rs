@@ -23,11 +23,17 @@ pub struct Edge {
     pub station: Option<Geodetic>,
 }
 
+/// Refuses a payload of `len` bytes over [`MAX_PAYLOAD_BYTES`] (before anyone copies it).
+pub fn within_limit(what: &str, len: usize) -> Result<(), String> {
+    if len > MAX_PAYLOAD_BYTES {
+        return Err(format!("{what}: payload of {len} bytes is over the limit of {MAX_PAYLOAD_BYTES}; nothing was applied"));
+    }
+    Ok(())
+}
+
 fn sized<'a>(what: &str, payload: Option<&'a [u8]>) -> Result<&'a [u8], String> {
     let bytes = payload.ok_or_else(|| format!("{what}: a payload is required"))?;
-    if bytes.len() > MAX_PAYLOAD_BYTES {
-        return Err(format!("{what}: payload of {} bytes is over the limit of {MAX_PAYLOAD_BYTES}; nothing was applied", bytes.len()));
-    }
+    within_limit(what, bytes.len())?;
     Ok(bytes)
 }
 

@@ -19,7 +19,7 @@ use zenoh::Wait;
 use zenoh::query::Query;
 
 use crate::BridgeConfig;
-use crate::checks::{self, MAX_PAYLOAD_BYTES};
+use crate::checks;
 
 /// The bridge could not start or lost a port.
 #[derive(Debug, thiserror::Error)]
@@ -183,13 +183,17 @@ impl Edge {
     }
 
     /// The payload of `q`, copied only when it is within the size limit.
-    fn payload(q: &Query) -> Option<Vec<u8>> {
-        q.payload().map(|p| if p.len() > MAX_PAYLOAD_BYTES { vec![0; MAX_PAYLOAD_BYTES + 1] } else { p.to_bytes().into_owned() })
+    fn payload(q: &Query, what: &str) -> Result<Option<Vec<u8>>, String> {
+        q.payload()
+            .map(|p| {
+                checks::within_limit(what, p.len())?;
+                Ok(p.to_bytes().into_owned())
+            })
+            .transpose()
     }
 
     fn setpoint(&self, q: Query) {
-        let bytes = Self::payload(&q);
-        match self.checks.setpoint(bytes.as_deref()) {
+        match Self::payload(&q, "setpoint").and_then(|bytes| self.checks.setpoint(bytes.as_deref())) {
             Ok(c) => self.forward(q, c, Path::Command),
             Err(e) => Self::reply(&q, &refused(e)),
         }
@@ -201,7 +205,11 @@ impl Edge {
     }
 
     fn gains(&self, q: Query) {
-        let Some(payload) = Self::payload(&q) else {
+        let payload = match Self::payload(&q, "gains") {
+            Ok(p) => p,
+            Err(e) => return Self::reply(&q, &refused(e)),
+        };
+        let Some(payload) = payload else {
             // `tune get`: the controller's own report.
             match self.active_kind().and_then(|(a, _)| a.gains.decode().ok().map(|g| (a, g))) {
                 Some((a, g)) => {
@@ -222,8 +230,7 @@ impl Edge {
     }
 
     fn mode(&self, q: Query) {
-        let bytes = Self::payload(&q);
-        match checks::Edge::mode(bytes.as_deref()) {
+        match Self::payload(&q, "mode").and_then(|bytes| checks::Edge::mode(bytes.as_deref())) {
             Ok(c) => self.forward(q, c, Path::Mode),
             Err(e) => Self::reply(&q, &refused(e)),
         }

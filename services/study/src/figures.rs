@@ -242,20 +242,24 @@ fn decimated<'a>(run: &'a Run, f: impl Fn(&LoopSample) -> Option<f64> + 'a) -> V
     run.samples.iter().step_by(every).filter_map(|s| f(s).map(|v| (run.time_s(s), v))).collect()
 }
 
+/// One line per controller of `runs`, in its colour, with `point` of each sample.
+fn controller_series<'a>(runs: &[&'a Run], point: impl Fn(&'a Run, &LoopSample) -> Option<f64> + Copy + 'a) -> Vec<Series> {
+    runs.iter()
+        .map(|&r| Series {
+            label: r.controller.to_string().to_uppercase(),
+            color: controller_color(r.controller),
+            dashed: false,
+            points: decimated(r, move |s| point(r, s)),
+        })
+        .collect()
+}
+
 fn study_panels(runs: &[Run], q: Quantity, compare_initial: usize) -> Vec<Panel> {
     let mut panels = Vec::new();
     let axis_name = ["Azimuth (ARP)", "Pitch (PRP)"];
     for axis in 0..2 {
         let compared: Vec<&Run> = runs.iter().filter(|r| r.initial == compare_initial).collect();
-        let mut series: Vec<Series> = compared
-            .iter()
-            .map(|r| Series {
-                label: r.controller.to_string().to_uppercase(),
-                color: controller_color(r.controller),
-                dashed: false,
-                points: decimated(r, |s| Some(q.value(s, axis))),
-            })
-            .collect();
+        let mut series = controller_series(&compared, move |_, s| Some(q.value(s, axis)));
         if let Some(r) = compared.first().filter(|_| q.reference(&runs[0].samples[0], axis).is_some()) {
             series.push(Series { label: "reference".into(), color: REFERENCE, dashed: true, points: decimated(r, |s| q.reference(s, axis)) });
         }
@@ -295,15 +299,7 @@ fn steady_error_panels(runs: &[Run], compare_initial: usize) -> Vec<Panel> {
     let mut zoomed = Vec::new();
     let mut logs = Vec::new();
     for axis in 0..2 {
-        let mut series: Vec<Series> = compared
-            .iter()
-            .map(|r| Series {
-                label: r.controller.to_string().to_uppercase(),
-                color: controller_color(r.controller),
-                dashed: false,
-                points: decimated(r, |s| (r.time_s(s) >= from).then_some(s.output.e1_rad[axis])),
-            })
-            .collect();
+        let mut series = controller_series(&compared, move |r, s| (r.time_s(s) >= from).then_some(s.output.e1_rad[axis]));
         for (sign, label) in [(1.0, "+-1e-3 rad band"), (-1.0, "")] {
             let band = Series { label: label.into(), color: RGBColor(120, 120, 120), dashed: true, points: vec![(from, sign * 1e-3), (end, sign * 1e-3)] };
             series.push(band);
@@ -311,15 +307,7 @@ fn steady_error_panels(runs: &[Run], compare_initial: usize) -> Vec<Panel> {
         let mut zoom = Panel::new(format!("{}: steady error from {from} s, zoomed", axis_name[axis]), "e1 (rad)", series);
         zoom.x_range = Some((from, end));
         zoomed.push(zoom);
-        let series = compared
-            .iter()
-            .map(|r| Series {
-                label: r.controller.to_string().to_uppercase(),
-                color: controller_color(r.controller),
-                dashed: false,
-                points: decimated(r, |s| Some(s.output.e1_rad[axis].abs().max(1e-12).log10())),
-            })
-            .collect();
+        let series = controller_series(&compared, move |_, s| Some(s.output.e1_rad[axis].abs().max(1e-12).log10()));
         logs.push(Panel::new(format!("{}: log10 |e1|", axis_name[axis]), "log10 |e1| (rad)", series));
     }
     zoomed.into_iter().chain(logs).collect()
@@ -391,19 +379,11 @@ pub fn compare_figure(dir: &Path, runs: &[Run]) -> Result<String, FigureError> {
     let mut panels = Vec::new();
     for condition in crate::Condition::ALL {
         for axis in 0..2 {
-            let series = runs
-                .iter()
-                .filter(|r| r.condition == condition && r.initial == shown)
-                .map(|r| Series {
-                    label: r.controller.to_string().to_uppercase(),
-                    color: controller_color(r.controller),
-                    dashed: false,
-                    points: decimated(r, |s| {
-                        let e = (s.theta_true_rad[axis] - s.reference.theta_rad[axis]).abs();
-                        Some(e.max(1e-10).log10())
-                    }),
-                })
-                .collect();
+            let shown_runs: Vec<&Run> = runs.iter().filter(|r| r.condition == condition && r.initial == shown).collect();
+            let series = controller_series(&shown_runs, move |_, s| {
+                let e = (s.theta_true_rad[axis] - s.reference.theta_rad[axis]).abs();
+                Some(e.max(1e-10).log10())
+            });
             let mut panel = Panel::new(format!("{condition}: {} from x(0) no. {shown}", axis_name[axis]), "log10 |e1| (rad)", series);
             panel.markers = vec![Marker { x: 1.5, label: "1.5 s".into(), color: RGBColor(120, 120, 120) }];
             panels.push(panel);

@@ -13,7 +13,7 @@ use apdl_study::figures::{Panel, Series, draw};
 use apdl_study::figures::palette::{BLUE, RED};
 use zenoh::Wait;
 
-use super::remote::Remote;
+use super::remote::{Quiet, Remote};
 
 #[derive(Debug, clap::Args)]
 pub struct RecordArgs {
@@ -30,8 +30,6 @@ pub struct RecordArgs {
 /// How many samples the recorder holds while it is slow (a minute at 1 kHz): a pause
 /// loses nothing up to there. What it loses beyond that it counts and reports.
 const RECORD_BUFFER: usize = 60_000;
-/// Say so when nothing arrives for this long.
-const QUIET: Duration = Duration::from_secs(3);
 
 pub fn record(a: RecordArgs) -> anyhow::Result<()> {
     let client = a.remote.client()?;
@@ -48,24 +46,15 @@ pub fn record(a: RecordArgs) -> anyhow::Result<()> {
     let channel = w.add_channel(schema, &keys::telemetry(&unit), "protobuf", &Default::default())?;
     let shutdown = Shutdown::on_signals()?;
     let started = std::time::Instant::now();
-    let mut last_arrival = started;
-    let mut warned = false;
+    let mut quiet = Quiet::new(&unit);
     let mut seq = SequenceGaps::default();
     let mut n = 0u32;
     while !shutdown.requested() && a.duration.is_none_or(|d| started.elapsed() < d) {
         let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else {
-            if !warned && last_arrival.elapsed() >= QUIET {
-                let what = if n == 0 { "yet" } else { "any more" };
-                eprintln!("no telemetry from unit {unit} {what} after {} s (is the station running? see `apdl status`)", last_arrival.elapsed().as_secs());
-                warned = true;
-            }
+            quiet.nothing();
             continue;
         };
-        if warned {
-            eprintln!("telemetry from unit {unit} arrives again");
-            warned = false;
-        }
-        last_arrival = std::time::Instant::now();
+        quiet.arrived();
         let bytes = sample.payload().to_bytes();
         let t = v1::Telemetry::decode(bytes.as_ref()).context("telemetry that is not apdl.v1.Telemetry")?;
         let lost = seq.observe(t.seq);

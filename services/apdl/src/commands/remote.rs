@@ -362,29 +362,56 @@ pub struct WatchArgs {
     pub count: Option<u64>,
 }
 
+/// Says once when nothing has arrived from a unit for a few seconds, and again when
+/// something does (`watch`, `record`).
+#[derive(Debug)]
+pub struct Quiet {
+    unit: String,
+    last: std::time::Instant,
+    anything: bool,
+    warned: bool,
+}
+
+impl Quiet {
+    const AFTER: Duration = Duration::from_secs(3);
+
+    pub fn new(unit: &str) -> Self {
+        Self { unit: unit.to_owned(), last: std::time::Instant::now(), anything: false, warned: false }
+    }
+
+    /// Nothing arrived this time round.
+    pub fn nothing(&mut self) {
+        if !self.warned && self.last.elapsed() >= Self::AFTER {
+            let what = if self.anything { "any more" } else { "yet" };
+            eprintln!("no telemetry from unit {} {what} after {} s (is the station running? see `apdl status`); still listening", self.unit, self.last.elapsed().as_secs());
+            self.warned = true;
+        }
+    }
+
+    pub fn arrived(&mut self) {
+        if self.warned {
+            eprintln!("telemetry from unit {} arrives again", self.unit);
+            self.warned = false;
+        }
+        self.last = std::time::Instant::now();
+        self.anything = true;
+    }
+}
+
 /// Prints telemetry as it arrives, one line per sample.
 pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
     let client = a.remote.client()?;
     let sub = client.session().declare_subscriber(keys::telemetry(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     let shutdown = Shutdown::on_signals()?;
     let mut n = 0;
-    let mut last_arrival = std::time::Instant::now();
-    let mut warned = false;
+    let mut quiet = Quiet::new(client.unit());
     let mut seq = apdl_api::sequence::SequenceGaps::default();
     while !shutdown.requested() && a.count.is_none_or(|c| n < c) {
         let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else {
-            if !warned && last_arrival.elapsed() >= Duration::from_secs(3) {
-                let what = if n == 0 { "yet" } else { "any more" };
-                eprintln!("no telemetry from unit {} {what} after {} s (is the station running? see `apdl status`); still listening", client.unit(), last_arrival.elapsed().as_secs());
-                warned = true;
-            }
+            quiet.nothing();
             continue;
         };
-        if warned {
-            eprintln!("telemetry arrives again");
-            warned = false;
-        }
-        last_arrival = std::time::Instant::now();
+        quiet.arrived();
         let t = v1::Telemetry::decode(sample.payload().to_bytes().as_ref())?;
         let missed = seq.observe(t.seq);
         if missed > 0 {

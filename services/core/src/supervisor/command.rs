@@ -74,22 +74,8 @@ pub enum Applied {
 impl std::fmt::Display for Applied {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match *self {
-            Self::Goal { goal, arrival_s } => write!(
-                f,
-                "going to azimuth {} rad ({} deg), pitch {} rad ({} deg); arrives in about {arrival_s:.1} s",
-                num(goal[0]),
-                num(goal[0].to_degrees()),
-                num(goal[1]),
-                num(goal[1].to_degrees())
-            ),
-            Self::Target { aim, arrival_s } => write!(
-                f,
-                "tracking the target, now at azimuth {} rad ({} deg), pitch {} rad ({} deg); caught in about {arrival_s:.1} s",
-                num(aim[0]),
-                num(aim[0].to_degrees()),
-                num(aim[1]),
-                num(aim[1].to_degrees())
-            ),
+            Self::Goal { goal, arrival_s } => write!(f, "going to {}; arrives in about {arrival_s:.1} s", InBothUnits(goal)),
+            Self::Target { aim, arrival_s } => write!(f, "tracking the target, now at {}; caught in about {arrival_s:.1} s", InBothUnits(aim)),
             Self::Gains { version } => write!(f, "gains version {version} active"),
             Self::Mode { from, to: Mode::Estop, stop_s } if from != Mode::Estop => {
                 write!(f, "mode estop: braking, at rest in about {stop_s:.1} s, then holding")
@@ -100,6 +86,16 @@ impl std::fmt::Display for Applied {
             Self::Mode { from, to, .. } => write!(f, "mode {} (was {})", to.name(), from.name()),
             Self::GainsUnchanged { version } => write!(f, "gains unchanged: the set sent is the active one, version {version}"),
         }
+    }
+}
+
+/// `azimuth 0.3 rad (17.1887 deg), pitch 0.7 rad (40.107 deg)`.
+struct InBothUnits(Axes);
+
+impl std::fmt::Display for InBothUnits {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [az, pitch] = [self.0[0], self.0[1]];
+        write!(f, "azimuth {} rad ({} deg), pitch {} rad ({} deg)", num(az), num(az.to_degrees()), num(pitch), num(pitch.to_degrees()))
     }
 }
 
