@@ -43,6 +43,9 @@ enum Command {
     Plot(commands::recording::PlotArgs),
     /// Run a Zenoh router that stations and clients meet at.
     Router(commands::router::RouterArgs),
+    /// Write and extend a secured site: certificates, passwords, access control.
+    #[command(subcommand)]
+    Site(commands::site::SiteCommand),
     /// Serve the station's telemetry and status to Foxglove (WebSocket, protobuf).
     View(commands::view::ViewArgs),
     /// Print shell completions.
@@ -71,6 +74,8 @@ fn numbers_may_be_negative(cmd: clap::Command) -> clap::Command {
 
 fn main() -> std::process::ExitCode {
     use clap::{CommandFactory, FromArgMatches};
+    // `RUST_LOG=debug apdl ...` shows what Zenoh does (a refused handshake, say).
+    zenoh::try_init_log_from_env();
     let command = numbers_may_be_negative(Cli::command());
     let matches = command.clone().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
@@ -91,6 +96,7 @@ fn main() -> std::process::ExitCode {
         Command::Plot(a) => commands::recording::plot(a),
         Command::View(a) => commands::view::view(a),
         Command::Router(a) => commands::router::router(a),
+        Command::Site(c) => commands::site::site(c),
         Command::Completions(a) => commands::docs::completions(a, command),
         Command::Man(a) => commands::docs::man(a, command),
     };

@@ -44,7 +44,7 @@ impl Client {
                 Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
                 Err(e) => Err(ClientError(format!("{key}: {}", String::from_utf8_lossy(&e.payload().to_bytes())))),
             },
-            Err(_) => Err(ClientError(format!("{key}: no reply (is the station `{}` running and reachable?)", self.unit))),
+            Err(_) => Err(ClientError(format!("{key}: no reply (is the station `{}` running and reachable? On a secured site only an operator may command it)", self.unit))),
         }
     }
 

@@ -9,6 +9,7 @@ pub mod recording;
 pub mod remote;
 pub mod router;
 pub mod simulate;
+pub mod site;
 pub mod soak;
 pub mod tune_search;
 pub mod up;

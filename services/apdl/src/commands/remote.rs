@@ -46,7 +46,7 @@ impl Remote {
     pub fn client(&self) -> anyhow::Result<Client> {
         Client::open(zenoh_config(&self.zenoh_config, &self.endpoint, false)?, &self.unit).map_err(|e| {
             let text = apdl_bridge::zenoh_message(&e);
-            let hint = if text.contains("Unable to connect") { " (is the router or the station at that endpoint running?)" } else { "" };
+            let hint = if text.contains("Unable to connect") { " (is the router or the station at that endpoint running? With RUST_LOG=warn, Zenoh says why it failed: a refused certificate or password, say)" } else { "" };
             anyhow::anyhow!("{text}{hint}")
         })
     }

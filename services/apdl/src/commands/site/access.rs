@@ -1,0 +1,130 @@
+//! Who may do what on a site: Zenoh's own access control, default deny, written for the
+//! router. The router checks every message on each session's face, in both directions,
+//! so each rule names the flow from the router's side: `ingress` is what a session sends,
+//! `egress` what the router passes on to it.
+
+use apdl_api::keys;
+use serde_json::{Value, json};
+
+/// A user's role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// Commands every station (setpoints, gains, modes) and watches everything.
+    Operator,
+    /// Watches telemetry and status, and sees which stations are alive; commands nothing.
+    Observer,
+}
+
+/// The identity a station's bridge connects with: its username and its certificate's name.
+pub fn station_identity(unit: &str) -> String {
+    format!("station-{unit}")
+}
+
+fn rule(id: &str, flow: &str, messages: &[&str], key_exprs: &[String]) -> Value {
+    json!({ "id": id, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": key_exprs })
+}
+
+/// Rules for one station: it alone publishes its telemetry and status, serves its
+/// commands and holds its liveliness token; it is asked only its own commands.
+fn station_rules(unit: &str) -> Vec<Value> {
+    let id = station_identity(unit);
+    let cmd = format!("apdl/{unit}/cmd/**");
+    vec![
+        rule(&format!("{id}-publishes"), "ingress", &["put"], &[keys::telemetry(unit), keys::status(unit)]),
+        rule(&format!("{id}-serves"), "ingress", &["declare_queryable", "reply"], std::slice::from_ref(&cmd)),
+        rule(&format!("{id}-is-alive"), "ingress", &["liveliness_token"], &[keys::alive(unit)]),
+        rule(&format!("{id}-is-asked"), "egress", &["query"], &[cmd]),
+        // Told of every subscription under apdl/ (`apdl/*/status` too, which a rule on its
+        // own keys would not include); what reaches each subscriber is that one's rules.
+        rule(&format!("{id}-is-watched"), "egress", &["declare_subscriber"], &["apdl/**".to_owned()]),
+    ]
+}
+
+/// What every observer may do, and so every operator too.
+fn watching_rules(role: &str) -> Vec<Value> {
+    let watched = [keys::telemetry("*"), keys::status("*")];
+    let alive = [keys::alive("*")];
+    vec![
+        rule(&format!("{role}-subscribes"), "ingress", &["declare_subscriber"], &watched),
+        rule(&format!("{role}-receives"), "egress", &["put"], &watched),
+        rule(&format!("{role}-asks-alive"), "ingress", &["liveliness_query", "declare_liveliness_subscriber"], &alive),
+        rule(&format!("{role}-sees-alive"), "egress", &["liveliness_token"], &alive),
+    ]
+}
+
+/// What an operator may do beyond watching: command every station.
+fn commanding_rules() -> Vec<Value> {
+    let cmd = ["apdl/*/cmd/**".to_owned()];
+    vec![
+        rule("operator-commands", "ingress", &["query"], &cmd),
+        rule("operator-is-answered", "egress", &["reply", "declare_queryable"], &cmd),
+        rule("operator-subscribes-all", "ingress", &["declare_subscriber"], &["apdl/**".to_owned()]),
+        rule("operator-receives-all", "egress", &["put"], &["apdl/**".to_owned()]),
+    ]
+}
+
+fn subject(id: &str) -> Value {
+    // Both must match: the password's username and the certificate's common name.
+    json!({ "id": id, "usernames": [id], "cert_common_names": [id] })
+}
+
+/// The router's `access_control` section for these stations and users.
+pub fn access_control(stations: &[String], users: &[(String, Role)]) -> Value {
+    let mut rules = Vec::new();
+    let mut subjects = Vec::new();
+    let mut policies = Vec::new();
+    for unit in stations {
+        let id = station_identity(unit);
+        let own = station_rules(unit);
+        policies.push(json!({ "id": format!("{id}-policy"), "rules": own.iter().map(|r| r["id"].clone()).collect::<Vec<_>>(), "subjects": [id] }));
+        rules.extend(own);
+        subjects.push(subject(&id));
+    }
+    for (name, _) in users {
+        subjects.push(subject(name));
+    }
+    let of_role = |role: Role| users.iter().filter(|(_, r)| *r == role).map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    let ids = |rs: &[Value]| rs.iter().map(|r| r["id"].clone()).collect::<Vec<_>>();
+    let (operators, observers) = (of_role(Role::Operator), of_role(Role::Observer));
+    if !operators.is_empty() {
+        let mut own = watching_rules("operator");
+        own.extend(commanding_rules());
+        policies.push(json!({ "id": "operators", "rules": ids(&own), "subjects": operators }));
+        rules.extend(own);
+    }
+    if !observers.is_empty() {
+        let own = watching_rules("observer");
+        policies.push(json!({ "id": "observers", "rules": ids(&own), "subjects": observers }));
+        rules.extend(own);
+    }
+    json!({ "enabled": true, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_are_unique_and_every_policy_names_known_rules_and_subjects() {
+        let acl = access_control(&["a".into(), "b".into()], &[("operator".into(), Role::Operator), ("observer".into(), Role::Observer)]);
+        let ids = |k: &str| acl[k].as_array().unwrap().iter().map(|v| v["id"].as_str().unwrap().to_owned()).collect::<Vec<_>>();
+        for k in ["rules", "subjects"] {
+            let v = ids(k);
+            let set: std::collections::HashSet<_> = v.iter().collect();
+            assert_eq!(set.len(), v.len(), "{k} ids repeat");
+        }
+        let (rules, subjects) = (ids("rules"), ids("subjects"));
+        for p in acl["policies"].as_array().unwrap() {
+            assert!(p["rules"].as_array().unwrap().iter().all(|r| rules.contains(&r.as_str().unwrap().to_owned())));
+            assert!(p["subjects"].as_array().unwrap().iter().all(|s| subjects.contains(&s.as_str().unwrap().to_owned())));
+        }
+        // An observer's policy allows no query and no publication.
+        let observer = acl["policies"].as_array().unwrap().iter().find(|p| p["id"] == "observers").unwrap();
+        for r in observer["rules"].as_array().unwrap() {
+            let rule = acl["rules"].as_array().unwrap().iter().find(|x| x["id"] == *r).unwrap();
+            let m: Vec<&str> = rule["messages"].as_array().unwrap().iter().map(|m| m.as_str().unwrap()).collect();
+            assert!(!(rule["flows"][0] == "ingress" && (m.contains(&"query") || m.contains(&"put"))), "{rule}");
+        }
+    }
+}

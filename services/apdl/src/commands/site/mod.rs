@@ -1,0 +1,293 @@
+//! `apdl site`: writes a secured site (a router, stations, users) that works as written.
+//! Nothing here is home-made security: Zenoh's TLS (mutual), user/password authentication
+//! and access control do the work; this module generates what they need.
+
+mod access;
+mod pki;
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+
+pub use access::{Role, station_identity};
+
+/// The site's own record (`site.toml`): everything the generated files are made from.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Site {
+    /// The names or addresses clients and stations reach the router by; the first is used.
+    router_hosts: Vec<String>,
+    port: u16,
+    stations: Vec<String>,
+    users: Vec<User>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct User {
+    name: String,
+    role: Role,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum SiteCommand {
+    /// Writes a new site into DIR: a CA, certificates, passwords, and the Zenoh
+    /// configurations of the router, each station, an operator and an observer.
+    Init(InitArgs),
+    /// Adds a station (certificate, password, station-UNIT.json5) to the site in DIR.
+    AddStation {
+        /// The site's folder.
+        dir: PathBuf,
+        /// The station's unit name (as given to `apdl up --unit`).
+        unit: String,
+    },
+    /// Adds a user (certificate, password, NAME.json5) to the site in DIR.
+    AddUser {
+        /// The site's folder.
+        dir: PathBuf,
+        /// The user's name.
+        name: String,
+        #[arg(long, value_enum)]
+        role: Role,
+    },
+    /// Gives a user or a station a new password (restart the router to apply it).
+    Passwd {
+        /// The site's folder.
+        dir: PathBuf,
+        /// A user's name, or `station-UNIT`.
+        name: String,
+    },
+}
+
+#[derive(Debug, clap::Args)]
+pub struct InitArgs {
+    /// The folder to write the site into (created; must be empty or absent).
+    pub dir: PathBuf,
+    /// The name or address the router is reached by, as many as it has; clients connect to the first.
+    #[arg(long = "router-host", default_value = "localhost")]
+    pub router_hosts: Vec<String>,
+    /// The router's TLS port.
+    #[arg(long, default_value_t = 7448)]
+    pub port: u16,
+    /// The stations of the site, by unit name.
+    #[arg(long = "station", default_value = "apdl-1")]
+    pub stations: Vec<String>,
+}
+
+pub fn site(c: SiteCommand) -> anyhow::Result<()> {
+    match c {
+        SiteCommand::Init(a) => init(a),
+        SiteCommand::AddStation { dir, unit } => {
+            let (dir, mut site) = open(&dir)?;
+            apdl_link::Unit::new(&unit)?;
+            anyhow::ensure!(!site.stations.contains(&unit), "the site already has a station `{unit}`");
+            site.stations.push(unit.clone());
+            add_station(&dir, &site, &unit)?;
+            finish(&dir, &site, &format!("station `{unit}`: {}", dir.join(format!("station-{unit}.json5")).display()))
+        }
+        SiteCommand::AddUser { dir, name, role } => {
+            let (dir, mut site) = open(&dir)?;
+            check_user_name(&name, &site)?;
+            site.users.push(User { name: name.clone(), role });
+            add_user(&dir, &site, &name)?;
+            finish(&dir, &site, &format!("user `{name}` ({role:?}): {}", dir.join(format!("{name}.json5")).display()))
+        }
+        SiteCommand::Passwd { dir, name } => {
+            let (dir, site) = open(&dir)?;
+            let config = if let Some(unit) = name.strip_prefix("station-").filter(|u| site.stations.iter().any(|s| s == u)) {
+                let password = set_password(&dir, &name)?;
+                write_json(&dir.join(format!("station-{unit}.json5")), &station_config(&dir, &site, unit, &password), true)?
+            } else if site.users.iter().any(|u| u.name == name) {
+                let password = set_password(&dir, &name)?;
+                write_json(&dir.join(format!("{name}.json5")), &client_config(&dir, &site, &name, &password), true)?
+            } else {
+                let known: Vec<String> = site.users.iter().map(|u| u.name.clone()).chain(site.stations.iter().map(|s| station_identity(s))).collect();
+                anyhow::bail!("the site has no user or station `{name}` (it has: {})", known.join(", "));
+            };
+            println!("new password for `{name}` in {} and {}", dir.join("credentials.txt").display(), config.display());
+            println!("restart the router to apply it; the old password works until then");
+            Ok(())
+        }
+    }
+}
+
+fn init(a: InitArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(!a.router_hosts.is_empty(), "--router-host needs a name or address");
+    anyhow::ensure!(a.port > 0, "--port must be 1 to 65535");
+    for s in &a.stations {
+        apdl_link::Unit::new(s)?;
+    }
+    let mut units = a.stations.clone();
+    units.dedup();
+    anyhow::ensure!(units.len() == a.stations.len(), "a station is named twice in --station");
+    if a.dir.exists() {
+        let empty = std::fs::read_dir(&a.dir).with_context(|| format!("reading {}", a.dir.display()))?.next().is_none();
+        anyhow::ensure!(empty, "{} is not empty: a site is written into a new folder (use `apdl site add-station` or `add-user` to change one)", a.dir.display());
+    }
+    std::fs::create_dir_all(a.dir.join("tls")).with_context(|| format!("creating {}", a.dir.display()))?;
+    let dir = std::fs::canonicalize(&a.dir)?;
+    let tls = dir.join("tls");
+    pki::new_ca(&tls, dir.file_name().and_then(|n| n.to_str()).unwrap_or("apdl"))?;
+    pki::new_leaf(&tls, "router", &a.router_hosts)?;
+    write(&dir.join(".gitignore"), "# Private keys and passwords stay on the machines that use them.\n*.key\ncredentials.txt\n*.json5\n", false)?;
+    write(&dir.join("credentials.txt"), "", true)?;
+    let site = Site {
+        router_hosts: a.router_hosts,
+        port: a.port,
+        stations: a.stations,
+        users: vec![User { name: "operator".into(), role: Role::Operator }, User { name: "observer".into(), role: Role::Observer }],
+    };
+    for unit in &site.stations {
+        add_station(&dir, &site, unit)?;
+    }
+    for u in &site.users {
+        add_user(&dir, &site, &u.name)?;
+    }
+    let mut made = vec![format!("router: {}", dir.join("router.json5").display())];
+    made.extend(site.stations.iter().map(|u| format!("station `{u}`: {}", dir.join(format!("station-{u}.json5")).display())));
+    made.extend(site.users.iter().map(|u| format!("user `{}` ({:?}): {}", u.name, u.role, dir.join(format!("{}.json5", u.name)).display())));
+    finish(&dir, &site, &made.join("\n"))
+}
+
+fn check_user_name(name: &str, site: &Site) -> anyhow::Result<()> {
+    let ok = !name.is_empty() && name.len() <= 64 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    anyhow::ensure!(ok, "`{name}` is not a user name: use letters, digits, - and _ (at most 64)");
+    anyhow::ensure!(!name.starts_with("station-") && name != "router", "`{name}` is reserved for the site's own identities");
+    anyhow::ensure!(!site.users.iter().any(|u| u.name == name), "the site already has a user `{name}`");
+    Ok(())
+}
+
+/// Reads the site in `dir`, refusing a folder that is not one.
+fn open(dir: &Path) -> anyhow::Result<(PathBuf, Site)> {
+    let record = dir.join("site.toml");
+    anyhow::ensure!(record.exists(), "{} is not a site (no site.toml): write one with `apdl site init {}`", dir.display(), dir.display());
+    let dir = std::fs::canonicalize(dir)?;
+    Ok((dir.clone(), super::read_toml(&dir.join("site.toml"))?))
+}
+
+/// Writes the record and the router's configuration, and says what was made.
+fn finish(dir: &Path, site: &Site, made: &str) -> anyhow::Result<()> {
+    write(&dir.join("site.toml"), &toml::to_string(site)?, false)?;
+    write_json(&dir.join("router.json5"), &router_config(dir, site), false)?;
+    println!("{made}");
+    println!("start the router with: apdl router --zenoh-config {}", dir.join("router.json5").display());
+    Ok(())
+}
+
+fn add_station(dir: &Path, site: &Site, unit: &str) -> anyhow::Result<()> {
+    let id = station_identity(unit);
+    pki::new_leaf(&dir.join("tls"), &id, &[])?;
+    let password = set_password(dir, &id)?;
+    write_json(&dir.join(format!("station-{unit}.json5")), &station_config(dir, site, unit, &password), true)?;
+    Ok(())
+}
+
+fn add_user(dir: &Path, site: &Site, name: &str) -> anyhow::Result<()> {
+    pki::new_leaf(&dir.join("tls"), name, &[])?;
+    let password = set_password(dir, name)?;
+    write_json(&dir.join(format!("{name}.json5")), &client_config(dir, site, name, &password), true)?;
+    Ok(())
+}
+
+/// A new random password for `name` in the router's dictionary (`user:password` lines).
+fn set_password(dir: &Path, name: &str) -> anyhow::Result<String> {
+    use rand::distr::{Alphanumeric, SampleString};
+    use rand::rngs::OsRng;
+    use rand::TryRngCore;
+    let password = Alphanumeric.sample_string(&mut OsRng.unwrap_err(), 24);
+    let path = dir.join("credentials.txt");
+    let old = std::fs::read_to_string(&path).unwrap_or_default();
+    let mut lines: Vec<String> = old.lines().filter(|l| l.split_once(':').is_none_or(|(u, _)| u != name)).map(str::to_owned).collect();
+    lines.push(format!("{name}:{password}"));
+    write(&path, &(lines.join("\n") + "\n"), true)?;
+    Ok(password)
+}
+
+fn path_of(p: PathBuf) -> String {
+    p.display().to_string()
+}
+
+fn connect_endpoints(site: &Site) -> Vec<String> {
+    vec![format!("tls/{}:{}", site.router_hosts[0], site.port)]
+}
+
+/// TLS for a session that connects (a station or a client): it verifies the router by
+/// the site's CA and shows its own certificate.
+fn connecting_tls(dir: &Path, name: &str) -> Value {
+    let tls = dir.join("tls");
+    json!({
+        "root_ca_certificate": path_of(tls.join("ca.pem")),
+        "connect_certificate": path_of(tls.join(format!("{name}.pem"))),
+        "connect_private_key": path_of(tls.join(format!("{name}.key"))),
+        "enable_mtls": true,
+        "verify_name_on_connect": true,
+    })
+}
+
+fn router_config(dir: &Path, site: &Site) -> Value {
+    let tls = dir.join("tls");
+    let users: Vec<(String, Role)> = site.users.iter().map(|u| (u.name.clone(), u.role)).collect();
+    json!({
+        "mode": "router",
+        "listen": { "endpoints": [format!("tls/0.0.0.0:{}", site.port)] },
+        "scouting": { "multicast": { "enabled": false } },
+        "transport": {
+            "link": {
+                "tls": {
+                    "root_ca_certificate": path_of(tls.join("ca.pem")),
+                    "listen_certificate": path_of(tls.join("router.pem")),
+                    "listen_private_key": path_of(tls.join("router.key")),
+                    "enable_mtls": true,
+                    "close_link_on_expiration": true,
+                },
+                "rx": { "max_message_size": apdl_bridge::config::MAX_MESSAGE_BYTES },
+            },
+            "auth": { "usrpwd": { "dictionary_file": path_of(dir.join("credentials.txt")) } },
+        },
+        "access_control": access::access_control(&site.stations, &users),
+    })
+}
+
+/// A station's bridge: a peer that listens nowhere and reaches the site only through the router.
+fn station_config(dir: &Path, site: &Site, unit: &str, password: &str) -> Value {
+    let id = station_identity(unit);
+    json!({
+        "mode": "peer",
+        "connect": { "endpoints": connect_endpoints(site) },
+        "listen": { "endpoints": [] },
+        "scouting": { "multicast": { "enabled": false } },
+        "transport": {
+            "link": { "tls": connecting_tls(dir, &id) },
+            "auth": { "usrpwd": { "user": id, "password": password } },
+        },
+    })
+}
+
+fn client_config(dir: &Path, site: &Site, name: &str, password: &str) -> Value {
+    json!({
+        "mode": "client",
+        "connect": { "endpoints": connect_endpoints(site) },
+        "scouting": { "multicast": { "enabled": false } },
+        "transport": {
+            "link": { "tls": connecting_tls(dir, name) },
+            "auth": { "usrpwd": { "user": name, "password": password } },
+        },
+    })
+}
+
+fn write_json(path: &Path, v: &Value, private: bool) -> anyhow::Result<PathBuf> {
+    write(path, &(serde_json::to_string_pretty(v)? + "\n"), private)?;
+    Ok(path.to_owned())
+}
+
+/// Writes a file; a private one (a key, a password) is readable by its owner only.
+fn write(path: &Path, text: &str, private: bool) -> anyhow::Result<()> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let mode = if private { 0o600 } else { 0o644 };
+    let _ = std::fs::remove_file(path);
+    let mut f = std::fs::OpenOptions::new().write(true).create_new(true).mode(mode).open(path).with_context(|| format!("writing {}", path.display()))?;
+    f.write_all(text.as_bytes()).with_context(|| format!("writing {}", path.display()))
+}

@@ -1,0 +1,369 @@
+//! A secured site for real: `apdl site init` writes certificates, passwords and access
+//! control; a real router (`apdl router`) enforces them; real stations and real Zenoh
+//! clients use the files as written. Ports 27491-27499.
+
+mod station;
+
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use apdl_api::{Message, keys, v1};
+use apdl_bridge::client::Client;
+use station::{HUNG, Procs, angles, apdl, next, next_within, pair, unit, with_beta};
+use zenoh::Wait;
+
+/// A site written by `apdl site init` into a fresh folder, removed when dropped.
+struct Site {
+    dir: PathBuf,
+    port: u16,
+}
+
+impl Drop for Site {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+impl Site {
+    fn init(name: &str, port: u16, stations: &[&str], extra: &[&str]) -> Site {
+        let dir = std::env::temp_dir().join(format!("apdl-site-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut args = vec!["site".to_owned(), "init".into(), dir.display().to_string(), "--port".into(), port.to_string()];
+        if !extra.contains(&"--router-host") {
+            args.extend(["--router-host".into(), "127.0.0.1".into()]);
+        }
+        for s in stations {
+            args.extend(["--station".into(), (*s).to_owned()]);
+        }
+        args.extend(extra.iter().map(|s| (*s).to_owned()));
+        let out = Command::new(env!("CARGO_BIN_EXE_apdl")).args(&args).output().unwrap();
+        assert!(out.status.success(), "site init: {}", String::from_utf8_lossy(&out.stderr));
+        Site { dir, port }
+    }
+
+    fn file(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    fn config(&self, name: &str) -> zenoh::Config {
+        zenoh::Config::from_file(self.file(name)).unwrap()
+    }
+
+    fn router(&self) -> Procs {
+        let router = apdl(&["router", "--zenoh-config", self.file("router.json5").to_str().unwrap()]);
+        // Ready once the operator can open a session through it.
+        let deadline = Instant::now() + HUNG;
+        while zenoh::open(self.config("operator.json5")).wait().is_err() {
+            assert!(Instant::now() < deadline, "the router did not come up");
+            std::thread::sleep(Duration::from_millis(200));
+        }
+        Procs(vec![router])
+    }
+
+    fn station(&self, unit: &str) -> Procs {
+        let config = self.file(&format!("station-{unit}.json5"));
+        Procs(vec![apdl(&["up", "--unit", unit, "--zenoh-config", config.to_str().unwrap()])])
+    }
+
+    /// A client of `unit` as `user`, once the station answers it (an operator) or its
+    /// telemetry arrives (an observer, who may not ask).
+    fn client(&self, user: &str, unit: &str) -> Client {
+        Client::open(self.config(&format!("{user}.json5")), unit).unwrap()
+    }
+}
+
+fn ready(c: &Client) {
+    let deadline = Instant::now() + HUNG;
+    while c.gains().is_err() {
+        assert!(Instant::now() < deadline, "station {} did not answer through the router", c.unit());
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+fn telemetry(c: &Client) -> station::Sub {
+    station::telemetry(c)
+}
+
+/// The holding reference settles by a few 1e-8 rad; a command moves it by far more.
+fn close(a: [f64; 2], b: [f64; 2]) -> bool {
+    (a[0] - b[0]).abs() < 1e-5 && (a[1] - b[1]).abs() < 1e-5
+}
+
+/// `apdl ARGS` to the end; (success, stdout + stderr).
+fn cli(args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_apdl")).args(args).stdin(Stdio::null()).output().unwrap();
+    (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+}
+
+/// The site's files work as written: a router, two stations, an operator commanding over
+/// TLS and an observer watching; the observer cannot command; the stations never cross-talk.
+#[test]
+fn operators_command_observers_watch_and_stations_never_cross_talk() {
+    let (a, b) = (unit("site-a"), unit("site-b"));
+    let site = Site::init("roles", 27491, &[&a, &b], &[]);
+    let _router = site.router();
+    let _sa = site.station(&a);
+    let _sb = site.station(&b);
+    let operator_a = site.client("operator", &a);
+    let operator_b = site.client("operator", &b);
+    ready(&operator_a);
+    ready(&operator_b);
+
+    // Telemetry flows to the observer, through the router.
+    let observer = site.client("observer", &a);
+    let watched = telemetry(&observer);
+    let before = next(&watched);
+    let gains_before = operator_a.gains().unwrap();
+
+    // The observer's commands are refused by the router: no reply, nothing changes.
+    assert!(observer.setpoint(&angles(0.4, 1.2)).is_err(), "an observer's setpoint was answered");
+    assert!(observer.set_gains(&with_beta(&gains_before, [7.5, 7.5])).is_err(), "an observer's gains were answered");
+    assert!(observer.mode(v1::Mode::Estop).is_err(), "an observer's ESTOP was answered");
+    assert!(observer.gains().is_err(), "an observer could query the gains");
+    let after = next(&watched);
+    assert!(close(pair(&after.theta_ref), pair(&before.theta_ref)), "the reference moved");
+    assert_eq!(after.mode, before.mode);
+    let gains_after = operator_a.gains().unwrap();
+    assert_eq!(gains_after.version, gains_before.version);
+
+    // The same from the command line, with the observer's file.
+    let observer_file = site.file("observer.json5");
+    let (ok, out) = cli(&["mode", "estop", "--unit", &a, "--zenoh-config", observer_file.to_str().unwrap()]);
+    assert!(!ok && out.contains("no reply"), "{out}");
+
+    // The operator commands station a; station b does not move and keeps its gains.
+    let b_sub = telemetry(&operator_b);
+    let b_before = next(&b_sub);
+    let b_gains = operator_b.gains().unwrap();
+    let r = operator_a.setpoint(&angles(0.4, 1.2)).unwrap();
+    assert!(r.accepted, "{r:?}");
+    let r = operator_a.set_gains(&with_beta(&gains_before, [7.5, 7.5])).unwrap();
+    assert!(r.accepted, "{r:?}");
+    assert_eq!(operator_a.gains().unwrap().version, gains_before.version + 1);
+    let deadline = Instant::now() + HUNG;
+    loop {
+        let t = next(&watched);
+        if (pair(&t.theta_ref)[1] - 1.2).abs() < 1e-9 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "station a never reached its setpoint");
+    }
+    let b_after = next(&b_sub);
+    assert!(close(pair(&b_after.theta_ref), pair(&b_before.theta_ref)), "station b moved with a's command");
+    assert_eq!(operator_b.gains().unwrap(), b_gains, "station b's gains changed with a's");
+
+    // Both stations are listed from their liveliness tokens, for the observer too.
+    let (ok, out) = cli(&["status", "--all", "--zenoh-config", observer_file.to_str().unwrap()]);
+    assert!(ok && out.contains(&a) && out.contains(&b), "{out}");
+    // And `watch --unit` works through the router.
+    let (ok, out) = cli(&["watch", "--unit", &b, "--count", "3", "--zenoh-config", observer_file.to_str().unwrap()]);
+    assert!(ok && out.lines().count() >= 3, "{out}");
+}
+
+/// Each of these cannot connect: a wrong password, no password, no TLS, no client
+/// certificate, a certificate from another site's CA. The site's own file can.
+#[test]
+fn who_cannot_connect() {
+    let site = Site::init("connect", 27492, &[], &[]);
+    let other = Site::init("other-ca", 27492, &[], &[]);
+    let _router = site.router();
+    let json = std::fs::read_to_string(site.file("operator.json5")).unwrap();
+    let value: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let with = |edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = value.clone();
+        edit(&mut v);
+        zenoh::Config::from_json5(&v.to_string()).unwrap()
+    };
+    let opens = |c: zenoh::Config| zenoh::open(c).wait().is_ok();
+
+    assert!(opens(site.config("operator.json5")), "the site's own operator file cannot connect");
+    assert!(!opens(with(&|v| v["transport"]["auth"]["usrpwd"]["password"] = "wrong-password".into())), "a wrong password connected");
+    assert!(!opens(with(&|v| v["transport"]["auth"] = serde_json::json!({}))), "no password connected");
+    assert!(!opens(with(&|v| v["connect"]["endpoints"] = serde_json::json!([format!("tcp/127.0.0.1:{}", site.port)]))), "plain TCP connected");
+    assert!(
+        !opens(with(&|v| {
+            let tls = v["transport"]["link"]["tls"].as_object_mut().unwrap();
+            tls.remove("connect_certificate");
+            tls.remove("connect_private_key");
+        })),
+        "a client without a certificate connected"
+    );
+    // Another site's operator, with its own CA's certificate (and the right password copied in).
+    let mut foreign: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(other.file("operator.json5")).unwrap()).unwrap();
+    foreign["transport"]["auth"] = value["transport"]["auth"].clone();
+    assert!(!opens(zenoh::Config::from_json5(&foreign.to_string()).unwrap()), "a certificate from another CA connected");
+    // ... and with our CA to check the router, but its own certificate to show.
+    foreign["transport"]["link"]["tls"]["root_ca_certificate"] = value["transport"]["link"]["tls"]["root_ca_certificate"].clone();
+    assert!(!opens(zenoh::Config::from_json5(&foreign.to_string()).unwrap()), "a client certificate from another CA connected");
+}
+
+/// An impostor (an authenticated operator, or another station) cannot publish a station's
+/// telemetry or status, answer its commands, or hold its liveliness token.
+#[test]
+fn nobody_speaks_for_a_station_but_the_station() {
+    let (a, b, idle) = (unit("imp-a"), unit("imp-b"), unit("imp-idle"));
+    let site = Site::init("impostor", 27493, &[&a, &b, &idle], &[]);
+    let _router = site.router();
+    let _sa = site.station(&a);
+    let operator = site.client("operator", &a);
+    ready(&operator);
+
+    // Impostors: an operator, and station b's own identity, each trying to be station a,
+    // and the operator squatting the idle station's keys.
+    let impostors: Vec<zenoh::Session> =
+        ["operator.json5", &format!("station-{b}.json5")].iter().map(|f| zenoh::open(site.config(f)).wait().unwrap()).collect();
+    let fake = v1::CommandReply { accepted: true, gains_version: 999, ..Default::default() }.encode_to_vec();
+    let mut held = Vec::new();
+    for s in &impostors {
+        for u in [&a, &idle] {
+            for key in [keys::setpoint(u), keys::gains(u), keys::mode(u)] {
+                let fake = fake.clone();
+                held.push(s.declare_queryable(key).callback(move |q| {
+                    let _ = q.reply(q.key_expr().clone(), fake.clone()).wait();
+                }).wait().unwrap());
+            }
+        }
+    }
+    let tokens: Vec<_> = impostors.iter().map(|s| s.liveliness().declare_token(keys::alive(&idle)).wait().unwrap()).collect();
+    std::thread::sleep(Duration::from_millis(500));
+
+    // Twenty setpoints out of range: every answer is the station's refusal.
+    for _ in 0..20 {
+        let r = operator.setpoint(&angles(0.0, 8.7)).unwrap();
+        assert!(!r.accepted && r.gains_version != 999 && r.error.contains("joint limits"), "{r:?}");
+    }
+    // Forged telemetry and status never reach the observer; the station's own do.
+    let observer = site.client("observer", &a);
+    let watched = telemetry(&observer);
+    let status = observer.session().declare_subscriber(keys::status(&a)).wait().unwrap();
+    let idle_status = observer.session().declare_subscriber(keys::status(&idle)).wait().unwrap();
+    let forged = v1::Telemetry { seq: u64::MAX, t_s: -1.0, ..Default::default() }.encode_to_vec();
+    let forged_status = v1::Status { controller: "forged".into(), ..Default::default() }.encode_to_vec();
+    for _ in 0..50 {
+        for s in &impostors {
+            s.put(keys::telemetry(&a), forged.clone()).wait().unwrap();
+            s.put(keys::status(&a), forged_status.clone()).wait().unwrap();
+            s.put(keys::status(&idle), forged_status.clone()).wait().unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let until = Instant::now() + Duration::from_secs(2);
+    let mut genuine = 0;
+    while Instant::now() < until {
+        let Some(t) = next_within(&watched, Duration::from_millis(200)) else { continue };
+        assert!(t.seq != u64::MAX && t.t_s >= 0.0, "forged telemetry reached the observer");
+        genuine += 1;
+    }
+    assert!(genuine > 10, "the station's own telemetry did not arrive ({genuine})");
+    while let Ok(Some(s)) = status.try_recv() {
+        assert_ne!(v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap().controller, "forged");
+    }
+    assert!(idle_status.recv_timeout(Duration::from_secs(1)).unwrap().is_none(), "forged status of the idle station arrived");
+
+    // The idle station's squatters answer nothing and are not listed as alive.
+    let idle_client = site.client("operator", &idle);
+    assert!(idle_client.gains().is_err(), "a squatter answered `tune get`");
+    assert!(idle_client.mode(v1::Mode::Estop).is_err(), "a squatter answered ESTOP");
+    let (ok, out) = cli(&["status", "--all", "--zenoh-config", site.file("operator.json5").to_str().unwrap()]);
+    assert!(ok && out.contains(&a) && !out.contains(&idle), "{out}");
+    drop(tokens);
+}
+
+/// Where the machine allows it (root, `ip netns`): the station and the client in network
+/// namespaces of their own, joined only through the router, so the traffic crosses a link.
+#[test]
+fn a_station_and_a_client_meet_across_network_namespaces() {
+    let Some(net) = Namespaces::make() else { return };
+    let u = unit("netns");
+    let site = Site::init("netns", 27494, &[&u], &["--router-host", &net.router_ip[0], "--router-host", &net.router_ip[1]]);
+    // The client reaches the router by its address on the client's link.
+    let client_file = site.file("operator-netns.json5");
+    let text = std::fs::read_to_string(site.file("operator.json5")).unwrap();
+    std::fs::write(&client_file, text.replace(&format!("tls/{}:", net.router_ip[0]), &format!("tls/{}:", net.router_ip[1]))).unwrap();
+    let _router = Procs(vec![apdl(&["router", "--zenoh-config", site.file("router.json5").to_str().unwrap()])]);
+    let station_file = site.file(&format!("station-{u}.json5"));
+    let _station = Procs(vec![net.spawn(0, &["up", "--unit", &u, "--zenoh-config", station_file.to_str().unwrap()])]);
+    let cfg = client_file.to_str().unwrap();
+    let deadline = Instant::now() + HUNG;
+    loop {
+        let (ok, out) = net.run(1, &["tune", "get", "--unit", &u, "--zenoh-config", cfg]);
+        if ok && out.contains("version 1") {
+            break;
+        }
+        assert!(Instant::now() < deadline, "the station was not reached across the namespaces: {out}");
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let (ok, out) = net.run(1, &["target", "--unit", &u, "--azimuth", "10deg", "--pitch", "40deg", "--zenoh-config", cfg]);
+    assert!(ok && out.contains("going to azimuth"), "{out}");
+    let (ok, out) = net.run(1, &["watch", "--unit", &u, "--count", "2", "--zenoh-config", cfg]);
+    assert!(ok && out.lines().count() >= 2, "{out}");
+    // The client's namespace has no route to the station's: only the router joins them.
+    let route = Command::new("ip").args(["netns", "exec", &net.names[1], "ip", "route", "get", &net.station_ip]).output().unwrap();
+    assert!(!route.status.success(), "the client's namespace has a route to the station: {}", String::from_utf8_lossy(&route.stdout));
+}
+
+/// Two namespaces, `station` and `client`, each joined to this one by a veth pair.
+struct Namespaces {
+    names: [String; 2],
+    router_ip: [String; 2],
+    station_ip: String,
+}
+
+impl Namespaces {
+    fn make() -> Option<Namespaces> {
+        let root = Command::new("id").arg("-u").output().is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
+        let ip = Command::new("ip").args(["netns", "list"]).output().is_ok_and(|o| o.status.success());
+        if !root || !ip {
+            eprintln!("SKIPPED: the network-namespace test needs root and `ip netns` (root: {root}, ip netns: {ip})");
+            return None;
+        }
+        let tag = std::process::id() % 200 + 20;
+        let names = [format!("apdl{tag}s"), format!("apdl{tag}c")];
+        let net = Namespaces {
+            names: names.clone(),
+            router_ip: [format!("10.{tag}.1.1"), format!("10.{tag}.2.1")],
+            station_ip: format!("10.{tag}.1.2"),
+        };
+        for (i, ns) in names.iter().enumerate() {
+            let (outer, inner) = (format!("{ns}o"), format!("{ns}i"));
+            let sh = |args: &[&str]| {
+                let ok = Command::new("ip").args(args).status().is_ok_and(|s| s.success());
+                assert!(ok, "ip {}", args.join(" "));
+            };
+            let _ = Command::new("ip").args(["netns", "del", ns]).status();
+            sh(&["netns", "add", ns]);
+            sh(&["link", "add", &outer, "type", "veth", "peer", "name", &inner]);
+            sh(&["link", "set", &inner, "netns", ns]);
+            sh(&["addr", "add", &format!("10.{tag}.{}.1/30", i + 1), "dev", &outer]);
+            sh(&["link", "set", &outer, "up"]);
+            sh(&["netns", "exec", ns, "ip", "addr", "add", &format!("10.{tag}.{}.2/30", i + 1), "dev", &inner]);
+            sh(&["netns", "exec", ns, "ip", "link", "set", &inner, "up"]);
+            sh(&["netns", "exec", ns, "ip", "link", "set", "lo", "up"]);
+        }
+        Some(net)
+    }
+
+    fn command(&self, ns: usize, args: &[&str]) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.names[ns], env!("CARGO_BIN_EXE_apdl")]).args(args);
+        c
+    }
+
+    fn spawn(&self, ns: usize, args: &[&str]) -> std::process::Child {
+        self.command(ns, args).stdout(Stdio::null()).spawn().unwrap()
+    }
+
+    fn run(&self, ns: usize, args: &[&str]) -> (bool, String) {
+        let out = self.command(ns, args).stdin(Stdio::null()).output().unwrap();
+        (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+    }
+}
+
+impl Drop for Namespaces {
+    fn drop(&mut self) {
+        for ns in &self.names {
+            let _ = Command::new("ip").args(["netns", "del", ns]).status();
+        }
+    }
+}
