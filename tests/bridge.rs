@@ -9,6 +9,8 @@ use apdl_bridge::client::Client;
 use apdl_bridge::config::connecting;
 use zenoh::Wait;
 
+type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
 const HUNG: Duration = Duration::from_secs(40);
 
 struct Station {
@@ -386,6 +388,25 @@ impl Drop for Stopped {
     }
 }
 
+/// Worst and RMS pointing error of the samples from `from` to `to` (station time, s).
+fn errors_between(sub: &Sub, from: f64, to: f64, mut each: impl FnMut(&v1::Telemetry)) -> (f64, f64) {
+    let (mut max, mut sum_sq, mut n) = (0.0f64, 0.0, 0);
+    loop {
+        let t = next(sub);
+        if t.t_s < from {
+            continue;
+        }
+        each(&t);
+        let e = pair(&t.error);
+        max = max.max(e[0].abs()).max(e[1].abs());
+        sum_sq += e[0] * e[0] + e[1] * e[1];
+        n += 1;
+        if t.t_s > to {
+            return (max, (sum_sq / (2 * n) as f64).sqrt());
+        }
+    }
+}
+
 /// A ship by its AIS report (WGS84 position, speed and course over ground): the station
 /// converts it to its ENU frame from its surveyed position and tracks it; without a
 /// surveyed position the command is refused with the reason.
@@ -401,16 +422,23 @@ fn a_ship_reported_by_ais_is_tracked() {
     assert!(r.accepted && r.message.contains("tracking the target"), "{r:?}");
     let t0 = next(&sub).t_s;
     let (p, v) = ship.in_station_frame(&here);
-    loop {
-        let t = next(&sub);
-        if t.t_s < t0 + 5.0 {
-            continue;
-        }
+    assert!((1500.0..2500.0).contains(&p.norm()), "the ship is {} m away", p.norm());
+    let geo_errors = errors_between(&sub, t0 + 5.0, t0 + 8.0, |t| {
         let expected = (p + v * (t.t_s - t0)).norm();
         assert!((t.target_range_m - expected).abs() < 5.0, "range {} vs {expected}", t.target_range_m);
-        let e = pair(&t.error);
-        assert!(e[0].abs() < 1e-3 && e[1].abs() < 1e-3, "error {e:?}");
-        break;
+    });
+    // The same ship as an ENU target, where it is now: the same accuracy.
+    let t1 = next(&sub).t_s;
+    let now = p + v * (t1 - t0);
+    let enu = v1::Target { east_m: now[0], north_m: now[1], up_m: now[2], east_mps: v[0], north_mps: v[1], up_mps: v[2] };
+    assert!(s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(enu)) }).unwrap().accepted);
+    let enu_errors = errors_between(&sub, t1 + 5.0, t1 + 8.0, |_| {});
+    eprintln!(
+        "tracking error 5 to 8 s after the command, max / rms: geodetic {:.2e} / {:.2e}, ENU {:.2e} / {:.2e} rad",
+        geo_errors.0, geo_errors.1, enu_errors.0, enu_errors.1
+    );
+    for (what, (max, rms)) in [("geodetic", geo_errors), ("ENU", enu_errors)] {
+        assert!(max < 1e-4 && rms < 1e-5, "{what} target: max {max:e}, rms {rms:e} rad");
     }
     // Nonsense is refused at the edge; a station without a surveyed position refuses all.
     let mut bad = geo;

@@ -367,3 +367,54 @@ impl Drop for Namespaces {
         }
     }
 }
+
+/// One station file is what every process of the station runs: its torque limits clamp
+/// the controller, its travel bounds the setpoints, its gains are the ones running;
+/// `--print-config` gives back the same station; a wrong field is named.
+#[test]
+fn a_station_file_is_what_every_process_runs() {
+    let u = unit("file");
+    let dir = std::env::temp_dir().join(format!("apdl-station-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("station.toml");
+    let (ok, text) = cli(&["up", "--print-config", "--unit", &u, "--endpoint", "tcp/127.0.0.1:27495"]);
+    assert!(ok, "{text}");
+    let edited = text
+        .replace("torque_nm = [250.0, 120.0]", "torque_nm = [60.0, 40.0]")
+        .replace("pitch_rad = [-0.1, 3.2]", "pitch_rad = [-0.1, 1.5]")
+        .replace("beta = [8.0, 8.0]", "beta = [7.5, 7.5]");
+    assert_ne!(edited, text);
+    std::fs::write(&file, &edited).unwrap();
+    let (ok, back) = cli(&["up", "--print-config", "--config", file.to_str().unwrap()]);
+    assert!(ok && back == edited, "print-config changed the file:\n{back}");
+
+    let _up = Procs(vec![apdl(&["up", "--config", file.to_str().unwrap()])]);
+    let c = station::ready(&u, "tcp/127.0.0.1:27495");
+    let Some(v1::gains::Controller::Rnfttsm(g)) = c.gains().unwrap().controller else { panic!("not rnfttsm") };
+    assert_eq!(g.beta.unwrap().pitch, 7.5, "the file's gains are not running");
+    let r = c.setpoint(&angles(0.0, 1.6)).unwrap();
+    assert!(!r.accepted && r.error.contains("[-0.1, 1.5]"), "{r:?}");
+    let sub = telemetry(&c);
+    assert!(c.setpoint(&angles(1.5, 1.4)).unwrap().accepted);
+    let mut peak = [0.0f64; 2];
+    let until = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < until {
+        let t = next(&sub);
+        let tau = pair(&t.torque_nm);
+        peak = [peak[0].max(tau[0].abs()), peak[1].max(tau[1].abs())];
+    }
+    assert!(peak[0] <= 60.0 + 1e-9 && peak[1] <= 40.0 + 1e-9, "torque {peak:?} beyond the file's limits");
+    assert!(peak[0] > 30.0, "the move never needed much torque ({peak:?}), so this shows nothing");
+
+    // Wrong files are refused before anything starts, naming the field.
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, edited.replace("torque_nm", "torque")).unwrap();
+    let (ok, out) = cli(&["up", "--config", bad.to_str().unwrap()]);
+    assert!(!ok && out.contains("unknown field `torque`"), "{out}");
+    std::fs::write(&bad, edited.replace("rate_hz = 1000.0", "rate_hz = -5.0")).unwrap();
+    let (ok, out) = cli(&["up", "--config", bad.to_str().unwrap()]);
+    assert!(!ok && out.contains("rate_hz"), "{out}");
+    let (ok, out) = cli(&["up", "--config", file.to_str().unwrap(), "--unit", "other"]);
+    assert!(!ok && out.contains("--unit does not go with --config"), "{out}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

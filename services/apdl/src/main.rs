@@ -79,6 +79,13 @@ fn main() -> std::process::ExitCode {
     let command = numbers_may_be_negative(Cli::command());
     let matches = command.clone().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    if let Some((name, sub)) = matches.subcommand()
+        && matches!(name, "up" | "plant" | "controller" | "bridge")
+        && let Err(e) = commands::station_file::refuse_options_beside_file(name, sub)
+    {
+        eprintln!("error: {e:#}");
+        return std::process::ExitCode::from(2);
+    }
     let result = match cli.command {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Bounds(a) => commands::bounds::run(a),

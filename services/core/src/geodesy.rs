@@ -86,6 +86,30 @@ mod tests {
 
     const STATION: Geodetic = Geodetic { latitude_deg: 53.54, longitude_deg: 9.97, height_m: 12.0 };
 
+    /// The published reference point of pymap3d's test suite (which checks itself against
+    /// MATLAB's Mapping Toolbox): WGS84 lat 42 deg, lon -82 deg, h 200 m is ECEF
+    /// (660675.2518247, -4700948.68316, 4245737.66222) m; and the point at lat 42.002582,
+    /// lon -81.997752, h 1139.7018 m lies at azimuth 33 deg, elevation 70 deg, range 1000 m
+    /// from it (its given digits are good to about 0.1 m).
+    #[test]
+    fn the_conversion_matches_a_published_reference_point() {
+        let r = f64::to_radians;
+        let (x, y, z) = map_3d::geodetic2ecef(r(42.0), r(-82.0), 200.0, Ellipsoid::WGS84);
+        for (got, want) in [(x, 660_675.251_824_7), (y, -4_700_948.683_16), (z, 4_245_737.662_22)] {
+            assert!((got - want).abs() < 1e-5, "ECEF {got} vs {want}");
+        }
+        let here = Geodetic { latitude_deg: 42.0, longitude_deg: -82.0, height_m: 200.0 };
+        let ship = ShipReport {
+            position: Geodetic { latitude_deg: 42.002582, longitude_deg: -81.997752, height_m: 1139.7018 },
+            speed_over_ground_kn: 0.0,
+            course_over_ground_deg: 0.0,
+        };
+        let (p, _) = ship.in_station_frame(&here);
+        let (az, el, range) = (r(33.0), r(70.0), 1000.0);
+        let want = Vector3::new(range * el.cos() * az.sin(), range * el.cos() * az.cos(), range * el.sin());
+        assert!((p - want).norm() < 0.3, "ENU {p:?} vs {want:?}");
+    }
+
     #[test]
     fn a_ship_due_north_is_north_by_the_meridian_arc() {
         let dlat = 0.02f64;

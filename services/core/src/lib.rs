@@ -25,6 +25,7 @@ pub mod plant;
 pub mod pointing;
 pub mod record;
 pub mod reference;
+pub mod station;
 pub mod supervisor;
 
 /// Two-axis vector: index 0 is azimuth (theta1, ARP), index 1 is pitch (theta2, PRP).

@@ -39,7 +39,7 @@ impl Unit {
         let ok = !name.is_empty()
             && name.len() <= 48
             && name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_');
-        if ok { Ok(Self(name.to_owned())) } else { Err(err("unit", format!("`{name}` must be 1-48 of a-z 0-9 - _"))) }
+        if ok { Ok(Self(name.to_owned())) } else { Err(LinkError { what: "unit".into(), detail: format!("`{name}` must be 1-48 of a-z 0-9 - _") }) }
     }
 
     pub fn as_str(&self) -> &str {

@@ -25,6 +25,14 @@ pub fn set_timer_slack_ns(ns: u64) -> bool {
     unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, ns as libc::c_ulong, 0, 0, 0) == 0 }
 }
 
+/// Locks this process's pages in memory, now and to come (mlockall), so that no page
+/// fault stalls the loop. Needs CAP_IPC_LOCK or a large enough RLIMIT_MEMLOCK
+/// (systemd: `LimitMEMLOCK=infinity`).
+pub fn lock_memory() -> std::io::Result<()> {
+    // SAFETY: mlockall takes flags only.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 { Ok(()) } else { Err(std::io::Error::last_os_error()) }
+}
+
 /// Asks for SCHED_FIFO at `priority` for this thread. Returns false if not permitted.
 pub fn set_fifo_priority(priority: i32) -> bool {
     let param = libc::sched_param { sched_priority: priority };

@@ -1,15 +1,17 @@
 //! `apdl controller`: the controller process.
 
+use std::path::PathBuf;
+
 use anyhow::Context;
-use apdl_core::Axes;
-use apdl_core::config::{ControllerOptions, Gains};
-use apdl_core::plant::RigidBodyModel;
-use apdl_core::reference::MotionLimits;
 use apdl_controller::ControllerLoopConfig;
-use apdl_core::supervisor::{Idle, SupervisorConfig};
+use apdl_core::Axes;
+use apdl_core::config::Gains;
+use apdl_core::reference::MotionLimits;
+use apdl_core::supervisor::Idle;
 use apdl_runtime::Shutdown;
 
 use super::hard_loop::{ControllerChoice, LoopArgs, LoopScenario, write_summary};
+use super::station_file;
 use super::read_toml;
 
 #[derive(Debug, clap::Args)]
@@ -28,6 +30,14 @@ pub struct Args {
     /// the mechanism is, and number gain sets on from this version.
     #[arg(long, hide = true)]
     pub resume_from_version: Option<u64>,
+    /// Hold wherever the mechanism is at the first measurement, not at a start pose: for a
+    /// controller started (or restarted by systemd) beside a running drive.
+    #[arg(long)]
+    pub take_over: bool,
+    /// The station file (TOML): unit, rate, gains, limits, ... instead of their options
+    /// (`--gains` still replaces the file's gains).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 pub fn gains_of(choice: &ControllerChoice) -> anyhow::Result<Gains> {
@@ -41,22 +51,37 @@ pub fn gains_of(choice: &ControllerChoice) -> anyhow::Result<Gains> {
     Ok(gains)
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
+pub fn run(mut a: Args) -> anyhow::Result<()> {
+    let station = match &a.config {
+        Some(p) => {
+            let mut s = station_file::load(p)?;
+            a.common.adopt(&s)?;
+            if a.choice.gains.is_some() {
+                s.gains = gains_of(&a.choice)?;
+            }
+            s
+        }
+        None => {
+            let mut s = station_file::from_options(&a.common, &a.choice)?;
+            s.limits.max_rate_rad_s = a.max_rate;
+            s.limits.max_accel_rad_s2 = a.max_accel;
+            MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel }.validate().context("invalid motion limits")?;
+            s
+        }
+    };
     a.common.validate()?;
-    let gains = gains_of(&a.choice)?;
-    MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel }.validate().context("invalid motion limits")?;
+    let gains = station.gains;
     let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "controller").map_err(|e| anyhow::anyhow!(e))?;
+    a.common.lock_memory_if_asked()?;
     let shutdown = Shutdown::on_signals()?;
     let x0 = a.common.initial_state();
     let idle = match (a.resume_from_version, a.common.scenario) {
         (Some(_), _) => Idle::Here,
+        (None, _) if a.take_over => Idle::Here,
         (None, LoopScenario::Paper) => Idle::Paper,
         (None, LoopScenario::Hold) => Idle::Hold(Axes::new(x0[0], x0[1])),
     };
-    let options = ControllerOptions { torque_limit_nm: a.common.torque_limit, ..ControllerOptions::default() };
-    let mut supervision = SupervisorConfig::new(1.0 / a.common.rate, options, RigidBodyModel::paper(), idle);
-    supervision.motion = MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel };
-    supervision.stale_periods = a.common.timeout_periods;
+    let supervision = station.supervisor(idle);
     supervision.validate().context("invalid supervision")?;
     let config = ControllerLoopConfig {
         unit: a.common.unit.clone(),

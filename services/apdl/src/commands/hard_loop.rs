@@ -66,6 +66,10 @@ pub struct LoopArgs {
     /// Encoder counts per revolution, with `--encoder`.
     #[arg(long, default_value_t = 1 << 20)]
     pub encoder_counts: u64,
+    /// Lock the process's memory (mlockall), so no page fault stalls the loop; needs
+    /// CAP_IPC_LOCK or `LimitMEMLOCK=infinity` (the systemd units set it).
+    #[arg(long)]
+    pub lock_memory: bool,
 }
 
 fn parse_unit(s: &str) -> Result<Unit, String> {
@@ -86,6 +90,15 @@ impl LoopArgs {
         Ok(())
     }
 
+    /// Locks memory if asked to; an error says what the machine needs.
+    pub fn lock_memory_if_asked(&self) -> anyhow::Result<()> {
+        if self.lock_memory {
+            apdl_runtime::clock::lock_memory()
+                .map_err(|e| anyhow::anyhow!("--lock-memory: mlockall failed ({e}); give the process CAP_IPC_LOCK or LimitMEMLOCK=infinity"))?;
+        }
+        Ok(())
+    }
+
     pub fn cycles(&self) -> Option<u64> {
         self.duration.map(|d| (d.as_secs_f64() * self.rate).round() as u64)
     }
@@ -97,13 +110,10 @@ impl LoopArgs {
         }
     }
 
-    /// The same options as command-line words, for child processes.
-    pub fn to_args(&self) -> Vec<String> {
-        let mut a = vec![
-            "--unit".into(),
-            self.unit.as_str().into(),
-            "--rate".into(),
-            self.rate.to_string(),
+    /// The options of a run (not of the station, which is in its file) as command-line
+    /// words, for child processes.
+    pub fn run_args(&self) -> Vec<String> {
+        let mut a: Vec<String> = vec![
             "--scenario".into(),
             match self.scenario {
                 LoopScenario::Hold => "hold".into(),
@@ -111,22 +121,16 @@ impl LoopArgs {
             },
             "--initial".into(),
             self.initial.to_string(),
-            "--timeout-periods".into(),
-            self.timeout_periods.to_string(),
-            "--torque-limit".into(),
-            format!("{},{}", self.torque_limit[0], self.torque_limit[1]),
-            "--encoder-counts".into(),
-            self.encoder_counts.to_string(),
         ];
-        if self.encoder {
-            a.push("--encoder".into());
-        }
         if let Some(d) = self.duration {
             a.push("--for".into());
             a.push(format!("{}ns", d.as_nanos()));
         }
         if self.lockstep {
             a.push("--lockstep".into());
+        }
+        if self.lock_memory {
+            a.push("--lock-memory".into());
         }
         a
     }
@@ -142,16 +146,12 @@ pub struct ControllerChoice {
     pub gains: Option<PathBuf>,
 }
 
-impl ControllerChoice {
-    pub fn to_args(&self) -> Vec<String> {
-        let mut a = vec!["--controller".into(), self.controller.name().into()];
-        if let Some(g) = &self.gains {
-            a.push("--gains".into());
-            a.push(g.display().to_string());
-        }
-        a
+impl Default for ControllerChoice {
+    fn default() -> Self {
+        Self { controller: ControllerKind::Rnfttsm, gains: None }
     }
 }
+
 
 pub fn write_summary(path: &Option<PathBuf>, value: &impl serde::Serialize) -> anyhow::Result<()> {
     if let Some(p) = path {

@@ -10,6 +10,7 @@ pub mod remote;
 pub mod router;
 pub mod simulate;
 pub mod site;
+pub mod station_file;
 pub mod soak;
 pub mod tune_search;
 pub mod up;

@@ -8,7 +8,8 @@ use apdl_core::plant::PlantConfig;
 use apdl_plant::{PlantLoopConfig, SimulatedDriver};
 use apdl_runtime::Shutdown;
 
-use super::hard_loop::{LoopArgs, write_summary};
+use super::hard_loop::{ControllerChoice, LoopArgs, write_summary};
+use super::station_file;
 use super::read_toml;
 
 #[derive(Debug, clap::Args)]
@@ -19,24 +20,34 @@ pub struct Args {
     /// of Section 5's with `--torque-limit` and `--encoder`.
     #[arg(long)]
     pub plant_config: Option<PathBuf>,
+    /// The station file (TOML): unit, rate, limits, ... instead of their options.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
+pub fn run(mut a: Args) -> anyhow::Result<()> {
+    let station = match &a.config {
+        Some(p) => {
+            let s = station_file::load(p)?;
+            a.common.adopt(&s)?;
+            a.plant_config = s.simulation.plant_config.clone();
+            s
+        }
+        None => station_file::from_options(&a.common, &ControllerChoice::default())?,
+    };
     a.common.validate()?;
     let plant: PlantConfig = match &a.plant_config {
         Some(p) => read_toml(p)?,
         None => PlantConfig {
-            torque_limit_nm: Some(a.common.torque_limit),
-            encoder: a.common.encoder.then(|| apdl_core::plant::EncoderConfig {
-                counts_per_rev: a.common.encoder_counts,
-                ..Default::default()
-            }),
-            end_stops_rad: Some(apdl_core::plant::SCANNER_END_STOPS_RAD),
+            torque_limit_nm: Some(station.limits.torque_nm),
+            encoder: station.simulation.encoder_counts.map(|counts_per_rev| apdl_core::plant::EncoderConfig { counts_per_rev, ..Default::default() }),
+            end_stops_rad: Some(station.end_stops_rad()),
             ..PlantConfig::paper()
         },
     };
     plant.validate().context("invalid plant configuration")?;
     let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "plant").map_err(|e| anyhow::anyhow!(e))?;
+    a.common.lock_memory_if_asked()?;
     let shutdown = Shutdown::on_signals()?;
     let config = PlantLoopConfig {
         unit: a.common.unit.clone(),

@@ -7,8 +7,6 @@ use anyhow::Context;
 use apdl_api::{Message, convert, keys, v1};
 use apdl_bridge::{BridgeConfig, client::Client, config as zconfig};
 use apdl_core::config::Gains;
-use apdl_core::plant::kinematics::Geometry;
-use apdl_core::pointing::JointLimits;
 use apdl_link::Unit;
 use apdl_runtime::Shutdown;
 use zenoh::Wait;
@@ -63,6 +61,9 @@ pub struct BridgeArgs {
     /// ellipsoid): needed to track ships by their AIS position (`target --geo`).
     #[arg(long, value_parser = parse_position, allow_hyphen_values = true)]
     pub station_position: Option<Geodetic>,
+    /// The station file (TOML): unit, limits, geometry, position and network, instead of their options.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 /// `LAT,LON,HEIGHT`.
@@ -75,11 +76,30 @@ pub fn parse_position(s: &str) -> Result<Geodetic, String> {
 }
 
 pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(a.telemetry_hz.is_finite() && a.telemetry_hz > 0.0, "--telemetry-hz must be > 0");
-    let zenoh = zenoh_config(&a.remote.zenoh_config, &a.remote.endpoint, true)?;
-    let unit = Unit::new(&a.remote.unit)?;
+    let station = match &a.config {
+        Some(p) => super::station_file::load(p)?,
+        None => {
+            anyhow::ensure!(a.telemetry_hz.is_finite() && a.telemetry_hz > 0.0, "--telemetry-hz must be > 0");
+            let mut s = apdl_core::station::StationConfig::named(&a.remote.unit);
+            s.network.endpoint = a.remote.endpoint.clone();
+            s.network.zenoh_config = a.remote.zenoh_config.clone();
+            s.network.telemetry_hz = a.telemetry_hz;
+            s.position = a.station_position;
+            s
+        }
+    };
+    let n = &station.network;
+    let zenoh = zenoh_config(&n.zenoh_config, &n.endpoint, true)?;
+    let unit = Unit::new(&station.unit)?;
     let _owner = apdl_runtime::ownership::claim(unit.as_str(), "bridge").map_err(|e| anyhow::anyhow!(e))?;
-    let config = BridgeConfig { unit, zenoh, telemetry_hz: a.telemetry_hz, limits: JointLimits::default(), geometry: Geometry::default(), station: a.station_position };
+    let config = BridgeConfig {
+        unit,
+        zenoh,
+        telemetry_hz: n.telemetry_hz,
+        limits: station.joint_limits(),
+        geometry: station.geometry,
+        station: station.position,
+    };
     let shutdown = Shutdown::on_signals()?;
     apdl_bridge::run(&config, &shutdown)?;
     Ok(())

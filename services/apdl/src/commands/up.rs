@@ -20,6 +20,8 @@ use serde_json::{Value, json};
 
 use super::children::{Event, Policy, Supervised};
 use super::hard_loop::{ControllerChoice, LoopArgs};
+use super::station_file;
+use apdl_core::station::StationConfig;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -58,6 +60,13 @@ pub struct Args {
     /// is drawn only there; elsewhere changes of mode, faults and gains are logged as lines).
     #[arg(long)]
     pub live: bool,
+    /// The station file (TOML): unit, rate, gains, limits, geometry, position, network.
+    /// Every process of the station reads it; the options it replaces are refused beside it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Print the effective station file (from --config or the options) and exit.
+    #[arg(long)]
+    pub print_config: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -72,17 +81,41 @@ fn wait_word(spins: bool) -> &'static str {
     if spins { "spin" } else { "event" }
 }
 
-pub fn run(a: Args) -> anyhow::Result<()> {
+/// The station from its file, or else from the options.
+fn station_of(a: &mut Args) -> anyhow::Result<StationConfig> {
+    let s = match &a.config {
+        Some(p) => station_file::load(p)?,
+        None => {
+            a.common.validate()?;
+            let mut s = station_file::from_options(&a.common, &a.choice)?;
+            s.network.endpoint = a.endpoint.clone();
+            s.network.zenoh_config = a.zenoh_config.clone();
+            s.network.telemetry_hz = a.telemetry_hz;
+            s.position = a.station_position;
+            s.simulation.plant_config = a.plant_config.clone();
+            station_file::check(&s)?;
+            s
+        }
+    };
+    a.common.adopt(&s)?;
     a.common.validate()?;
-    super::controller::gains_of(&a.choice)?;
-    if a.zenoh_config.is_none() && !a.no_bridge {
-        super::check_endpoint(&a.endpoint)?;
+    Ok(s)
+}
+
+pub fn run(mut a: Args) -> anyhow::Result<()> {
+    let station = station_of(&mut a)?;
+    if a.print_config {
+        print!("{}", station_file::to_text(&station)?);
+        return Ok(());
     }
     // One station per unit, before anything of it starts.
     let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "station").map_err(|e| anyhow::anyhow!(e))?;
     let shutdown = Shutdown::on_signals()?;
     let scratch = std::env::temp_dir().join(format!("apdl-up-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
+    // Every child reads the same station file.
+    let station_path = scratch.join("station.toml");
+    station_file::write(&station, &station_path)?;
     let plant_summary = scratch.join("plant.json");
     let controller_summary = scratch.join("controller.json");
 
@@ -106,35 +139,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let gains_file = scratch.join("active-gains.toml");
     let controller_cmd = |resume: Option<u64>| {
         let mut c = Command::new(&exe);
-        c.arg("controller").args(a.common.to_args());
-        match resume {
-            Some(version) => {
-                c.arg("--gains").arg(&gains_file).args(["--resume-from-version", &version.to_string()]);
-            }
-            None => {
-                c.args(a.choice.to_args());
-            }
+        c.arg("controller").arg("--config").arg(&station_path).args(a.common.run_args());
+        if let Some(version) = resume {
+            c.arg("--gains").arg(&gains_file).args(["--resume-from-version", &version.to_string()]);
         }
         c.args(["--wait", wait_word(spin_controller), "--peer-wait", wait_word(spin_plant)]).arg("--summary").arg(&controller_summary);
         c
     };
     let plant_cmd = || {
         let mut c = Command::new(&exe);
-        c.arg("plant").args(a.common.to_args()).args(["--wait", wait_word(spin_plant), "--peer-wait", wait_word(spin_controller)]).arg("--summary").arg(&plant_summary);
-        if let Some(p) = &a.plant_config {
-            c.arg("--plant-config").arg(p);
-        }
+        c.arg("plant").arg("--config").arg(&station_path).args(a.common.run_args());
+        c.args(["--wait", wait_word(spin_plant), "--peer-wait", wait_word(spin_controller)]).arg("--summary").arg(&plant_summary);
         c
     };
     let bridge_cmd = || {
         let mut b = Command::new(&exe);
-        b.arg("bridge").args(["--unit", a.common.unit.as_str(), "--endpoint", &a.endpoint, "--telemetry-hz", &a.telemetry_hz.to_string()]);
-        if let Some(p) = &a.zenoh_config {
-            b.arg("--zenoh-config").arg(p);
-        }
-        if let Some(g) = &a.station_position {
-            b.args(["--station-position", &format!("{},{},{}", g.latitude_deg, g.longitude_deg, g.height_m)]);
-        }
+        b.arg("bridge").arg("--config").arg(&station_path);
         b
     };
     let active_gains = services::gains_receiver(&node, &a.common.unit)?;

@@ -16,6 +16,15 @@ pub enum Role {
     Observer,
 }
 
+impl Role {
+    pub fn name(self) -> &'static str {
+        match self {
+            Role::Operator => "operator",
+            Role::Observer => "observer",
+        }
+    }
+}
+
 /// The identity a station's bridge connects with: its username and its certificate's name.
 pub fn station_identity(unit: &str) -> String {
     format!("station-{unit}")

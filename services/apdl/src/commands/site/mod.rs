@@ -93,7 +93,7 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             check_user_name(&name, &site)?;
             site.users.push(User { name: name.clone(), role });
             add_user(&dir, &site, &name)?;
-            finish(&dir, &site, &format!("user `{name}` ({role:?}): {}", dir.join(format!("{name}.json5")).display()))
+            finish(&dir, &site, &format!("user `{name}` ({}): {}", role.name(), dir.join(format!("{name}.json5")).display()))
         }
         SiteCommand::Passwd { dir, name } => {
             let (dir, site) = open(&dir)?;
@@ -148,7 +148,7 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
     }
     let mut made = vec![format!("router: {}", dir.join("router.json5").display())];
     made.extend(site.stations.iter().map(|u| format!("station `{u}`: {}", dir.join(format!("station-{u}.json5")).display())));
-    made.extend(site.users.iter().map(|u| format!("user `{}` ({:?}): {}", u.name, u.role, dir.join(format!("{}.json5", u.name)).display())));
+    made.extend(site.users.iter().map(|u| format!("user `{}` ({}): {}", u.name, u.role.name(), dir.join(format!("{}.json5", u.name)).display())));
     finish(&dir, &site, &made.join("\n"))
 }
 

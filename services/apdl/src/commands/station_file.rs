@@ -1,0 +1,127 @@
+//! The station file (`--config station.toml`) on the command line: read and checked with
+//! errors that name the field, made from the options when there is none, and adopted by
+//! each process of the station.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use apdl_core::station::StationConfig;
+
+use super::hard_loop::{ControllerChoice, LoopArgs};
+
+/// Options that declare the station, and the field of the station file that replaces
+/// each: with `--config` they are refused, so the file is the one place they are set.
+pub const STATION_OPTIONS: &[(&str, &str, &str)] = &[
+    ("unit", "--unit", "unit"),
+    ("rate", "--rate", "rate_hz"),
+    ("torque_limit", "--torque-limit", "limits.torque_nm"),
+    ("timeout_periods", "--timeout-periods", "supervision.timeout_periods"),
+    ("encoder", "--encoder", "simulation.encoder_counts"),
+    ("encoder_counts", "--encoder-counts", "simulation.encoder_counts"),
+    ("controller", "--controller", "gains.controller"),
+    ("gains", "--gains", "gains"),
+    ("max_rate", "--max-rate", "limits.max_rate_rad_s"),
+    ("max_accel", "--max-accel", "limits.max_accel_rad_s2"),
+    ("endpoint", "--endpoint", "network.endpoint"),
+    ("zenoh_config", "--zenoh-config", "network.zenoh_config"),
+    ("telemetry_hz", "--telemetry-hz", "network.telemetry_hz"),
+    ("station_position", "--station-position", "position"),
+    ("plant_config", "--plant-config", "simulation.plant_config"),
+];
+
+/// Reads and checks a station file. Paths in it are relative to the file's folder.
+pub fn load(path: &Path) -> anyhow::Result<StationConfig> {
+    let mut s: StationConfig = super::read_toml(path)?;
+    let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let absolute = |p: &mut Option<PathBuf>| {
+        if let Some(q) = p.as_mut()
+            && q.is_relative()
+        {
+            *q = folder.join(&*q);
+        }
+    };
+    absolute(&mut s.network.zenoh_config);
+    absolute(&mut s.simulation.plant_config);
+    check(&s).with_context(|| format!("invalid station file {}", path.display()))?;
+    Ok(s)
+}
+
+/// The file's rules, and what the machine must have for them (files that exist, a
+/// site's identity that is this station's).
+pub fn check(s: &StationConfig) -> anyhow::Result<()> {
+    s.validate()?;
+    apdl_link::Unit::new(&s.unit)?;
+    if s.network.zenoh_config.is_none() {
+        super::check_endpoint(&s.network.endpoint).context("network.endpoint")?;
+    }
+    for (p, field) in [(&s.network.zenoh_config, "network.zenoh_config"), (&s.simulation.plant_config, "simulation.plant_config")] {
+        if let Some(p) = p {
+            anyhow::ensure!(p.is_file(), "{field}: {} is not a file", p.display());
+        }
+    }
+    if let Some(p) = &s.network.zenoh_config {
+        let config = zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("network.zenoh_config: {}: {}", p.display(), apdl_bridge::zenoh_message(&e)))?;
+        let user = config.get_json("transport/auth/usrpwd/user").ok().and_then(|j| serde_json::from_str::<String>(&j).ok());
+        let own = super::site::station_identity(&s.unit);
+        if let Some(user) = user.filter(|u| u.starts_with("station-") && *u != own) {
+            anyhow::bail!("network.zenoh_config: {} is the identity of `{user}`, not of this station (`{own}`)", p.display());
+        }
+    }
+    Ok(())
+}
+
+/// The station the options describe, for a run without a file.
+pub fn from_options(common: &LoopArgs, choice: &ControllerChoice) -> anyhow::Result<StationConfig> {
+    let mut s = StationConfig::named(common.unit.as_str());
+    s.rate_hz = common.rate;
+    s.gains = super::controller::gains_of(choice)?;
+    s.limits.torque_nm = common.torque_limit;
+    s.supervision.timeout_periods = common.timeout_periods;
+    s.simulation.encoder_counts = common.encoder.then_some(common.encoder_counts);
+    Ok(s)
+}
+
+/// Writes the effective station file for the children of `apdl up`.
+pub fn write(s: &StationConfig, path: &Path) -> anyhow::Result<()> {
+    std::fs::write(path, to_text(s)?).with_context(|| format!("writing {}", path.display()))
+}
+
+pub fn to_text(s: &StationConfig) -> anyhow::Result<String> {
+    Ok(format!("# The station file of `{}` (apdl up --config FILE); every field, with its value.\n{}", s.unit, toml::to_string(s)?))
+}
+
+impl LoopArgs {
+    /// Takes the station's own values from its file.
+    pub fn adopt(&mut self, s: &StationConfig) -> anyhow::Result<()> {
+        self.unit = apdl_link::Unit::new(&s.unit)?;
+        self.rate = s.rate_hz;
+        self.torque_limit = s.limits.torque_nm;
+        self.timeout_periods = s.supervision.timeout_periods;
+        self.encoder = s.simulation.encoder_counts.is_some();
+        if let Some(c) = s.simulation.encoder_counts {
+            self.encoder_counts = c;
+        }
+        Ok(())
+    }
+}
+
+/// Refuses, with the file's field to edit instead, an option that declares the station
+/// given together with `--config` (`apdl up`, `plant`, `controller`, `bridge`).
+pub fn refuse_options_beside_file(command: &str, m: &clap::ArgMatches) -> anyhow::Result<()> {
+    if m.try_get_one::<PathBuf>("config").ok().flatten().is_none() {
+        return Ok(());
+    }
+    for id in m.ids() {
+        let id = id.as_str();
+        // A restarted controller runs the gains `apdl up` hands it.
+        if command == "controller" && id == "gains" {
+            continue;
+        }
+        if let Some((_, flag, field)) = STATION_OPTIONS.iter().find(|(i, _, _)| *i == id)
+            && m.value_source(id) == Some(clap::parser::ValueSource::CommandLine)
+        {
+            anyhow::bail!("{flag} does not go with --config: the station file sets it (`{field}`)");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,261 @@
+//! One station, declared in one file (`apdl up --config station.toml`): its name and
+//! rate, its controller and gains, what its mechanism can do (torque, travel, motion),
+//! its geometry and surveyed position, and how it reaches the site. Every process of the
+//! station reads the same file; what it holds replaces what was hard-coded.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ConfigError, ControllerOptions, Gains, SCANNER_TORQUE_LIMIT_NM, ensure};
+use crate::geodesy::Geodetic;
+use crate::plant::RigidBodyModel;
+use crate::plant::kinematics::Geometry;
+use crate::pointing::JointLimits;
+use crate::reference::MotionLimits;
+use crate::supervisor::{Idle, SupervisorConfig};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StationConfig {
+    /// The station's name; its shared memory and its Zenoh keys live under it.
+    pub unit: String,
+    /// Control rate, Hz.
+    #[serde(default = "default_rate")]
+    pub rate_hz: f64,
+    /// The gain set the controller starts with (`controller = "rnfttsm"`, ...).
+    #[serde(default = "default_gains")]
+    pub gains: Gains,
+    #[serde(default)]
+    pub limits: Limits,
+    #[serde(default)]
+    pub geometry: Geometry,
+    /// The surveyed WGS84 position, for ships given by their AIS position.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<Geodetic>,
+    #[serde(default)]
+    pub supervision: Supervision,
+    #[serde(default)]
+    pub network: Network,
+    /// The simulated plant (`apdl plant`); a real station's drive ignores it.
+    #[serde(default)]
+    pub simulation: Simulation,
+}
+
+/// What the mechanism can and may do.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Limits {
+    /// The actuators' torque, N m per axis: the controller commands no more, the drive applies no more.
+    pub torque_nm: [f64; 2],
+    /// Where the reference may go, rad, and the nearest target, m.
+    pub azimuth_rad: [f64; 2],
+    pub pitch_rad: [f64; 2],
+    pub min_range_m: f64,
+    /// Measured angles beyond the travel by more than this stop the station, rad.
+    pub soft_margin_rad: f64,
+    /// Transitions to a new setpoint, per axis.
+    pub max_rate_rad_s: [f64; 2],
+    pub max_accel_rad_s2: [f64; 2],
+    /// Deceleration of a controlled stop, rad/s² per axis.
+    pub stop_decel_rad_s2: [f64; 2],
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        let (j, m) = (JointLimits::default(), MotionLimits::default());
+        let s = SupervisorConfig::new(1e-3, ControllerOptions::default(), RigidBodyModel::paper(), Idle::Paper);
+        Self {
+            torque_nm: SCANNER_TORQUE_LIMIT_NM,
+            azimuth_rad: j.azimuth_rad,
+            pitch_rad: j.pitch_rad,
+            min_range_m: j.min_range_m,
+            soft_margin_rad: s.soft_margin_rad,
+            max_rate_rad_s: m.max_rate_rad_s,
+            max_accel_rad_s2: m.max_accel_rad_s2,
+            stop_decel_rad_s2: s.stop_decel_rad_s2,
+        }
+    }
+}
+
+/// How the station watches itself.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Supervision {
+    /// Periods of silence before the drive holds the mechanism itself (controller silent)
+    /// or the controller reports stale state (plant silent).
+    pub timeout_periods: u64,
+    /// Seconds the torque may sit on its limit while the error grows before `diverging`.
+    pub divergence_s: f64,
+    /// An error beyond this is divergence at once, rad.
+    pub max_error_rad: f64,
+}
+
+impl Default for Supervision {
+    fn default() -> Self {
+        Self { timeout_periods: 5, divergence_s: 0.2, max_error_rad: std::f64::consts::PI }
+    }
+}
+
+/// How the bridge reaches clients.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Network {
+    /// A Zenoh configuration (JSON5), e.g. a site's `station-UNIT.json5`; without it the
+    /// bridge listens on `endpoint` as a peer.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub zenoh_config: Option<std::path::PathBuf>,
+    pub endpoint: String,
+    /// Telemetry publication rate, Hz (at most the control rate).
+    pub telemetry_hz: f64,
+}
+
+impl Default for Network {
+    fn default() -> Self {
+        Self { zenoh_config: None, endpoint: "tcp/127.0.0.1:7447".into(), telemetry_hz: 100.0 }
+    }
+}
+
+/// The simulated plant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Simulation {
+    /// A full plant description (TOML: model error, disturbance, encoder), instead of
+    /// Section 5's plant with this file's torque limits.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plant_config: Option<std::path::PathBuf>,
+    /// Publish encoder angles only, at this many counts per revolution.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub encoder_counts: Option<u64>,
+}
+
+fn default_rate() -> f64 {
+    1000.0
+}
+
+fn default_gains() -> Gains {
+    crate::config::ControllerKind::Rnfttsm.paper_gains()
+}
+
+fn axes(v: [f64; 2], field: &'static str, ok: impl Fn(f64) -> bool, rule: &'static str) -> Result<(), ConfigError> {
+    for (i, x) in v.into_iter().enumerate() {
+        if !(x.is_finite() && ok(x)) {
+            return Err(ConfigError::at(field, i, rule));
+        }
+    }
+    Ok(())
+}
+
+impl StationConfig {
+    /// A station of this name with every default.
+    pub fn named(unit: &str) -> Self {
+        Self {
+            unit: unit.to_owned(),
+            rate_hz: default_rate(),
+            gains: default_gains(),
+            limits: Limits::default(),
+            geometry: Geometry::default(),
+            position: None,
+            supervision: Supervision::default(),
+            network: Network::default(),
+            simulation: Simulation::default(),
+        }
+    }
+
+    /// Every rule, naming the field as the file spells it.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        ensure(!self.unit.is_empty(), "unit", "must not be empty")?;
+        ensure(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100_000.0, "rate_hz", "must be in (0, 100000]")?;
+        self.gains.check().map_err(|e| ConfigError { field: format!("gains.{}", e.field).into(), ..e })?;
+        let l = &self.limits;
+        axes(l.torque_nm, "limits.torque_nm", |v| v > 0.0, "must be finite and > 0")?;
+        ensure(l.azimuth_rad[0] < l.azimuth_rad[1], "limits.azimuth_rad", "the lower limit must be below the upper")?;
+        ensure(l.pitch_rad[0] < l.pitch_rad[1], "limits.pitch_rad", "the lower limit must be below the upper")?;
+        axes(l.azimuth_rad, "limits.azimuth_rad", |v| v.abs() <= 2.0 * std::f64::consts::PI, "must be within one turn either way")?;
+        axes(l.pitch_rad, "limits.pitch_rad", |v| v.abs() <= 2.0 * std::f64::consts::PI, "must be within one turn either way")?;
+        ensure(l.min_range_m.is_finite() && l.min_range_m >= 0.0, "limits.min_range_m", "must be finite and >= 0")?;
+        ensure(l.soft_margin_rad.is_finite() && l.soft_margin_rad >= 0.0, "limits.soft_margin_rad", "must be finite and >= 0")?;
+        axes(l.max_rate_rad_s, "limits.max_rate_rad_s", |v| v > 0.0, "must be finite and > 0")?;
+        axes(l.max_accel_rad_s2, "limits.max_accel_rad_s2", |v| v > 0.0, "must be finite and > 0")?;
+        axes(l.stop_decel_rad_s2, "limits.stop_decel_rad_s2", |v| v > 0.0, "must be finite and > 0")?;
+        let g = &self.geometry;
+        for (v, f) in [(g.l1_m, "geometry.l1_m"), (g.l2_m, "geometry.l2_m"), (g.l3_m, "geometry.l3_m")] {
+            ensure(v.is_finite() && v.abs() <= 10.0, f, "must be finite and within 10 m")?;
+        }
+        if let Some(p) = &self.position {
+            p.validate("position")?;
+        }
+        let s = &self.supervision;
+        ensure(s.timeout_periods >= 1, "supervision.timeout_periods", "must be at least 1")?;
+        ensure(s.divergence_s.is_finite() && s.divergence_s > 0.0, "supervision.divergence_s", "must be finite and > 0")?;
+        ensure(s.max_error_rad.is_finite() && s.max_error_rad > 0.0, "supervision.max_error_rad", "must be finite and > 0")?;
+        let n = &self.network;
+        ensure(
+            n.telemetry_hz.is_finite() && n.telemetry_hz > 0.0 && n.telemetry_hz <= self.rate_hz,
+            "network.telemetry_hz",
+            "must be > 0 and at most rate_hz",
+        )?;
+        if let Some(c) = self.simulation.encoder_counts {
+            ensure((16..=1 << 32).contains(&c), "simulation.encoder_counts", "must be in 16..=2^32")?;
+        }
+        Ok(())
+    }
+
+    /// The simulated mechanism's end stops: 0.15 rad beyond the travel on each side
+    /// (as [`crate::plant::SCANNER_END_STOPS_RAD`] is beyond the default travel).
+    pub fn end_stops_rad(&self) -> [[f64; 2]; 2] {
+        const BEYOND: f64 = 0.15;
+        let (a, p) = (self.limits.azimuth_rad, self.limits.pitch_rad);
+        [[a[0] - BEYOND, a[1] + BEYOND], [p[0] - BEYOND, p[1] + BEYOND]]
+    }
+
+    pub fn joint_limits(&self) -> JointLimits {
+        JointLimits { azimuth_rad: self.limits.azimuth_rad, pitch_rad: self.limits.pitch_rad, min_range_m: self.limits.min_range_m }
+    }
+
+    /// The supervisor of this station, starting as `idle`.
+    pub fn supervisor(&self, idle: Idle) -> SupervisorConfig {
+        let period = 1.0 / self.rate_hz;
+        let options = ControllerOptions { torque_limit_nm: self.limits.torque_nm, ..ControllerOptions::default() };
+        let mut s = SupervisorConfig::new(period, options, RigidBodyModel::paper(), idle);
+        s.limits = self.joint_limits();
+        s.soft_margin_rad = self.limits.soft_margin_rad;
+        s.motion = MotionLimits { max_rate_rad_s: self.limits.max_rate_rad_s, max_accel_rad_s2: self.limits.max_accel_rad_s2 };
+        s.stop_decel_rad_s2 = self.limits.stop_decel_rad_s2;
+        s.geometry = self.geometry;
+        s.stale_periods = self.supervision.timeout_periods;
+        s.divergence_periods = (self.supervision.divergence_s / period).round().max(1.0) as u64;
+        s.max_error_rad = self.supervision.max_error_rad;
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_round_trip_through_toml() {
+        let s = StationConfig::named("apdl-1");
+        s.validate().unwrap();
+        let text = toml::to_string(&s).unwrap();
+        assert_eq!(toml::from_str::<StationConfig>(&text).unwrap(), s);
+        // The defaults are the supervisor's own.
+        let sup = s.supervisor(Idle::Paper);
+        let reference = SupervisorConfig::new(1e-3, ControllerOptions::default(), RigidBodyModel::paper(), Idle::Paper);
+        assert_eq!(sup.limits, reference.limits);
+        assert_eq!(sup.divergence_periods, reference.divergence_periods);
+        assert_eq!(sup.stop_decel_rad_s2, reference.stop_decel_rad_s2);
+        assert_eq!(s.end_stops_rad(), crate::plant::SCANNER_END_STOPS_RAD);
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let mut s = StationConfig::named("x");
+        s.limits.torque_nm[1] = -1.0;
+        assert_eq!(s.validate().unwrap_err().to_string(), "limits.torque_nm[1]: must be finite and > 0");
+        let mut s = StationConfig::named("x");
+        s.network.telemetry_hz = 5000.0;
+        assert!(s.validate().unwrap_err().to_string().starts_with("network.telemetry_hz"));
+        let e = toml::from_str::<StationConfig>("unit = \"x\"\n[limits]\ntorque = [1, 2]\n").unwrap_err();
+        assert!(e.to_string().contains("unknown field `torque`"), "{e}");
+    }
+}
