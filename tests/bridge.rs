@@ -427,7 +427,11 @@ fn a_ship_reported_by_ais_is_tracked() {
         let expected = (p + v * (t.t_s - t0)).norm();
         assert!((t.target_range_m - expected).abs() < 5.0, "range {} vs {expected}", t.target_range_m);
     });
-    // The same ship as an ENU target, where it is now: the same accuracy.
+    // Back to the start pose, then the same ship as an ENU target, where it is now: the
+    // same move, the same accuracy.
+    assert!(s.client.setpoint(&angles(0.0, 0.5)).unwrap().accepted);
+    let back = next(&sub).t_s;
+    while next(&sub).t_s < back + 4.0 {}
     let t1 = next(&sub).t_s;
     let now = p + v * (t1 - t0);
     let enu = v1::Target { east_m: now[0], north_m: now[1], up_m: now[2], east_mps: v[0], north_mps: v[1], up_mps: v[2] };

@@ -327,19 +327,25 @@ impl Namespaces {
         };
         for (i, ns) in names.iter().enumerate() {
             let (outer, inner) = (format!("{ns}o"), format!("{ns}i"));
-            let sh = |args: &[&str]| {
-                let ok = Command::new("ip").args(args).status().is_ok_and(|s| s.success());
-                assert!(ok, "ip {}", args.join(" "));
-            };
             let _ = Command::new("ip").args(["netns", "del", ns]).status();
-            sh(&["netns", "add", ns]);
-            sh(&["link", "add", &outer, "type", "veth", "peer", "name", &inner]);
-            sh(&["link", "set", &inner, "netns", ns]);
-            sh(&["addr", "add", &format!("10.{tag}.{}.1/30", i + 1), "dev", &outer]);
-            sh(&["link", "set", &outer, "up"]);
-            sh(&["netns", "exec", ns, "ip", "addr", "add", &format!("10.{tag}.{}.2/30", i + 1), "dev", &inner]);
-            sh(&["netns", "exec", ns, "ip", "link", "set", &inner, "up"]);
-            sh(&["netns", "exec", ns, "ip", "link", "set", "lo", "up"]);
+            let steps: [Vec<String>; 8] = [
+                vec!["netns".into(), "add".into(), ns.clone()],
+                vec!["link".into(), "add".into(), outer.clone(), "type".into(), "veth".into(), "peer".into(), "name".into(), inner.clone()],
+                vec!["link".into(), "set".into(), inner.clone(), "netns".into(), ns.clone()],
+                vec!["addr".into(), "add".into(), format!("10.{tag}.{}.1/30", i + 1), "dev".into(), outer.clone()],
+                vec!["link".into(), "set".into(), outer.clone(), "up".into()],
+                vec!["netns".into(), "exec".into(), ns.clone(), "ip".into(), "addr".into(), "add".into(), format!("10.{tag}.{}.2/30", i + 1), "dev".into(), inner.clone()],
+                vec!["netns".into(), "exec".into(), ns.clone(), "ip".into(), "link".into(), "set".into(), inner.clone(), "up".into()],
+                vec!["netns".into(), "exec".into(), ns.clone(), "ip".into(), "link".into(), "set".into(), "lo".into(), "up".into()],
+            ];
+            for step in &steps {
+                let out = Command::new("ip").args(step).output();
+                if !out.as_ref().is_ok_and(|o| o.status.success()) {
+                    let why = out.map(|o| String::from_utf8_lossy(&o.stderr).trim().to_owned()).unwrap_or_else(|e| e.to_string());
+                    eprintln!("SKIPPED: the network-namespace test could not set up its namespaces (`ip {}`: {why})", step.join(" "));
+                    return None; // `net` is dropped here, deleting what was made.
+                }
+            }
         }
         Some(net)
     }

@@ -44,6 +44,16 @@ enum What {
         #[arg(long = "for", value_parser = humantime::parse_duration, default_value = "20s")]
         duration: Duration,
     },
+    /// What a secured site costs: command round trip and telemetry latency straight to a
+    /// station's peer on loopback, and through a TLS router with passwords and access
+    /// control (`apdl site init`), measured in the same run.
+    Site {
+        #[arg(long, default_value_t = 1000)]
+        queries: u64,
+        /// Telemetry samples to time on each path (at 100 Hz).
+        #[arg(long, default_value_t = 1000)]
+        samples: u64,
+    },
     /// A long run under load: deadline misses against the machine's floor, memory of
     /// every process every 10 s, telemetry gaps, every command answered.
     Soak {
@@ -70,6 +80,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         What::Pong { unit, wait } => pong(&Unit::new(&unit)?, wait),
         What::Api { rate, queries, duration } => api(rate, queries, duration),
         What::Soak { duration, quiet } => super::soak::soak(duration, quiet),
+        What::Site { queries, samples } => site(queries, samples),
     }
 }
 
@@ -225,5 +236,85 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
         "  deadline misses: {} of {} with a {rate} Hz telemetry subscriber, {} of {} with 1 Hz telemetry and none",
         with_sub["deadline_misses"], with_sub["cycles"], without["deadline_misses"], without["cycles"]
     );
+    Ok(())
+}
+
+/// `apdl bench site`: the same station reached two ways, in one run.
+fn site(queries: u64, samples: u64) -> anyhow::Result<()> {
+    use apdl_api::{Message, keys, v1};
+    use apdl_bridge::client::Client;
+    use zenoh::Wait;
+    let exe = std::env::current_exe()?;
+    let pid = std::process::id();
+    let dir = std::env::temp_dir().join(format!("apdl-bench-site-{pid}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let unit = format!("bench-site-{pid}");
+    let (port, router_port) = (27864u16, 27865u16);
+    let init = Command::new(&exe)
+        .args(["site", "init"])
+        .arg(&dir)
+        .args(["--router-host", "127.0.0.1", "--port", &router_port.to_string(), "--station", &unit])
+        .stdout(std::process::Stdio::null())
+        .status()?;
+    anyhow::ensure!(init.success(), "apdl site init failed");
+    let mut procs = Vec::new();
+    let result = (|| -> anyhow::Result<[(Histogram, Histogram); 2]> {
+        let measure = |client: &Client| -> anyhow::Result<(Histogram, Histogram)> {
+            let deadline = std::time::Instant::now() + Duration::from_secs(30);
+            while client.gains().is_err() {
+                anyhow::ensure!(std::time::Instant::now() < deadline, "the station did not answer");
+                std::thread::sleep(Duration::from_millis(100));
+            }
+            let mut rtt = Histogram::new();
+            for _ in 0..queries {
+                let t0 = monotonic_ns();
+                client.query(&keys::gains(client.unit()), None)?;
+                rtt.record_ns(monotonic_ns() - t0);
+            }
+            let mut latency = Histogram::new();
+            let sub = client.session().declare_subscriber(keys::telemetry(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
+            while latency.count() < samples {
+                let s = sub.recv_timeout(Duration::from_secs(5)).map_err(|e| anyhow::anyhow!("{e}"))?.context("telemetry stopped")?;
+                let t = v1::Telemetry::decode(s.payload().to_bytes().as_ref())?;
+                latency.record_ns(monotonic_ns().saturating_sub(t.loop_time_ns));
+            }
+            Ok((rtt, latency))
+        };
+        // Straight: the station's bridge listens on loopback, the client connects to it.
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        procs.push(Command::new(&exe).args(["up", "--unit", &unit, "--endpoint", &endpoint]).stderr(std::process::Stdio::null()).spawn()?);
+        let direct = measure(&Client::open(apdl_bridge::config::connecting(&endpoint).map_err(|e| anyhow::anyhow!("{e}"))?, &unit)?)?;
+        for mut p in procs.drain(..) {
+            apdl_runtime::process::terminate(p.id());
+            let _ = p.wait();
+        }
+        // Through the site: station and client each reach the router over TLS.
+        procs.push(Command::new(&exe).arg("router").arg("--zenoh-config").arg(dir.join("router.json5")).stderr(std::process::Stdio::null()).spawn()?);
+        std::thread::sleep(Duration::from_millis(500));
+        let station = dir.join(format!("station-{unit}.json5"));
+        procs.push(Command::new(&exe).args(["up", "--unit", &unit, "--zenoh-config"]).arg(&station).stderr(std::process::Stdio::null()).spawn()?);
+        let config = zenoh::Config::from_file(dir.join("operator.json5")).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let routed = measure(&Client::open(config, &unit)?)?;
+        Ok([direct, routed])
+    })();
+    for mut p in procs {
+        apdl_runtime::process::terminate(p.id());
+        let _ = p.wait();
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let [(d_rtt, d_lat), (r_rtt, r_lat)] = result?;
+    let (a, b, c, d) = (d_rtt.summary(), r_rtt.summary(), d_lat.summary(), r_lat.summary());
+    println!("A station straight on loopback vs through a TLS router with passwords and access control, microseconds");
+    println!("  {:<44} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");
+    for (what, s) in [
+        (format!("command round trip, straight ({queries} gets)"), &a),
+        ("command round trip, through the site".to_owned(), &b),
+        (format!("telemetry latency, straight ({samples} samples)"), &c),
+        ("telemetry latency, through the site".to_owned(), &d),
+    ] {
+        println!("  {:<44} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", what, s.p50, s.p99, s.p999, s.max);
+    }
+    println!("  {:<44} {:>9.2} {:>9.2} {:>9.2} {:>9.2}", "ratio, command round trip", b.p50 / a.p50, b.p99 / a.p99, b.p999 / a.p999, b.max / a.max);
+    println!("  {:<44} {:>9.2} {:>9.2} {:>9.2} {:>9.2}", "ratio, telemetry latency", d.p50 / c.p50, d.p99 / c.p99, d.p999 / c.p999, d.max / c.max);
     Ok(())
 }
