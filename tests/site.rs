@@ -424,3 +424,32 @@ fn a_station_file_is_what_every_process_runs() {
     assert!(!ok && out.contains("--unit does not go with --config"), "{out}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A rotated password and a removed user take effect when the router restarts: the old
+/// file no longer connects, the new one does; a new user connects at once after it.
+#[test]
+fn rotating_a_password_and_removing_a_user() {
+    let site = Site::init("rotate", 27496, &[], &[]);
+    let dir = site.dir.to_str().unwrap();
+    assert!(cli(&["site", "add-user", dir, "bob", "--role", "operator"]).0);
+    let old_observer = std::fs::read_to_string(site.file("observer.json5")).unwrap();
+    let bob = std::fs::read_to_string(site.file("bob.json5")).unwrap();
+    let opens = |json: &str| zenoh::open(zenoh::Config::from_json5(json).unwrap()).wait().is_ok();
+    let router = site.router();
+    assert!(opens(&bob) && opens(&old_observer));
+
+    let (ok, out) = cli(&["site", "passwd", dir, "observer"]);
+    assert!(ok && out.contains("restart the router"), "{out}");
+    let (ok, out) = cli(&["site", "remove", dir, "bob"]);
+    assert!(ok, "{out}");
+    assert!(!site.file("bob.json5").exists() && !site.file("tls/bob.key").exists());
+    let (ok, out) = cli(&["site", "remove", dir, "bob"]);
+    assert!(!ok && out.contains("no user or station `bob`"), "{out}");
+    drop(router);
+    let _router = site.router();
+    let new_observer = std::fs::read_to_string(site.file("observer.json5")).unwrap();
+    assert_ne!(new_observer, old_observer);
+    assert!(opens(&new_observer), "the rotated password does not connect");
+    assert!(!opens(&old_observer), "the old password still connects");
+    assert!(!opens(&bob), "a removed user still connects");
+}

@@ -53,6 +53,14 @@ pub enum SiteCommand {
         #[arg(long, value_enum)]
         role: Role,
     },
+    /// Removes a user or a station: its password, key, certificate and file, and its
+    /// rules (restart the router to apply it).
+    Remove {
+        /// The site's folder.
+        dir: PathBuf,
+        /// A user's name, or `station-UNIT`.
+        name: String,
+    },
     /// Gives a user or a station a new password (restart the router to apply it).
     Passwd {
         /// The site's folder.
@@ -95,6 +103,27 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             add_user(&dir, &site, &name)?;
             finish(&dir, &site, &format!("user `{name}` ({}): {}", role.name(), dir.join(format!("{name}.json5")).display()))
         }
+        SiteCommand::Remove { dir, name } => {
+            let (dir, mut site) = open(&dir)?;
+            let before = (site.users.len(), site.stations.len());
+            site.users.retain(|u| u.name != name);
+            site.stations.retain(|s| station_identity(s) != name);
+            if (site.users.len(), site.stations.len()) == before {
+                anyhow::bail!("the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
+            }
+            let path = dir.join("credentials.txt");
+            let old = std::fs::read_to_string(&path).unwrap_or_default();
+            let kept: String = old.lines().filter(|l| l.split_once(':').is_none_or(|(u, _)| u != name)).map(|l| format!("{l}\n")).collect();
+            write(&path, &kept, true)?;
+            let config = match name.strip_prefix("station-") {
+                Some(unit) => format!("station-{unit}.json5"),
+                None => format!("{name}.json5"),
+            };
+            for f in [dir.join(config), dir.join("tls").join(format!("{name}.pem")), dir.join("tls").join(format!("{name}.key"))] {
+                let _ = std::fs::remove_file(f);
+            }
+            finish(&dir, &site, &format!("removed `{name}`: its password, certificate and rules; restart the router to apply it"))
+        }
         SiteCommand::Passwd { dir, name } => {
             let (dir, site) = open(&dir)?;
             let config = if let Some(unit) = name.strip_prefix("station-").filter(|u| site.stations.iter().any(|s| s == u)) {
@@ -104,8 +133,7 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
                 let password = set_password(&dir, &name)?;
                 write_json(&dir.join(format!("{name}.json5")), &client_config(&dir, &site, &name, &password), true)?
             } else {
-                let known: Vec<String> = site.users.iter().map(|u| u.name.clone()).chain(site.stations.iter().map(|s| station_identity(s))).collect();
-                anyhow::bail!("the site has no user or station `{name}` (it has: {})", known.join(", "));
+                anyhow::bail!("the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
             };
             println!("new password for `{name}` in {} and {}", dir.join("credentials.txt").display(), config.display());
             println!("restart the router to apply it; the old password works until then");
@@ -150,6 +178,10 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
     made.extend(site.stations.iter().map(|u| format!("station `{u}`: {}", dir.join(format!("station-{u}.json5")).display())));
     made.extend(site.users.iter().map(|u| format!("user `{}` ({}): {}", u.name, u.role.name(), dir.join(format!("{}.json5", u.name)).display())));
     finish(&dir, &site, &made.join("\n"))
+}
+
+fn known(site: &Site) -> Vec<String> {
+    site.users.iter().map(|u| u.name.clone()).chain(site.stations.iter().map(|s| station_identity(s))).collect()
 }
 
 fn check_user_name(name: &str, site: &Site) -> anyhow::Result<()> {
