@@ -86,6 +86,13 @@ fn main() -> std::process::ExitCode {
         eprintln!("error: {e:#}");
         return std::process::ExitCode::from(2);
     }
+    // Commands that print and end; long-running ones keep Rust's default (a closed pipe is an error).
+    if matches!(
+        cli.command,
+        Command::Status(_) | Command::Tune(_) | Command::Target(_) | Command::Mode(_) | Command::Bounds(_) | Command::Completions(_) | Command::Site(_)
+    ) {
+        apdl_runtime::process::default_sigpipe();
+    }
     let result = match cli.command {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Bounds(a) => commands::bounds::run(a),

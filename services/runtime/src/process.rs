@@ -6,6 +6,13 @@ pub fn terminate(pid: u32) -> bool {
     unsafe { libc::kill(pid as libc::pid_t, libc::SIGTERM) == 0 }
 }
 
+/// Restores SIGPIPE's default (Rust ignores it), so a printing command piped into
+/// `head` ends quietly, as other command-line tools do, instead of failing to print.
+pub fn default_sigpipe() {
+    // SAFETY: signal(2) with a standard signal and SIG_DFL has no memory effects.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+}
+
 /// Sends SIGKILL to `pid` (tests of crash recovery).
 pub fn kill(pid: u32) -> bool {
     // SAFETY: as above.

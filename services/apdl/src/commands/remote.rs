@@ -42,7 +42,12 @@ fn zenoh_config(file: &Option<PathBuf>, endpoint: &str, listen: bool) -> anyhow:
 
 impl Remote {
     pub fn client(&self) -> anyhow::Result<Client> {
-        Client::open(zenoh_config(&self.zenoh_config, &self.endpoint, false)?, &self.unit).map_err(|e| {
+        let config = zenoh_config(&self.zenoh_config, &self.endpoint, false)?;
+        if config.get_json("mode").is_ok_and(|m| m.contains("router")) {
+            let file = self.zenoh_config.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+            anyhow::bail!("{file} is a router's configuration; a client takes a user's (a site's operator.json5 or observer.json5)");
+        }
+        Client::open(config, &self.unit).map_err(|e| {
             let text = apdl_bridge::zenoh_message(&e);
             let hint = if text.contains("Unable to connect") { " (is the router or the station at that endpoint running? With RUST_LOG=warn, Zenoh says why it failed: a refused certificate or password, say)" } else { "" };
             anyhow::anyhow!("{text}{hint}")
@@ -331,7 +336,7 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
         return status_all(&client);
     }
     let sub = client.session().declare_subscriber(keys::status(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
-    let sample = sub.recv_timeout(Duration::from_secs(3)).map_err(|e| anyhow::anyhow!("{e}"))?.context("no status within 3 s (is the station running?)")?;
+    let sample = sub.recv_timeout(Duration::from_secs(3)).map_err(|e| anyhow::anyhow!("{e}"))?.with_context(|| format!("no status from `{}` within 3 s (is it running? `apdl status --all` lists the live stations)", a.remote.unit))?;
     let s = v1::Status::decode(sample.payload().to_bytes().as_ref())?;
     if s.stale {
         if s.cycles == 0 && s.data_age_s > 1e6 {

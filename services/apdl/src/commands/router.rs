@@ -48,9 +48,9 @@ fn listen(a: &RouterArgs) -> Vec<String> {
 pub fn router(a: RouterArgs) -> anyhow::Result<()> {
     let config = config_of(&a)?;
     let shutdown = Shutdown::on_signals()?;
-    let session = zenoh::open(config).wait().map_err(|e| anyhow::anyhow!("starting the Zenoh router: {}", apdl_bridge::zenoh_message(&e)))?;
+    let session = zenoh::open(config.clone()).wait().map_err(|e| anyhow::anyhow!("starting the Zenoh router: {}", apdl_bridge::zenoh_message(&e)))?;
     let listening = match &a.zenoh_config {
-        Some(p) => format!("the endpoints of {}", p.display()),
+        Some(p) => format!("{} (from {})", config.get_json("listen/endpoints").unwrap_or_default(), p.display()),
         None => listen(&a).join(", "),
     };
     eprintln!("Zenoh router {} listening on {listening}; Ctrl-C stops it", session.zid());

@@ -63,8 +63,12 @@ pub fn check(s: &StationConfig) -> anyhow::Result<()> {
         let config = zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("network.zenoh_config: {}: {}", p.display(), apdl_bridge::zenoh_message(&e)))?;
         let user = config.get_json("transport/auth/usrpwd/user").ok().and_then(|j| serde_json::from_str::<String>(&j).ok());
         let own = super::site::station_identity(&s.unit);
-        if let Some(user) = user.filter(|u| u.starts_with("station-") && *u != own) {
-            anyhow::bail!("network.zenoh_config: {} is the identity of `{user}`, not of this station (`{own}`)", p.display());
+        if let Some(user) = user.filter(|u| *u != own) {
+            let whose = if user.starts_with("station-") { format!("of `{user}`") } else { format!("of the user `{user}`") };
+            anyhow::bail!(
+                "network.zenoh_config: {} is the identity {whose}, not of this station (`{own}`): a site's stations connect with their own station-UNIT.json5",
+                p.display()
+            );
         }
     }
     Ok(())
@@ -87,7 +91,27 @@ pub fn write(s: &StationConfig, path: &Path) -> anyhow::Result<()> {
 }
 
 pub fn to_text(s: &StationConfig) -> anyhow::Result<String> {
-    Ok(format!("# The station file of `{}` (apdl up --config FILE); every field, with its value.\n{}", s.unit, toml::to_string(s)?))
+    let mut unset = Vec::new();
+    if s.position.is_none() {
+        unset.push("position = { latitude_deg = 53.54, longitude_deg = 9.97, height_m = 12.0 }   # surveyed WGS84, for `target --geo`");
+    }
+    if s.network.zenoh_config.is_none() {
+        unset.push("network.zenoh_config = \"/etc/apdl/site/station-UNIT.json5\"   # a site's station file; replaces network.endpoint");
+    }
+    if s.simulation.plant_config.is_none() {
+        unset.push("simulation.plant_config = \"plant.toml\"   # a full simulated plant instead of Section 5's");
+    }
+    if s.simulation.encoder_counts.is_none() {
+        unset.push("simulation.encoder_counts = 1048576   # the simulated plant publishes encoder angles only");
+    }
+    let mut text = format!("# The station file of `{}` (apdl up --config FILE): every field, with its value.\n", s.unit);
+    if !unset.is_empty() {
+        text += "# Not set here (write them in their [section] to use them):\n";
+        for u in unset {
+            text += &format!("#   {u}\n");
+        }
+    }
+    Ok(text + &toml::to_string(s)?)
 }
 
 impl LoopArgs {

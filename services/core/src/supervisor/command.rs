@@ -80,6 +80,9 @@ impl std::fmt::Display for Applied {
             Self::Mode { from, to: Mode::Estop, stop_s } if from != Mode::Estop => {
                 write!(f, "mode estop: braking, at rest in about {stop_s:.1} s, then holding")
             }
+            Self::Mode { from: Mode::Estop, to: Mode::Run, .. } => {
+                write!(f, "mode run (was estop): from where the scanner came to rest, on to the goal or target it had (`mode hold` instead holds it there)")
+            }
             Self::Mode { from: Mode::Estop, to, .. } => {
                 write!(f, "mode {} (was estop): holding where the scanner came to rest; send a new setpoint or target", to.name())
             }

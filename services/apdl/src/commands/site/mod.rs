@@ -122,7 +122,7 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             for f in [dir.join(config), dir.join("tls").join(format!("{name}.pem")), dir.join("tls").join(format!("{name}.key"))] {
                 let _ = std::fs::remove_file(f);
             }
-            finish(&dir, &site, &format!("removed `{name}`: its password, certificate and rules; restart the router to apply it"))
+            finish(&dir, &site, &format!("removed `{name}`: its password, certificate and rules"))
         }
         SiteCommand::Passwd { dir, name } => {
             let (dir, site) = open(&dir)?;
@@ -160,7 +160,11 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
     let tls = dir.join("tls");
     pki::new_ca(&tls, dir.file_name().and_then(|n| n.to_str()).unwrap_or("apdl"))?;
     pki::new_leaf(&tls, "router", &a.router_hosts)?;
-    write(&dir.join(".gitignore"), "# Private keys and passwords stay on the machines that use them.\n*.key\ncredentials.txt\n*.json5\n", false)?;
+    write(
+        &dir.join(".gitignore"),
+        "# Private keys and passwords stay on the machines that use them; the router's\n# configuration (the access control) holds neither and may be reviewed in git.\n*.key\ncredentials.txt\n*.json5\n!router.json5\n",
+        false,
+    )?;
     write(&dir.join("credentials.txt"), "", true)?;
     let site = Site {
         router_hosts: a.router_hosts,
@@ -187,7 +191,8 @@ fn known(site: &Site) -> Vec<String> {
 fn check_user_name(name: &str, site: &Site) -> anyhow::Result<()> {
     let ok = !name.is_empty() && name.len() <= 64 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
     anyhow::ensure!(ok, "`{name}` is not a user name: use letters, digits, - and _ (at most 64)");
-    anyhow::ensure!(!name.starts_with("station-") && name != "router", "`{name}` is reserved for the site's own identities");
+    // Certificates are tls/NAME.pem: the CA's and the router's names are taken.
+    anyhow::ensure!(!name.starts_with("station-") && !["router", "ca"].contains(&name), "`{name}` is reserved for the site's own identities");
     anyhow::ensure!(!site.users.iter().any(|u| u.name == name), "the site already has a user `{name}`");
     Ok(())
 }
@@ -202,10 +207,16 @@ fn open(dir: &Path) -> anyhow::Result<(PathBuf, Site)> {
 
 /// Writes the record and the router's configuration, and says what was made.
 fn finish(dir: &Path, site: &Site, made: &str) -> anyhow::Result<()> {
+    let new = !dir.join("router.json5").exists();
     write(&dir.join("site.toml"), &toml::to_string(site)?, false)?;
     write_json(&dir.join("router.json5"), &router_config(dir, site), false)?;
     println!("{made}");
-    println!("start the router with: apdl router --zenoh-config {}", dir.join("router.json5").display());
+    let how = format!("apdl router --zenoh-config {}", dir.join("router.json5").display());
+    if new {
+        println!("start the router with: {how}");
+    } else {
+        println!("restart the router to apply it (`systemctl restart apdl-router`, or stop and start `{how}`)");
+    }
     Ok(())
 }
 
