@@ -446,7 +446,15 @@ fn rotating_a_password_and_removing_a_user() {
     let (ok, out) = cli(&["site", "remove", dir, "bob"]);
     assert!(!ok && out.contains("no user or station `bob`"), "{out}");
     drop(router);
+    // The command line tells a router that is not there from one that refuses the session.
+    let operator = site.file("operator.json5");
+    let (ok, out) = cli(&["status", "--all", "--zenoh-config", operator.to_str().unwrap()]);
+    assert!(!ok && out.contains("nothing listens there"), "{out}");
     let _router = site.router();
+    let stale = site.file("old-observer.json5");
+    std::fs::write(&stale, &old_observer).unwrap();
+    let (ok, out) = cli(&["status", "--all", "--zenoh-config", stale.to_str().unwrap()]);
+    assert!(!ok && out.contains("refused this session"), "{out}");
     let new_observer = std::fs::read_to_string(site.file("observer.json5")).unwrap();
     assert_ne!(new_observer, old_observer);
     assert!(opens(&new_observer), "the rotated password does not connect");

@@ -70,6 +70,10 @@ pub fn check_endpoint(s: &str) -> anyhow::Result<()> {
     let ok = s.split_once('/').is_some_and(|(proto, addr)| {
         !proto.is_empty() && addr.rsplit_once(':').is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok_and(|p| p > 0))
     });
+    let port = s.rsplit_once(':').map(|(_, p)| p);
+    if let Some(p) = port.and_then(|p| p.parse::<u64>().ok()).filter(|p| *p == 0 || *p > 65535) {
+        anyhow::bail!("`{s}`: port {p} is out of range (1 to 65535)");
+    }
     anyhow::ensure!(ok, "`{s}` is not a Zenoh endpoint: write <protocol>/<host>:<port>, e.g. tcp/127.0.0.1:7447");
     Ok(())
 }

@@ -47,11 +47,41 @@ impl Remote {
             let file = self.zenoh_config.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
             anyhow::bail!("{file} is a router's configuration; a client takes a user's (a site's operator.json5 or observer.json5)");
         }
+        let endpoints: Vec<String> = config.get_json("connect/endpoints").ok().and_then(|j| serde_json::from_str(&j).ok()).unwrap_or_default();
         Client::open(config, &self.unit).map_err(|e| {
             let text = apdl_bridge::zenoh_message(&e);
-            let hint = if text.contains("Unable to connect") { " (is the router or the station at that endpoint running? With RUST_LOG=warn, Zenoh says why it failed: a refused certificate or password, say)" } else { "" };
-            anyhow::anyhow!("{text}{hint}")
+            if !text.contains("Unable to connect") {
+                return anyhow::anyhow!("{text}");
+            }
+            anyhow::anyhow!("{text} ({})", why_not_connected(&endpoints))
         })
+    }
+}
+
+/// Zenoh says only that it could not connect: a TCP probe tells a router or station that
+/// is not there from one that refused this session (its certificate, password or TLS).
+fn why_not_connected(endpoints: &[String]) -> String {
+    use std::net::ToSocketAddrs;
+    let mut listening = Vec::new();
+    for e in endpoints {
+        let Some((_, address)) = e.split_once('/') else { continue };
+        let address = address.split('#').next().unwrap_or(address);
+        let reachable = address
+            .to_socket_addrs()
+            .ok()
+            .and_then(|mut a| a.next())
+            .is_some_and(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_secs(1)).is_ok());
+        if reachable {
+            listening.push(e.as_str());
+        }
+    }
+    if listening.is_empty() {
+        "nothing listens there: is the router or the station running?".into()
+    } else {
+        format!(
+            "{} answers but refused this session: a wrong password, a certificate not from its CA, or no TLS; RUST_LOG=warn shows Zenoh's reason",
+            listening.join(", ")
+        )
     }
 }
 

@@ -113,6 +113,8 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     let shutdown = Shutdown::on_signals()?;
     let scratch = std::env::temp_dir().join(format!("apdl-up-{}", std::process::id()));
     std::fs::create_dir_all(&scratch)?;
+    // Removed however the station ends (a failed child, a signal, an error).
+    let _scratch = Scratch(scratch.clone());
     // Every child reads the same station file.
     let station_path = scratch.join("station.toml");
     station_file::write(&station, &station_path)?;
@@ -258,7 +260,6 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
 
     let read = |p: &PathBuf| -> Value { std::fs::read(p).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or(Value::Null) };
     let (p, c) = (read(&plant_summary), read(&controller_summary));
-    let _ = std::fs::remove_dir_all(&scratch);
     let mut fault_list = Vec::new();
     for (source, s) in [("plant", &p), ("controller", &c)] {
         for f in s["faults"].as_array().into_iter().flatten() {
@@ -286,6 +287,15 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         std::fs::write(path, serde_json::to_string_pretty(&merged)? + "\n").with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// The station's working folder, removed on drop.
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 /// Reads all waiting telemetry; returns how many samples.
