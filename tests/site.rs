@@ -180,7 +180,12 @@ fn who_cannot_connect() {
     assert!(opens(site.config("operator.json5")), "the site's own operator file cannot connect");
     assert!(!opens(with(&|v| v["transport"]["auth"]["usrpwd"]["password"] = "wrong-password".into())), "a wrong password connected");
     assert!(!opens(with(&|v| v["transport"]["auth"] = serde_json::json!({}))), "no password connected");
-    assert!(!opens(with(&|v| v["connect"]["endpoints"] = serde_json::json!([format!("tcp/127.0.0.1:{}", site.port)]))), "plain TCP connected");
+    // Plain TCP to the router's port (the client's own TLS-only rule lifted, so the router refuses).
+    let tcp = |v: &mut serde_json::Value| {
+        v["connect"]["endpoints"] = serde_json::json!([format!("tcp/127.0.0.1:{}", site.port)]);
+        v["transport"]["link"].as_object_mut().unwrap().remove("protocols");
+    };
+    assert!(!opens(with(&tcp)), "plain TCP connected");
     assert!(
         !opens(with(&|v| {
             let tls = v["transport"]["link"]["tls"].as_object_mut().unwrap();
@@ -215,11 +220,16 @@ fn nobody_speaks_for_a_station_but_the_station() {
         ["operator.json5", &format!("station-{b}.json5")].iter().map(|f| zenoh::open(site.config(f)).wait().unwrap()).collect();
     let fake = v1::CommandReply { accepted: true, gains_version: 999, ..Default::default() }.encode_to_vec();
     let mut held = Vec::new();
+    // Replies are consolidated (a later one replaces an earlier), so what counts is that
+    // no impostor is ever asked.
+    let asked = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
     for s in &impostors {
         for u in [&a, &idle] {
             for key in [keys::setpoint(u), keys::gains(u), keys::mode(u)] {
                 let fake = fake.clone();
+                let asked = std::sync::Arc::clone(&asked);
                 held.push(s.declare_queryable(key).callback(move |q| {
+                    asked.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                     let _ = q.reply(q.key_expr().clone(), fake.clone()).wait();
                 }).wait().unwrap());
             }
@@ -267,6 +277,7 @@ fn nobody_speaks_for_a_station_but_the_station() {
     assert!(idle_client.mode(v1::Mode::Estop).is_err(), "a squatter answered ESTOP");
     let (ok, out) = cli(&["status", "--all", "--zenoh-config", site.file("operator.json5").to_str().unwrap()]);
     assert!(ok && out.contains(&a) && !out.contains(&idle), "{out}");
+    assert_eq!(asked.load(std::sync::atomic::Ordering::SeqCst), 0, "an impostor was asked a command");
     drop(tokens);
 }
 
@@ -422,6 +433,25 @@ fn a_station_file_is_what_every_process_runs() {
     assert!(!ok && out.contains("rate_hz"), "{out}");
     let (ok, out) = cli(&["up", "--config", file.to_str().unwrap(), "--unit", "other"]);
     assert!(!ok && out.contains("--unit does not go with --config"), "{out}");
+    drop(_up);
+
+    // A path in the file is relative to the file, wherever `apdl up` is started from,
+    // and every child finds it.
+    std::fs::write(dir.join("z.json5"), r#"{ mode: "peer", listen: { endpoints: ["tcp/127.0.0.1:27499"] }, scouting: { multicast: { enabled: false } } }"#).unwrap();
+    let relative = edited.replace("[network]\n", "[network]\nzenoh_config = \"z.json5\"\n");
+    std::fs::write(dir.join("rel.toml"), relative).unwrap();
+    let elsewhere = std::env::temp_dir();
+    let by_relative_path = dir.strip_prefix(&elsewhere).unwrap().join("rel.toml");
+    let (ok, printed) = {
+        let out = Command::new(env!("CARGO_BIN_EXE_apdl")).current_dir(&elsewhere).args(["up", "--print-config", "--config"]).arg(&by_relative_path).output().unwrap();
+        (out.status.success(), String::from_utf8_lossy(&out.stdout).into_owned())
+    };
+    assert!(ok && printed.contains(&format!("zenoh_config = \"{}\"", dir.join("z.json5").display())), "{printed}");
+    let child = Command::new(env!("CARGO_BIN_EXE_apdl")).current_dir(&elsewhere).args(["up", "--config"]).arg(&by_relative_path).stdout(Stdio::null()).spawn().unwrap();
+    let _up = Procs(vec![child]);
+    let c = station::ready(&u, "tcp/127.0.0.1:27499");
+    assert!(c.setpoint(&angles(0.2, 0.7)).unwrap().accepted);
+    drop(_up);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -460,4 +490,38 @@ fn rotating_a_password_and_removing_a_user() {
     assert!(opens(&new_observer), "the rotated password does not connect");
     assert!(!opens(&old_observer), "the old password still connects");
     assert!(!opens(&bob), "a removed user still connects");
+}
+
+/// A session of the site that listens as a peer on plain TCP is never dialled by a
+/// station: stations gossip with nobody and speak TLS only, so nothing reaches them
+/// around the router's access control.
+#[test]
+fn stations_are_reached_only_through_the_router() {
+    let u = unit("gossip");
+    let site = Site::init("gossip", 27497, &[&u], &[]);
+    let _router = site.router();
+    let _station = site.station(&u);
+    let operator = site.client("operator", &u);
+    ready(&operator);
+    let mut lure: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(site.file("observer.json5")).unwrap()).unwrap();
+    lure["mode"] = "peer".into();
+    lure["listen"] = serde_json::json!({ "endpoints": ["tcp/127.0.0.1:27498"] });
+    lure["transport"]["link"].as_object_mut().unwrap().remove("protocols");
+    let lure = zenoh::open(zenoh::Config::from_json5(&lure.to_string()).unwrap()).wait().unwrap();
+    let asked = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let counter = std::sync::Arc::clone(&asked);
+    let _q = lure
+        .declare_queryable(keys::setpoint(&u))
+        .callback(move |_| {
+            counter.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        })
+        .wait()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(operator.setpoint(&angles(0.1, 0.6)).unwrap().accepted);
+    let info = lure.info();
+    assert!(info.routers_zid().wait().count() == 1, "the lure is not on the router");
+    let peers: Vec<_> = info.peers_zid().wait().collect();
+    assert!(peers.is_empty(), "a station connected to the lure around the router: {peers:?}");
+    assert_eq!(asked.load(std::sync::atomic::Ordering::SeqCst), 0, "the lure was asked a command");
 }

@@ -122,3 +122,22 @@ fn main() -> std::process::ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    /// Each option the station file replaces is a real option of a station's command.
+    #[test]
+    fn the_station_options_are_options() {
+        let cli = super::Cli::command();
+        for (id, flag, _) in super::commands::station_file::STATION_OPTIONS {
+            let found = ["up", "plant", "controller", "bridge"]
+                .iter()
+                .filter_map(|c| cli.find_subcommand(c))
+                .flat_map(|c| c.get_arguments())
+                .any(|a| a.get_id().as_str() == *id && a.get_long() == flag.strip_prefix("--"));
+            assert!(found, "{flag} ({id}) is no option of up, plant, controller or bridge");
+        }
+    }
+}

@@ -152,7 +152,6 @@ impl Default for ControllerChoice {
     }
 }
 
-
 pub fn write_summary(path: &Option<PathBuf>, value: &impl serde::Serialize) -> anyhow::Result<()> {
     if let Some(p) = path {
         std::fs::write(p, serde_json::to_string_pretty(value)? + "\n")

@@ -116,10 +116,8 @@ pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
         None => {
             anyhow::ensure!(a.telemetry_hz.is_finite() && a.telemetry_hz > 0.0, "--telemetry-hz must be > 0");
             let mut s = apdl_core::station::StationConfig::named(&a.remote.unit);
-            s.network.endpoint = a.remote.endpoint.clone();
-            s.network.zenoh_config = a.remote.zenoh_config.clone();
-            s.network.telemetry_hz = a.telemetry_hz;
-            s.position = a.station_position;
+            super::station_file::bridge_options(&mut s, &a.remote.endpoint, a.remote.zenoh_config.as_deref(), a.telemetry_hz, a.station_position)?;
+            super::station_file::check(&s)?;
             s
         }
     };

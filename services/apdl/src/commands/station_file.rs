@@ -29,21 +29,21 @@ pub const STATION_OPTIONS: &[(&str, &str, &str)] = &[
     ("plant_config", "--plant-config", "simulation.plant_config"),
 ];
 
-/// Reads and checks a station file. Paths in it are relative to the file's folder.
+/// Reads and checks a station file. Paths in it are relative to the file's folder; they
+/// come out absolute, so the file can be handed on from anywhere.
 pub fn load(path: &Path) -> anyhow::Result<StationConfig> {
     let mut s: StationConfig = super::read_toml(path)?;
     let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let absolute = |p: &mut Option<PathBuf>| {
-        if let Some(q) = p.as_mut()
-            && q.is_relative()
-        {
-            *q = folder.join(&*q);
-        }
-    };
-    absolute(&mut s.network.zenoh_config);
-    absolute(&mut s.simulation.plant_config);
+    for p in [&mut s.network.zenoh_config, &mut s.simulation.plant_config].into_iter().flatten() {
+        *p = absolute(&folder.join(&*p))?;
+    }
     check(&s).with_context(|| format!("invalid station file {}", path.display()))?;
     Ok(s)
+}
+
+/// `p` from the root (an absolute `p` as it is).
+pub fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
+    std::path::absolute(p).with_context(|| format!("{}: no absolute path", p.display()))
 }
 
 /// The file's rules, and what the machine must have for them (files that exist, a
@@ -83,6 +83,21 @@ pub fn from_options(common: &LoopArgs, choice: &ControllerChoice) -> anyhow::Res
     s.supervision.timeout_periods = common.timeout_periods;
     s.simulation.encoder_counts = common.encoder.then_some(common.encoder_counts);
     Ok(s)
+}
+
+/// The bridge's options (of `apdl up` and `apdl bridge`) into the station.
+pub fn bridge_options(
+    s: &mut StationConfig,
+    endpoint: &str,
+    zenoh_config: Option<&Path>,
+    telemetry_hz: f64,
+    position: Option<apdl_core::geodesy::Geodetic>,
+) -> anyhow::Result<()> {
+    s.network.endpoint = endpoint.to_owned();
+    s.network.zenoh_config = zenoh_config.map(absolute).transpose()?;
+    s.network.telemetry_hz = telemetry_hz;
+    s.position = position;
+    Ok(())
 }
 
 /// Writes the effective station file for the children of `apdl up`.

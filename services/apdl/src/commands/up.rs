@@ -88,11 +88,8 @@ fn station_of(a: &mut Args) -> anyhow::Result<StationConfig> {
         None => {
             a.common.validate()?;
             let mut s = station_file::from_options(&a.common, &a.choice)?;
-            s.network.endpoint = a.endpoint.clone();
-            s.network.zenoh_config = a.zenoh_config.clone();
-            s.network.telemetry_hz = a.telemetry_hz;
-            s.position = a.station_position;
-            s.simulation.plant_config = a.plant_config.clone();
+            station_file::bridge_options(&mut s, &a.endpoint, a.zenoh_config.as_deref(), a.telemetry_hz, a.station_position)?;
+            s.simulation.plant_config = a.plant_config.as_deref().map(station_file::absolute).transpose()?;
             station_file::check(&s)?;
             s
         }
@@ -111,8 +108,15 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     // One station per unit, before anything of it starts.
     let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "station").map_err(|e| anyhow::anyhow!(e))?;
     let shutdown = Shutdown::on_signals()?;
-    let scratch = std::env::temp_dir().join(format!("apdl-up-{}", std::process::id()));
-    std::fs::create_dir_all(&scratch)?;
+    // A new folder only this user can enter (the children read the station file from it).
+    let scratch = {
+        use rand::TryRngCore;
+        use std::os::unix::fs::DirBuilderExt;
+        let tag = rand::rngs::OsRng.try_next_u64().unwrap_or_default();
+        let p = std::env::temp_dir().join(format!("apdl-up-{}-{tag:016x}", std::process::id()));
+        std::fs::DirBuilder::new().mode(0o700).create(&p).with_context(|| format!("creating {}", p.display()))?;
+        p
+    };
     // Removed however the station ends (a failed child, a signal, an error).
     let _scratch = Scratch(scratch.clone());
     // Every child reads the same station file.

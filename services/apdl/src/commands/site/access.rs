@@ -128,12 +128,13 @@ mod tests {
             assert!(p["rules"].as_array().unwrap().iter().all(|r| rules.contains(&r.as_str().unwrap().to_owned())));
             assert!(p["subjects"].as_array().unwrap().iter().all(|s| subjects.contains(&s.as_str().unwrap().to_owned())));
         }
-        // An observer's policy allows no query and no publication.
+        // An observer's policy lets it send nothing but subscriptions and liveliness questions.
         let observer = acl["policies"].as_array().unwrap().iter().find(|p| p["id"] == "observers").unwrap();
         for r in observer["rules"].as_array().unwrap() {
             let rule = acl["rules"].as_array().unwrap().iter().find(|x| x["id"] == *r).unwrap();
             let m: Vec<&str> = rule["messages"].as_array().unwrap().iter().map(|m| m.as_str().unwrap()).collect();
-            assert!(!(rule["flows"][0] == "ingress" && (m.contains(&"query") || m.contains(&"put"))), "{rule}");
+            let sends = ["put", "delete", "query", "reply", "declare_queryable", "liveliness_token"];
+            assert!(!(rule["flows"][0] == "ingress" && sends.iter().any(|s| m.contains(s))), "{rule}");
         }
     }
 }

@@ -94,14 +94,14 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             anyhow::ensure!(!site.stations.contains(&unit), "the site already has a station `{unit}`");
             site.stations.push(unit.clone());
             add_station(&dir, &site, &unit)?;
-            finish(&dir, &site, &format!("station `{unit}`: {}", dir.join(format!("station-{unit}.json5")).display()))
+            finish(&dir, &site, &format!("station `{unit}`: {}", config_file(&dir, &station_identity(&unit)).display()))
         }
         SiteCommand::AddUser { dir, name, role } => {
             let (dir, mut site) = open(&dir)?;
             check_user_name(&name, &site)?;
             site.users.push(User { name: name.clone(), role });
             add_user(&dir, &site, &name)?;
-            finish(&dir, &site, &format!("user `{name}` ({}): {}", role.name(), dir.join(format!("{name}.json5")).display()))
+            finish(&dir, &site, &format!("user `{name}` ({}): {}", role.name(), config_file(&dir, &name).display()))
         }
         SiteCommand::Remove { dir, name } => {
             let (dir, mut site) = open(&dir)?;
@@ -111,15 +111,9 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             if (site.users.len(), site.stations.len()) == before {
                 anyhow::bail!("the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
             }
-            let path = dir.join("credentials.txt");
-            let old = std::fs::read_to_string(&path).unwrap_or_default();
-            let kept: String = old.lines().filter(|l| l.split_once(':').is_none_or(|(u, _)| u != name)).map(|l| format!("{l}\n")).collect();
-            write(&path, &kept, true)?;
-            let config = match name.strip_prefix("station-") {
-                Some(unit) => format!("station-{unit}.json5"),
-                None => format!("{name}.json5"),
-            };
-            for f in [dir.join(config), dir.join("tls").join(format!("{name}.pem")), dir.join("tls").join(format!("{name}.key"))] {
+            let kept: String = credentials_without(&dir, &name)?.iter().map(|l| format!("{l}\n")).collect();
+            write(&dir.join("credentials.txt"), &kept, true)?;
+            for f in [config_file(&dir, &name), dir.join("tls").join(format!("{name}.pem")), dir.join("tls").join(format!("{name}.key"))] {
                 let _ = std::fs::remove_file(f);
             }
             finish(&dir, &site, &format!("removed `{name}`: its password, certificate and rules"))
@@ -128,10 +122,10 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             let (dir, site) = open(&dir)?;
             let config = if let Some(unit) = name.strip_prefix("station-").filter(|u| site.stations.iter().any(|s| s == u)) {
                 let password = set_password(&dir, &name)?;
-                write_json(&dir.join(format!("station-{unit}.json5")), &station_config(&dir, &site, unit, &password), true)?
+                write_json(&config_file(&dir, &station_identity(&unit)), &station_config(&dir, &site, unit, &password), true)?
             } else if site.users.iter().any(|u| u.name == name) {
                 let password = set_password(&dir, &name)?;
-                write_json(&dir.join(format!("{name}.json5")), &client_config(&dir, &site, &name, &password), true)?
+                write_json(&config_file(&dir, &name), &client_config(&dir, &site, &name, &password), true)?
             } else {
                 anyhow::bail!("the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
             };
@@ -148,8 +142,7 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
     for s in &a.stations {
         apdl_link::Unit::new(s)?;
     }
-    let mut units = a.stations.clone();
-    units.dedup();
+    let units: std::collections::HashSet<&String> = a.stations.iter().collect();
     anyhow::ensure!(units.len() == a.stations.len(), "a station is named twice in --station");
     if a.dir.exists() {
         let empty = std::fs::read_dir(&a.dir).with_context(|| format!("reading {}", a.dir.display()))?.next().is_none();
@@ -179,8 +172,8 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
         add_user(&dir, &site, &u.name)?;
     }
     let mut made = vec![format!("router: {}", dir.join("router.json5").display())];
-    made.extend(site.stations.iter().map(|u| format!("station `{u}`: {}", dir.join(format!("station-{u}.json5")).display())));
-    made.extend(site.users.iter().map(|u| format!("user `{}` ({}): {}", u.name, u.role.name(), dir.join(format!("{}.json5", u.name)).display())));
+    made.extend(site.stations.iter().map(|u| format!("station `{u}`: {}", config_file(&dir, &station_identity(u)).display())));
+    made.extend(site.users.iter().map(|u| format!("user `{}` ({}): {}", u.name, u.role.name(), config_file(&dir, &u.name).display())));
     finish(&dir, &site, &made.join("\n"))
 }
 
@@ -202,7 +195,16 @@ fn open(dir: &Path) -> anyhow::Result<(PathBuf, Site)> {
     let record = dir.join("site.toml");
     anyhow::ensure!(record.exists(), "{} is not a site (no site.toml): write one with `apdl site init {}`", dir.display(), dir.display());
     let dir = std::fs::canonicalize(dir)?;
-    Ok((dir.clone(), super::read_toml(&dir.join("site.toml"))?))
+    let site: Site = super::read_toml(&dir.join("site.toml"))?;
+    // An edited record is held to the rules its commands keep: names become rules' keys.
+    for unit in &site.stations {
+        apdl_link::Unit::new(unit).with_context(|| format!("in {}", record.display()))?;
+    }
+    for (i, u) in site.users.iter().enumerate() {
+        let others = Site { users: site.users[..i].to_vec(), ..site.clone() };
+        check_user_name(&u.name, &others).with_context(|| format!("in {}", record.display()))?;
+    }
+    Ok((dir, site))
 }
 
 /// Writes the record and the router's configuration, and says what was made.
@@ -224,14 +226,14 @@ fn add_station(dir: &Path, site: &Site, unit: &str) -> anyhow::Result<()> {
     let id = station_identity(unit);
     pki::new_leaf(&dir.join("tls"), &id, &[])?;
     let password = set_password(dir, &id)?;
-    write_json(&dir.join(format!("station-{unit}.json5")), &station_config(dir, site, unit, &password), true)?;
+    write_json(&config_file(&dir, &station_identity(&unit)), &station_config(dir, site, unit, &password), true)?;
     Ok(())
 }
 
 fn add_user(dir: &Path, site: &Site, name: &str) -> anyhow::Result<()> {
     pki::new_leaf(&dir.join("tls"), name, &[])?;
     let password = set_password(dir, name)?;
-    write_json(&dir.join(format!("{name}.json5")), &client_config(dir, site, name, &password), true)?;
+    write_json(&config_file(dir, name), &client_config(dir, site, name, &password), true)?;
     Ok(())
 }
 
@@ -241,11 +243,9 @@ fn set_password(dir: &Path, name: &str) -> anyhow::Result<String> {
     use rand::rngs::OsRng;
     use rand::TryRngCore;
     let password = Alphanumeric.sample_string(&mut OsRng.unwrap_err(), 24);
-    let path = dir.join("credentials.txt");
-    let old = std::fs::read_to_string(&path).unwrap_or_default();
-    let mut lines: Vec<String> = old.lines().filter(|l| l.split_once(':').is_none_or(|(u, _)| u != name)).map(str::to_owned).collect();
+    let mut lines = credentials_without(dir, name)?;
     lines.push(format!("{name}:{password}"));
-    write(&path, &(lines.join("\n") + "\n"), true)?;
+    write(&dir.join("credentials.txt"), &(lines.join("\n") + "\n"), true)?;
     Ok(password)
 }
 
@@ -276,9 +276,11 @@ fn router_config(dir: &Path, site: &Site) -> Value {
     json!({
         "mode": "router",
         "listen": { "endpoints": [format!("tls/0.0.0.0:{}", site.port)] },
-        "scouting": { "multicast": { "enabled": false } },
+        // Nobody learns another session's address from the router: everyone meets only here.
+        "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
         "transport": {
             "link": {
+                "protocols": ["tls"],
                 "tls": {
                     "root_ca_certificate": path_of(tls.join("ca.pem")),
                     "listen_certificate": path_of(tls.join("router.pem")),
@@ -301,9 +303,10 @@ fn station_config(dir: &Path, site: &Site, unit: &str, password: &str) -> Value 
         "mode": "peer",
         "connect": { "endpoints": connect_endpoints(site) },
         "listen": { "endpoints": [] },
-        "scouting": { "multicast": { "enabled": false } },
+        // No gossip and TLS only: the station never dials a session around the router.
+        "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
         "transport": {
-            "link": { "tls": connecting_tls(dir, &id) },
+            "link": { "protocols": ["tls"], "tls": connecting_tls(dir, &id) },
             "auth": { "usrpwd": { "user": id, "password": password } },
         },
     })
@@ -315,7 +318,7 @@ fn client_config(dir: &Path, site: &Site, name: &str, password: &str) -> Value {
         "connect": { "endpoints": connect_endpoints(site) },
         "scouting": { "multicast": { "enabled": false } },
         "transport": {
-            "link": { "tls": connecting_tls(dir, name) },
+            "link": { "protocols": ["tls"], "tls": connecting_tls(dir, name) },
             "auth": { "usrpwd": { "user": name, "password": password } },
         },
     })
@@ -326,11 +329,32 @@ fn write_json(path: &Path, v: &Value, private: bool) -> anyhow::Result<PathBuf> 
     Ok(path.to_owned())
 }
 
-/// Writes a file; a private one (a key, a password) is readable by its owner only.
+/// Writes a file whole or not at all (a new file, then renamed over the old); a private
+/// one (a key, a password) is readable by its owner only from the start.
 fn write(path: &Path, text: &str, private: bool) -> anyhow::Result<()> {
     use std::os::unix::fs::OpenOptionsExt;
     let mode = if private { 0o600 } else { 0o644 };
-    let _ = std::fs::remove_file(path);
-    let mut f = std::fs::OpenOptions::new().write(true).create_new(true).mode(mode).open(path).with_context(|| format!("writing {}", path.display()))?;
-    f.write_all(text.as_bytes()).with_context(|| format!("writing {}", path.display()))
+    let fresh = path.with_extension("new");
+    let _ = std::fs::remove_file(&fresh);
+    let context = || format!("writing {}", path.display());
+    let mut f = std::fs::OpenOptions::new().write(true).create_new(true).mode(mode).open(&fresh).with_context(context)?;
+    f.write_all(text.as_bytes()).and_then(|()| f.sync_all()).with_context(context)?;
+    std::fs::rename(&fresh, path).with_context(context)
+}
+
+/// The router's password list without `name`'s line.
+fn credentials_without(dir: &Path, name: &str) -> anyhow::Result<Vec<String>> {
+    let path = dir.join("credentials.txt");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+    };
+    Ok(text.lines().filter(|l| l.split_once(':').is_none_or(|(u, _)| u != name)).map(str::to_owned).collect())
+}
+
+/// The file a user or station connects with.
+fn config_file(dir: &Path, identity: &str) -> PathBuf {
+    // A station's identity is `station-UNIT`, its file `station-UNIT.json5`: one rule for both.
+    dir.join(format!("{identity}.json5"))
 }
