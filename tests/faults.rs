@@ -89,11 +89,7 @@ fn a_killed_bridge_is_restarted_and_learns_the_station_from_the_controller() {
 fn a_restarted_bridge_knows_a_sofntsm_station() {
     let (procs, c, _) = up_with("bridge-sofntsm", 27472, &["--controller", "sofntsm"]);
     kill(child_of(procs.0[0].id(), "bridge").unwrap());
-    let deadline = Instant::now() + HUNG;
-    while c.gains().is_err() {
-        assert!(Instant::now() < deadline, "the bridge was not restarted");
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    c.wait_for_station(HUNG).expect("the bridge was not restarted");
     let sub = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
     let s = sub.recv_timeout(HUNG).unwrap().expect("status");
     let s = v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap();
@@ -346,11 +342,7 @@ fn a_restarted_router_is_rejoined_and_telemetry_resumes() {
     procs.0.insert(0, router());
     std::thread::sleep(Duration::from_millis(500));
     let c = apdl_bridge::client::Client::open(zenoh::Config::from_file(&client_config).unwrap(), &u).unwrap();
-    let deadline = Instant::now() + HUNG;
-    while c.gains().is_err() {
-        assert!(Instant::now() < deadline, "the station was not reachable through the router");
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    c.wait_for_station(HUNG).expect("the station was not reachable through the router");
     let sub = telemetry(&c);
     let before = wait_for(&sub, "telemetry through the router", |t| t.t_s > 0.5);
     // The router dies and comes back on the same port.

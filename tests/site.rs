@@ -74,11 +74,7 @@ impl Site {
 }
 
 fn ready(c: &Client) {
-    let deadline = Instant::now() + HUNG;
-    while c.gains().is_err() {
-        assert!(Instant::now() < deadline, "station {} did not answer through the router", c.unit());
-        std::thread::sleep(Duration::from_millis(200));
-    }
+    c.wait_for_station(HUNG).unwrap_or_else(|e| panic!("station {} through the router: {e}", c.unit()));
 }
 
 fn telemetry(c: &Client) -> station::Sub {

@@ -38,11 +38,7 @@ pub fn apdl(args: &[&str]) -> Child {
 /// A client of `unit` once its controller has reported its gains through the bridge.
 pub fn ready(unit: &str, endpoint: &str) -> Client {
     let client = Client::open(connecting(endpoint).unwrap(), unit).unwrap();
-    let deadline = Instant::now() + HUNG;
-    while client.gains().is_err() {
-        assert!(Instant::now() < deadline, "station did not come up");
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    client.wait_for_station(HUNG).unwrap();
     client
 }
 

@@ -67,6 +67,19 @@ impl Client {
         v1::Gains::decode(bytes.as_slice()).map_err(|e| ClientError(format!("{key}: malformed reply: {e}")))
     }
 
+    /// Waits until the station answers `tune get` (its bridge is up and its controller has
+    /// reported its gains), or `within` has passed.
+    pub fn wait_for_station(&self, within: Duration) -> Result<(), ClientError> {
+        let deadline = std::time::Instant::now() + within;
+        loop {
+            match self.gains() {
+                Ok(_) => return Ok(()),
+                Err(e) if std::time::Instant::now() >= deadline => return Err(ClientError(format!("the station did not answer within {within:?}: {e}"))),
+                Err(_) => std::thread::sleep(Duration::from_millis(100)),
+            }
+        }
+    }
+
     pub fn mode(&self, mode: v1::Mode) -> Result<v1::CommandReply, ClientError> {
         self.command(keys::mode(&self.unit), v1::ModeRequest { mode: mode as i32 }.encode_to_vec())
     }

@@ -201,19 +201,11 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
             .arg(&summary)
             .spawn()?;
         let client = Client::open(apdl_bridge::config::connecting(&endpoint).map_err(|e| anyhow::anyhow!("{e}"))?, &unit)?;
-        let deadline = std::time::Instant::now() + Duration::from_secs(30);
-        while client.gains().is_err() {
-            anyhow::ensure!(std::time::Instant::now() < deadline, "the station did not come up");
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        client.wait_for_station(Duration::from_secs(30))?;
         let mut rtt = Histogram::new();
         let mut latency = Histogram::new();
         if subscribe {
-            for _ in 0..queries {
-                let t0 = monotonic_ns();
-                client.query(&keys::gains(&unit), None)?;
-                rtt.record_ns(monotonic_ns() - t0);
-            }
+            rtt = round_trips(&client, queries)?;
             let sub = client.session().declare_subscriber(keys::telemetry(&unit)).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
             while let Ok(Some(s)) = sub.recv_timeout(Duration::from_secs(2)) {
                 let t = v1::Telemetry::decode(s.payload().to_bytes().as_ref())?;
@@ -239,6 +231,17 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `n` round trips of `tune get`.
+fn round_trips(client: &apdl_bridge::client::Client, n: u64) -> anyhow::Result<Histogram> {
+    let mut rtt = Histogram::new();
+    for _ in 0..n {
+        let t0 = monotonic_ns();
+        client.query(&apdl_api::keys::gains(client.unit()), None)?;
+        rtt.record_ns(monotonic_ns() - t0);
+    }
+    Ok(rtt)
+}
+
 /// `apdl bench site`: the same station reached two ways, in one run.
 fn site(queries: u64, samples: u64) -> anyhow::Result<()> {
     use apdl_api::{Message, keys, v1};
@@ -260,17 +263,8 @@ fn site(queries: u64, samples: u64) -> anyhow::Result<()> {
     let mut procs = Vec::new();
     let result = (|| -> anyhow::Result<[(Histogram, Histogram); 2]> {
         let measure = |client: &Client| -> anyhow::Result<(Histogram, Histogram)> {
-            let deadline = std::time::Instant::now() + Duration::from_secs(30);
-            while client.gains().is_err() {
-                anyhow::ensure!(std::time::Instant::now() < deadline, "the station did not answer");
-                std::thread::sleep(Duration::from_millis(100));
-            }
-            let mut rtt = Histogram::new();
-            for _ in 0..queries {
-                let t0 = monotonic_ns();
-                client.query(&keys::gains(client.unit()), None)?;
-                rtt.record_ns(monotonic_ns() - t0);
-            }
+            client.wait_for_station(Duration::from_secs(30))?;
+            let rtt = round_trips(client, queries)?;
             let mut latency = Histogram::new();
             let sub = client.session().declare_subscriber(keys::telemetry(client.unit())).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
             while latency.count() < samples {

@@ -128,11 +128,7 @@ pub fn soak(duration: Duration, quiet: Duration) -> anyhow::Result<()> {
     let up_pid = up.id();
     let result = (|| -> anyhow::Result<()> {
         let client = Client::open(apdl_bridge::config::connecting(&endpoint).map_err(|e| anyhow::anyhow!("{e}"))?, &unit)?;
-        let deadline = Instant::now() + Duration::from_secs(30);
-        while client.gains().is_err() {
-            anyhow::ensure!(Instant::now() < deadline, "the station did not come up");
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        client.wait_for_station(Duration::from_secs(30))?;
         // A ring, not a FIFO: a full FIFO would block the session's other subscribers.
         let status = client
             .session()

@@ -103,21 +103,7 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             add_user(&dir, &site, &name)?;
             finish(&dir, &site, &format!("user `{name}` ({}): {}", role.name(), config_file(&dir, &name).display()))
         }
-        SiteCommand::Remove { dir, name } => {
-            let (dir, mut site) = open(&dir)?;
-            let before = (site.users.len(), site.stations.len());
-            site.users.retain(|u| u.name != name);
-            site.stations.retain(|s| station_identity(s) != name);
-            if (site.users.len(), site.stations.len()) == before {
-                anyhow::bail!("the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
-            }
-            let kept: String = credentials_without(&dir, &name)?.iter().map(|l| format!("{l}\n")).collect();
-            write(&dir.join("credentials.txt"), &kept, true)?;
-            for f in [config_file(&dir, &name), dir.join("tls").join(format!("{name}.pem")), dir.join("tls").join(format!("{name}.key"))] {
-                let _ = std::fs::remove_file(f);
-            }
-            finish(&dir, &site, &format!("removed `{name}`: its password, certificate and rules"))
-        }
+        SiteCommand::Remove { dir, name } => remove(&dir, &name),
         SiteCommand::Passwd { dir, name } => {
             let (dir, site) = open(&dir)?;
             let config = if let Some(unit) = name.strip_prefix("station-").filter(|u| site.stations.iter().any(|s| s == u)) {
@@ -134,6 +120,23 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// Takes a user or a station out of the site: password, key, certificate, file, rules.
+fn remove(dir: &Path, name: &str) -> anyhow::Result<()> {
+    let (dir, mut site) = open(dir)?;
+    let before = (site.users.len(), site.stations.len());
+    site.users.retain(|u| u.name != name);
+    site.stations.retain(|s| station_identity(s) != name);
+    if (site.users.len(), site.stations.len()) == before {
+        anyhow::bail!("the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
+    }
+    let kept: String = credentials_without(&dir, name)?.iter().map(|l| format!("{l}\n")).collect();
+    write(&dir.join("credentials.txt"), &kept, true)?;
+    for f in [config_file(&dir, name), dir.join("tls").join(format!("{name}.pem")), dir.join("tls").join(format!("{name}.key"))] {
+        let _ = std::fs::remove_file(f);
+    }
+    finish(&dir, &site, &format!("removed `{name}`: its password, certificate and rules"))
 }
 
 fn init(a: InitArgs) -> anyhow::Result<()> {

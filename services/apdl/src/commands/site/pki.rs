@@ -7,21 +7,15 @@ use std::path::Path;
 use anyhow::Context;
 use rcgen::{BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair, KeyUsagePurpose};
 
-/// How long certificates are valid, years.
-const CA_YEARS: i32 = 10;
-const LEAF_YEARS: i32 = 5;
+/// How long certificates are valid, days.
+const CA_DAYS: i64 = 10 * 365;
+const LEAF_DAYS: i64 = 5 * 365;
 
-fn today() -> (i32, u8, u8) {
-    let now = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
-    let n = |r: std::ops::Range<usize>| now[r].parse::<i32>().expect("an RFC 3339 date");
-    (n(0..4), n(5..7) as u8, n(8..10) as u8)
-}
-
-fn validity(p: &mut CertificateParams, years: i32) {
-    let (y, m, d) = today();
+fn validity(p: &mut CertificateParams, days: i64) {
+    let now = time::OffsetDateTime::now_utc();
     // From a day before, so a clock a little behind still accepts a fresh certificate.
-    p.not_before = rcgen::date_time_ymd(y, m, d) - std::time::Duration::from_secs(86_400);
-    p.not_after = rcgen::date_time_ymd(y + years, m, d.min(28));
+    p.not_before = now - time::Duration::days(1);
+    p.not_after = now + time::Duration::days(days);
 }
 
 /// Writes `tls/ca.pem` and `tls/ca.key` (the key readable by the owner only).
@@ -31,7 +25,7 @@ pub fn new_ca(tls: &Path, site_name: &str) -> anyhow::Result<()> {
     p.distinguished_name.push(DnType::CommonName, format!("{site_name} site CA"));
     p.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
     p.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign, KeyUsagePurpose::DigitalSignature];
-    validity(&mut p, CA_YEARS);
+    validity(&mut p, CA_DAYS);
     let cert = p.self_signed(&key)?;
     super::write(&tls.join("ca.pem"), &cert.pem(), false)?;
     super::write(&tls.join("ca.key"), &key.serialize_pem(), true)
@@ -49,7 +43,7 @@ pub fn new_leaf(tls: &Path, name: &str, hosts: &[String]) -> anyhow::Result<()> 
     p.key_usages = vec![KeyUsagePurpose::DigitalSignature];
     p.extended_key_usages =
         if hosts.is_empty() { vec![ExtendedKeyUsagePurpose::ClientAuth] } else { vec![ExtendedKeyUsagePurpose::ServerAuth, ExtendedKeyUsagePurpose::ClientAuth] };
-    validity(&mut p, LEAF_YEARS);
+    validity(&mut p, LEAF_DAYS);
     let key = KeyPair::generate()?;
     let cert = p.signed_by(&key, &issuer)?;
     super::write(&tls.join(format!("{name}.pem")), &cert.pem(), false)?;
