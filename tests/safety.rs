@@ -67,7 +67,7 @@ fn a_burst_loses_nothing_and_estop_always_lands() {
     let base = c.gains().unwrap();
     let mut pending = Vec::new();
     for i in 0..300 {
-        let mut g = base.clone();
+        let mut g = base;
         if let Some(v1::gains::Controller::Rnfttsm(f)) = g.controller.as_mut() {
             f.beta = Some(v1::Axes { azimuth: 7.0 + 0.001 * i as f64, pitch: 8.0 });
         }

@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use apdl_api::{Message, keys, v1};
 use apdl_bridge::client::Client;

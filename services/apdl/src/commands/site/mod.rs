@@ -108,7 +108,7 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             let (dir, site) = open(&dir)?;
             let config = if let Some(unit) = name.strip_prefix("station-").filter(|u| site.stations.iter().any(|s| s == u)) {
                 let password = set_password(&dir, &name)?;
-                write_json(&config_file(&dir, &station_identity(&unit)), &station_config(&dir, &site, unit, &password), true)?
+                write_json(&config_file(&dir, &station_identity(unit)), &station_config(&dir, &site, unit, &password), true)?
             } else if site.users.iter().any(|u| u.name == name) {
                 let password = set_password(&dir, &name)?;
                 write_json(&config_file(&dir, &name), &client_config(&dir, &site, &name, &password), true)?
@@ -229,7 +229,7 @@ fn add_station(dir: &Path, site: &Site, unit: &str) -> anyhow::Result<()> {
     let id = station_identity(unit);
     pki::new_leaf(&dir.join("tls"), &id, &[])?;
     let password = set_password(dir, &id)?;
-    write_json(&config_file(&dir, &station_identity(&unit)), &station_config(dir, site, unit, &password), true)?;
+    write_json(&config_file(dir, &station_identity(unit)), &station_config(dir, site, unit, &password), true)?;
     Ok(())
 }
 
