@@ -1,6 +1,7 @@
 //! The Zenoh API end to end: `apdl up` (plant, controller and bridge as real processes)
 //! and a real Zenoh client session on loopback, each test on its own port and unit.
 
+use std::path::PathBuf;
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
@@ -33,9 +34,13 @@ fn station(name: &str, port: u16, extra: &[&str]) -> Station {
         .args(extra)
         .spawn()
         .unwrap();
-    let client = Client::open(connecting(&endpoint).unwrap(), &unit).unwrap();
+    ready(child, &unit, &endpoint)
+}
+
+/// The station `child` once its gains queryable answers (a panic here still stops it).
+fn ready(child: Child, unit: &str, endpoint: &str) -> Station {
+    let client = Client::open(connecting(endpoint).unwrap(), unit).unwrap();
     let s = Station { child, client };
-    // Ready when the gains queryable answers (a panic here still stops the station).
     let deadline = Instant::now() + HUNG;
     while s.client.gains().is_err() {
         assert!(Instant::now() < deadline, "station did not come up");
@@ -94,7 +99,10 @@ fn an_angles_setpoint_is_reached_smoothly() {
 /// Worst, 99th-percentile and RMS error while tracking a ship 2 km away at 6 m/s, 5 to 8 s
 /// after the command.
 fn track_ship(name: &str, port: u16, controller: &str) -> (f64, f64, f64) {
-    let s = station(name, port, &["--controller", controller]);
+    track_ship_on(&station(name, port, &["--controller", controller]), controller)
+}
+
+fn track_ship_on(s: &Station, controller: &str) -> (f64, f64, f64) {
     let sub = telemetry(&s);
     let target = v1::Target { east_m: 1500.0, north_m: 1300.0, up_m: 25.0, east_mps: -4.0, north_mps: 4.5, up_mps: 0.0 };
     let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(target)) }).unwrap();
@@ -143,6 +151,55 @@ fn a_moving_ship_is_tracked_within_1e_4_rad() {
     // The default controller (RNFTTSM, sampled-time-safe law, scanner torque limits).
     let (_, p99, rms) = track_ship("ship-r", 27455, "rnfttsm");
     assert!(p99 < 1e-4 && rms < 3e-5, "rnfttsm: p99 {p99}, rms {rms} rad");
+}
+
+/// A station that runs as a real one would (the `real` condition of the study): a drive
+/// with a one-period delay and a 1.5 ms torque loop, 2^20-count encoders with one count
+/// of noise, friction, the inertia 30 % below the model's; the station file declares the
+/// drive, so the controller models it and its gains are checked against it at start.
+/// L is 20 throughout: with the default schedule (60 in a transient) a ship's motion keeps
+/// L high enough to follow a count of noise (p99 3.1e-4 rad measured; README, Control).
+const REAL_STATION: &str = "
+[differentiator]
+kind = \"levant\"
+lipschitz_rad_s3 = 20.0
+
+[actuator]
+delay_periods = 1
+torque_lag_s = 0.0015
+
+[simulation]
+encoder_counts = 1048576
+encoder_noise_counts = 1.0
+inertia_ratio = 0.7
+
+[simulation.friction]
+coulomb_nm = [5.0, 5.0]
+stiction_nm = [6.0, 6.0]
+viscous_nm_s = [2.0, 2.0]
+";
+
+/// `apdl up --config FILE` with the unit, the endpoint and `sections` (TOML).
+fn station_from_file(name: &str, port: u16, sections: &str) -> (Station, PathBuf) {
+    let unit = format!("z{}-{name}", std::process::id());
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let dir = std::env::temp_dir().join(format!("apdl-test-{unit}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("station.toml");
+    std::fs::write(&file, format!("unit = \"{unit}\"\n{sections}\n[network]\nendpoint = \"{endpoint}\"\n")).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_apdl")).args(["up", "--config"]).arg(&file).spawn().unwrap();
+    (ready(child, &unit, &endpoint), dir)
+}
+
+#[test]
+fn a_moving_ship_is_tracked_within_1e_4_rad_through_a_real_drive() {
+    let (s, dir) = station_from_file("ship-real", 27459, REAL_STATION);
+    let (_, p99, rms) = track_ship_on(&s, "rnfttsm (real drive, encoders, friction, 0.7x inertia)");
+    drop(s);
+    let _ = std::fs::remove_dir_all(dir);
+    // 3.3e-5 rad p99 measured on a quiet VM; 1.6e-4 when its sleeps overshot by 2 ms at
+    // p99 (a delayed drive suffers a missed deadline twice). The bound leaves that room.
+    assert!(p99 < 5e-4 && rms < 1e-4, "rnfttsm, real drive: p99 {p99}, rms {rms} rad");
 }
 
 #[test]

@@ -259,7 +259,7 @@ fn commands_are_taken_between_cycles_and_invalid_gains_change_nothing() {
     assert!(r.accepted == 0 && r.text().contains("q: must be a positive odd integer"), "{}", r.text());
 
     let mut good = FixedTimeGains::paper_rnfttsm();
-    good.beta = [6.0, 6.0];
+    good.beta = [2.0, 2.0]; // within the root band at 200 Hz: (3 beta T / c)^2 <= 0.05 with c = 0.15
     let mut c = command(2, CommandKind::Gains);
     c.gains = GainsPayload::encode(&Gains::Rnfttsm(good));
     commands.send(c, false).unwrap();

@@ -28,6 +28,7 @@ pub fn gains_from_proto(g: &v1::Gains) -> Result<Gains, String> {
             switching_gain: pair(&f.switching_gain, "switching_gain")?,
             literal: f.literal,
             gain_cap: f.gain_cap.unwrap_or(apdl_core::config::DEFAULT_GAIN_CAP),
+            tddo_smoothing: f.tddo_smoothing.unwrap_or(apdl_core::config::DEFAULT_TDDO_SMOOTHING),
         })
     };
     match &g.controller {
@@ -63,6 +64,7 @@ pub fn gains_to_proto(g: &Gains, version: u64) -> v1::Gains {
         switching_gain: axes(f.switching_gain),
         literal: f.literal,
         gain_cap: Some(f.gain_cap),
+        tddo_smoothing: Some(f.tddo_smoothing),
     };
     let controller = match g {
         Gains::Rnfttsm(f) => C::Rnfttsm(fixed(f)),

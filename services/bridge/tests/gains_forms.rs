@@ -14,7 +14,7 @@ fn distinct(kind: ControllerKind) -> Gains {
         let r = match *name {
             "m" | "n" | "p" | "q" => g.set_field(name, &[[5.0, 3.0, 1.0, 9.0][["m", "n", "p", "q"].iter().position(|n| n == name).unwrap()]]),
             "literal" => g.set_field(name, &[1.0]),
-            "gain_cap" | "gamma1" | "gamma2" => g.set_field(name, &[0.1 * v]),
+            "gain_cap" | "tddo_smoothing" | "gamma1" | "gamma2" => g.set_field(name, &[0.1 * v]),
             _ => g.set_field(name, &[v, v + 0.5]),
         };
         r.unwrap();

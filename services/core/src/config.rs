@@ -143,11 +143,27 @@ pub struct FixedTimeGains {
     /// gain on σ) times the period T never exceed c. In (0, 1]; 0.5 by default.
     #[serde(default = "default_gain_cap")]
     pub gain_cap: f64,
+    /// λ of the TDDO's low-pass, d̂_k = (1 - λ) d̂_{k-1} + λ (4.37), in (0, 1]; 1 is the
+    /// paper's observer, 0.5 the default. Below 1 the loop stays stable for a lighter mechanism
+    /// than the model (`control::stability`). RNFTTSM only.
+    #[serde(default = "default_tddo_smoothing")]
+    pub tddo_smoothing: f64,
 }
 
-/// Default c of the sampled-time-safe law: half the dead-beat gain, margin for the 1.2x
-/// inertia error and the TDDO's one-period delay (README, Control).
-pub const DEFAULT_GAIN_CAP: f64 = 0.5;
+fn default_tddo_smoothing() -> f64 {
+    DEFAULT_TDDO_SMOOTHING
+}
+
+/// Default c of the sampled-time-safe law, chosen from the discrete loop
+/// (`control::stability`): with [`DEFAULT_TDDO_SMOOTHING`] the linearised loop stays
+/// stable (spectral radius <= 0.98) with a one-period delay and a 1.5 ms torque loop for
+/// true/model inertia 0.5 to 2, and without a drive for 0.5 to 2 as well. 0.5, the value
+/// before the real-loop work, is unstable behind a one-period delay (1.06 at 1.2x).
+pub const DEFAULT_GAIN_CAP: f64 = 0.15;
+
+/// Default λ of the TDDO's low-pass: the paper's observer (λ = 1) feeds the inertia
+/// error back with gain 1/α - 1 and fails for α <= 0.5; λ = 0.5 keeps it (README, Control).
+pub const DEFAULT_TDDO_SMOOTHING: f64 = 0.5;
 
 fn default_gain_cap() -> f64 {
     DEFAULT_GAIN_CAP
@@ -173,14 +189,17 @@ impl FixedTimeGains {
             switching_gain,
             literal: false,
             gain_cap: DEFAULT_GAIN_CAP,
+            tddo_smoothing: DEFAULT_TDDO_SMOOTHING,
         }
     }
 
-    /// δ̄ = 1.0 rad/s² is our choice (the paper gives none): with the sampled-time-safe law
-    /// it settles every initial state of the study within 1.5 s; 0.4 settles too, a little
-    /// later (README, Control).
+    /// δ̄ = 3.0 rad/s² is our choice (the paper gives none). With c = 0.15 (chosen from
+    /// the discrete loop, [`DEFAULT_GAIN_CAP`]) the cap turns the sgn term into a boundary
+    /// layer of width δ̄T/c, so δ̄ sets how fast σ closes near 0: 1.0 settles the study's
+    /// worst state at 1.52 s, 2.0 at 1.24 s, 3.0 at 1.09 s, with the same steady error
+    /// (README, Control).
     pub fn paper_rnfttsm() -> Self {
-        Self::paper_surface([1.0; 2])
+        Self::paper_surface([3.0; 2])
     }
 
     /// The paper's law exactly as printed (no gain cap), with its h and δ̄ = 0.4.
@@ -234,6 +253,11 @@ impl FixedTimeGains {
             self.gain_cap.is_finite() && self.gain_cap > 0.0 && self.gain_cap <= 1.0,
             "gain_cap",
             "must be in (0, 1] (stiff gain x period)",
+        )?;
+        ensure(
+            self.tddo_smoothing.is_finite() && self.tddo_smoothing > 0.0 && self.tddo_smoothing <= 1.0,
+            "tddo_smoothing",
+            "must be in (0, 1] (1: the paper's observer)",
         )
     }
 }
@@ -410,6 +434,9 @@ pub struct ControllerOptions {
     pub acceleration_source: AccelerationSource,
     /// How θ̇ and θ̈ are estimated when the plant measures angles only.
     pub differentiator: crate::estimate::DifferentiatorConfig,
+    /// The drive's delay and torque loop as the controller knows them: the rate estimator
+    /// and the supervisor propagate over each period with the torque that will act then.
+    pub actuator: crate::plant::ActuatorConfig,
 }
 
 impl Default for ControllerOptions {
@@ -418,6 +445,7 @@ impl Default for ControllerOptions {
             torque_limit_nm: SCANNER_TORQUE_LIMIT_NM,
             acceleration_source: AccelerationSource::Measured,
             differentiator: crate::estimate::DifferentiatorConfig::default(),
+            actuator: crate::plant::ActuatorConfig::default(),
         }
     }
 }
@@ -425,6 +453,7 @@ impl Default for ControllerOptions {
 impl ControllerOptions {
     pub fn validate(&self) -> Result<(), ConfigError> {
         positive(&self.torque_limit_nm, "torque_limit_nm")?;
+        self.actuator.validate("actuator")?;
         self.differentiator.validate()
     }
 }
@@ -470,6 +499,7 @@ impl Gains {
                 f("switching_gain", Slot::Pair(&mut g.switching_gain));
                 f("literal", Slot::Flag(&mut g.literal));
                 f("gain_cap", Slot::Scalar(&mut g.gain_cap));
+                f("tddo_smoothing", Slot::Scalar(&mut g.tddo_smoothing));
             }
             Self::Sofntsm(g) => {
                 f("alpha", Slot::Pair(&mut g.alpha));

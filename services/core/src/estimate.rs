@@ -21,6 +21,12 @@ pub enum DifferentiatorConfig {
         /// unmodelled part. Default true; false is the plain differentiator.
         #[serde(default = "yes")]
         model_input: bool,
+        /// L once the axis has settled, rad/s³: L falls from `lipschitz_rad_s3` to this as
+        /// the tracking error falls below [`SETTLED_ERROR_RAD`] (a variable-gain
+        /// differentiator: fast through a transient, quiet on a noisy encoder at rest).
+        /// `None`: L stays `lipschitz_rad_s3`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        steady_lipschitz_rad_s3: Option<f64>,
     },
     /// θ̇ = Δθ/T, θ̈ = Δθ̇/T: the baseline every drive offers.
     BackwardDifference,
@@ -32,21 +38,35 @@ fn yes() -> bool {
 
 impl Default for DifferentiatorConfig {
     fn default() -> Self {
-        Self::Levant { lipschitz_rad_s3: DEFAULT_LIPSCHITZ_RAD_S3, model_input: true }
+        Self::Levant { lipschitz_rad_s3: DEFAULT_LIPSCHITZ_RAD_S3, model_input: true, steady_lipschitz_rad_s3: Some(DEFAULT_STEADY_LIPSCHITZ_RAD_S3) }
     }
 }
 
-/// Default L of the model-assisted differentiator, rad/s³ (README, Control): the unmodelled acceleration of the study changes slowly.
-pub const DEFAULT_LIPSCHITZ_RAD_S3: f64 = 10.0;
+/// Default L at rest, rad/s³: with one count of encoder noise L = 20 gives about a third
+/// of the steady error of L = 60 (README, Control).
+pub const DEFAULT_STEADY_LIPSCHITZ_RAD_S3: f64 = 20.0;
+
+/// Tracking error at which the scheduled L reaches its transient value, rad (the study's
+/// settling tolerance).
+pub const SETTLED_ERROR_RAD: f64 = 1e-3;
+
+/// Default L of the model-assisted differentiator through a transient, rad/s³ (README,
+/// Control): the smallest of 10, 20, 30, 60, 100 with which the default RNFTTSM settles
+/// every initial state of the study within 1.5 s on 2^20-count encoders (10: 2.9 s,
+/// 30: 1.59 s, 60: 1.46 s). At rest L falls to [`DEFAULT_STEADY_LIPSCHITZ_RAD_S3`].
+pub const DEFAULT_LIPSCHITZ_RAD_S3: f64 = 60.0;
 
 impl DifferentiatorConfig {
     pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
         match self {
-            Self::Levant { lipschitz_rad_s3: l, .. } => crate::config::ensure(
-                l.is_finite() && *l > 0.0,
-                "differentiator.lipschitz_rad_s3",
-                "must be finite and > 0",
-            ),
+            Self::Levant { lipschitz_rad_s3: l, steady_lipschitz_rad_s3: s, .. } => {
+                crate::config::ensure(l.is_finite() && *l > 0.0, "differentiator.lipschitz_rad_s3", "must be finite and > 0")?;
+                crate::config::ensure(
+                    s.is_none_or(|s| s.is_finite() && s > 0.0 && s <= *l),
+                    "differentiator.steady_lipschitz_rad_s3",
+                    "must be finite, > 0 and at most lipschitz_rad_s3",
+                )
+            }
             Self::BackwardDifference => Ok(()),
         }
     }
@@ -82,13 +102,14 @@ pub struct Levant {
 impl Levant {
     /// The angles sampled now; returns (θ̇, d̂) at this instant, d̂ the unexplained
     /// acceleration (the whole θ̈ without a model input).
-    pub fn estimate(&mut self, theta: &Axes, lipschitz: f64) -> (Axes, Axes) {
+    pub fn estimate(&mut self, theta: &Axes, lipschitz: [f64; 2]) -> (Axes, Axes) {
         if !self.started {
             self.z = [[theta[0], 0.0, 0.0], [theta[1], 0.0, 0.0]];
             self.started = true;
         }
-        let (l13, l12) = (lipschitz.cbrt(), lipschitz.sqrt());
         for i in 0..2 {
+            let lipschitz = lipschitz[i];
+            let (l13, l12) = (lipschitz.cbrt(), lipschitz.sqrt());
             let z = &self.z[i];
             let v0 = -2.0 * l13 * sig(z[0] - theta[i], 2.0 / 3.0) + z[1];
             let w = -1.5 * l12 * sig(z[1] - v0, 0.5);
@@ -135,16 +156,20 @@ impl BackwardDifference {
 /// The controller's rate estimator, built from a [`DifferentiatorConfig`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RateEstimator {
-    Levant { state: Levant, lipschitz: f64, model_input: bool },
+    Levant { state: Levant, lipschitz: f64, steady: Option<f64>, model_input: bool, error_rad: Axes },
     BackwardDifference(BackwardDifference),
 }
 
 impl RateEstimator {
     pub fn new(config: &DifferentiatorConfig) -> Self {
         match *config {
-            DifferentiatorConfig::Levant { lipschitz_rad_s3, model_input } => {
-                Self::Levant { state: Levant::default(), lipschitz: lipschitz_rad_s3, model_input }
-            }
+            DifferentiatorConfig::Levant { lipschitz_rad_s3, model_input, steady_lipschitz_rad_s3 } => Self::Levant {
+                state: Levant::default(),
+                lipschitz: lipschitz_rad_s3,
+                steady: steady_lipschitz_rad_s3,
+                model_input,
+                error_rad: Axes::from_element(f64::INFINITY),
+            },
             DifferentiatorConfig::BackwardDifference => Self::BackwardDifference(BackwardDifference::default()),
         }
     }
@@ -152,8 +177,14 @@ impl RateEstimator {
     /// (θ̇, θ̈) at the instant `theta` was sampled, the last period's `applied_nm` known.
     pub fn estimate(&mut self, model: &RigidBodyModel, theta: &Axes, applied_nm: &Axes, period_s: f64) -> (Axes, Axes) {
         match self {
-            Self::Levant { state, lipschitz, model_input } => {
-                let (rate, unexplained) = state.estimate(theta, *lipschitz);
+            Self::Levant { state, lipschitz, steady, model_input, error_rad } => {
+                let (top, e) = (*lipschitz, *error_rad);
+                let l = |i: usize| match *steady {
+                    // Linear in |e1| up to the settling tolerance: no step in L.
+                    Some(s) => s + (top - s) * (e[i].abs() / SETTLED_ERROR_RAD).min(1.0),
+                    None => top,
+                };
+                let (rate, unexplained) = state.estimate(theta, [l(0), l(1)]);
                 let known = if *model_input { model_acceleration(model, theta, &rate, applied_nm) } else { Axes::zeros() };
                 (rate, unexplained + known)
             }
@@ -169,9 +200,19 @@ impl RateEstimator {
         }
     }
 
+    /// The tracking error of the last step, which schedules L.
+    pub fn set_tracking_error(&mut self, e1_rad: &Axes) {
+        if let Self::Levant { error_rad, .. } = self {
+            *error_rad = if crate::math::all_finite(e1_rad.as_slice()) { *e1_rad } else { Axes::from_element(f64::INFINITY) };
+        }
+    }
+
     pub fn reset(&mut self) {
         match self {
-            Self::Levant { state, .. } => *state = Levant::default(),
+            Self::Levant { state, error_rad, .. } => {
+                *state = Levant::default();
+                *error_rad = Axes::from_element(f64::INFINITY);
+            }
             Self::BackwardDifference(b) => *b = BackwardDifference::default(),
         }
     }

@@ -7,8 +7,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{ConfigError, ControllerOptions, Gains, SCANNER_TORQUE_LIMIT_NM, ensure};
 use crate::geodesy::Geodetic;
-use crate::plant::RigidBodyModel;
 use crate::plant::kinematics::Geometry;
+use crate::plant::{ActuatorConfig, EncoderConfig, FrictionConfig, PlantConfig, RigidBodyModel};
 use crate::pointing::JointLimits;
 use crate::reference::MotionLimits;
 use crate::supervisor::{Idle, SupervisorConfig};
@@ -31,6 +31,14 @@ pub struct StationConfig {
     /// The surveyed WGS84 position, for ships given by their AIS position.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub position: Option<Geodetic>,
+    /// The drive between the controller's torque and the mechanism, as the controller knows
+    /// it (and as the simulated plant applies it).
+    #[serde(default)]
+    pub actuator: ActuatorConfig,
+    /// How the controller differentiates encoder angles (default: the model-assisted
+    /// Levant differentiator with the default L; a noisy encoder wants a smaller L).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub differentiator: Option<crate::estimate::DifferentiatorConfig>,
     #[serde(default)]
     pub supervision: Supervision,
     #[serde(default)]
@@ -87,11 +95,22 @@ pub struct Supervision {
     pub divergence_s: f64,
     /// An error beyond this is divergence at once, rad.
     pub max_error_rad: f64,
+    /// True over model inertia, [lo, hi], for which every gain set must keep the sampled
+    /// loop stable with the actuator's delay and lag (checked at start and on every change).
+    pub inertia_ratio_range: [f64; 2],
+    /// Let the paper's law as printed (`literal = true`) run on this station.
+    pub allow_literal_law: bool,
 }
 
 impl Default for Supervision {
     fn default() -> Self {
-        Self { timeout_periods: 5, divergence_s: 0.2, max_error_rad: std::f64::consts::PI }
+        Self {
+            timeout_periods: 5,
+            divergence_s: 0.2,
+            max_error_rad: std::f64::consts::PI,
+            inertia_ratio_range: crate::supervisor::envelope::DEFAULT_INERTIA_RATIO_RANGE,
+            allow_literal_law: false,
+        }
     }
 }
 
@@ -125,6 +144,35 @@ pub struct Simulation {
     /// Publish encoder angles only, at this many counts per revolution.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub encoder_counts: Option<u64>,
+    /// Gaussian noise of the encoder, RMS counts.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub encoder_noise_counts: Option<f64>,
+    /// True over model inertia of the simulated mechanism (default 1.2, Section 5).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inertia_ratio: Option<f64>,
+    /// Joint friction of the simulated mechanism.
+    #[serde(skip_serializing_if = "FrictionConfig::is_none")]
+    pub friction: FrictionConfig,
+}
+
+impl Simulation {
+    /// The simulated plant of a station: Section 5's with the station's torque limits,
+    /// end stops, drive, encoder, inertia and friction.
+    pub fn plant(&self, station: &StationConfig) -> PlantConfig {
+        PlantConfig {
+            torque_limit_nm: Some(station.limits.torque_nm),
+            encoder: self.encoder_counts.map(|counts_per_rev| EncoderConfig {
+                counts_per_rev,
+                noise_counts_rms: self.encoder_noise_counts.unwrap_or(0.0),
+                ..EncoderConfig::default()
+            }),
+            end_stops_rad: Some(station.end_stops_rad()),
+            actuator: station.actuator,
+            friction: self.friction,
+            inertia_ratio: self.inertia_ratio,
+            ..PlantConfig::paper()
+        }
+    }
 }
 
 fn default_rate() -> f64 {
@@ -154,6 +202,8 @@ impl StationConfig {
             limits: Limits::default(),
             geometry: Geometry::default(),
             position: None,
+            actuator: ActuatorConfig::default(),
+            differentiator: None,
             supervision: Supervision::default(),
             network: Network::default(),
             simulation: Simulation::default(),
@@ -187,6 +237,16 @@ impl StationConfig {
         ensure(s.timeout_periods >= 1, "supervision.timeout_periods", "must be at least 1")?;
         ensure(s.divergence_s.is_finite() && s.divergence_s > 0.0, "supervision.divergence_s", "must be finite and > 0")?;
         ensure(s.max_error_rad.is_finite() && s.max_error_rad > 0.0, "supervision.max_error_rad", "must be finite and > 0")?;
+        let [lo, hi] = s.inertia_ratio_range;
+        ensure(
+            lo.is_finite() && hi.is_finite() && 0.1 <= lo && lo <= hi && hi <= 10.0,
+            "supervision.inertia_ratio_range",
+            "must be [lo, hi] with 0.1 <= lo <= hi <= 10",
+        )?;
+        self.actuator.validate("actuator")?;
+        if let Some(d) = &self.differentiator {
+            d.validate()?;
+        }
         let n = &self.network;
         ensure(
             n.telemetry_hz.is_finite() && n.telemetry_hz > 0.0 && n.telemetry_hz <= self.rate_hz,
@@ -196,6 +256,16 @@ impl StationConfig {
         if let Some(c) = self.simulation.encoder_counts {
             ensure((16..=1 << 32).contains(&c), "simulation.encoder_counts", "must be in 16..=2^32")?;
         }
+        if let Some(n) = self.simulation.encoder_noise_counts {
+            ensure(n.is_finite() && (0.0..=1e3).contains(&n), "simulation.encoder_noise_counts", "must be in [0, 1000]")?;
+        }
+        if let Some(r) = self.simulation.inertia_ratio {
+            ensure(r.is_finite() && (0.1..=10.0).contains(&r), "simulation.inertia_ratio", "must be in [0.1, 10]")?;
+        }
+        self.simulation.friction.validate("simulation.friction")?;
+        // The gains it starts with meet the envelope live changes must meet.
+        crate::supervisor::envelope::check(&self.gains, &self.supervisor(Idle::Paper).loop_context())
+            .map_err(|e| ConfigError::new("gains", e.to_string()))?;
         Ok(())
     }
 
@@ -214,7 +284,10 @@ impl StationConfig {
     /// The supervisor of this station, starting as `idle`.
     pub fn supervisor(&self, idle: Idle) -> SupervisorConfig {
         let period = 1.0 / self.rate_hz;
-        let options = ControllerOptions { torque_limit_nm: self.limits.torque_nm, ..ControllerOptions::default() };
+        let mut options = ControllerOptions { torque_limit_nm: self.limits.torque_nm, actuator: self.actuator, ..ControllerOptions::default() };
+        if let Some(d) = self.differentiator {
+            options.differentiator = d;
+        }
         let mut s = SupervisorConfig::new(period, options, RigidBodyModel::paper(), idle);
         s.limits = self.joint_limits();
         s.soft_margin_rad = self.limits.soft_margin_rad;
@@ -224,6 +297,8 @@ impl StationConfig {
         s.stale_periods = self.supervision.timeout_periods;
         s.divergence_periods = (self.supervision.divergence_s / period).round().max(1.0) as u64;
         s.max_error_rad = self.supervision.max_error_rad;
+        s.inertia_ratio_range = self.supervision.inertia_ratio_range;
+        s.allow_literal_law = self.supervision.allow_literal_law;
         s
     }
 }

@@ -62,8 +62,8 @@ fn huge_error_pushes_the_right_way() {
     assert!(out.torque_nm[0] < 0.0 && out.torque_nm[1] > 0.0, "{:?}", out.torque_nm);
 }
 
-/// With measured acceleration, the TDDO returns exactly the lumped disturbance seen over
-/// the last period: here pure external torque, so d = M0⁻¹ τ_d(t_k).
+/// With measured acceleration, the paper's TDDO (λ = 1) returns exactly the lumped
+/// disturbance seen over the last period: here pure external torque, so d = M0⁻¹ τ_d(t_k).
 #[test]
 fn tddo_recovers_the_lumped_disturbance() {
     let mut plant_cfg = PlantConfig::paper();
@@ -72,7 +72,8 @@ fn tddo_recovers_the_lumped_disturbance() {
     let dist = plant_cfg.disturbance.clone();
     for source in [AccelerationSource::Measured, AccelerationSource::VelocityDifference] {
         let options = ControllerOptions { acceleration_source: source, ..ControllerOptions::default() };
-        let mut c = supervised(ControllerKind::Rnfttsm, options);
+        let paper_observer = apdl_core::config::Gains::Rnfttsm(apdl_core::config::FixedTimeGains { tddo_smoothing: 1.0, ..apdl_core::config::FixedTimeGains::paper_rnfttsm() });
+        let mut c = Supervisor::new(&paper_observer, SupervisorConfig::new(1e-3, options, RigidBodyModel::paper(), Idle::Paper)).unwrap();
         let mut plant = Simulator::new(&plant_cfg, State4::new(0.2, 2.1, 0.0, -0.1));
         let mut worst: f64 = 0.0;
         closed_loop::run(&mut c, &mut plant, 3000, |s| {

@@ -95,7 +95,7 @@ fn gains_outside_the_envelope_are_refused_with_the_reason() {
     g.h = [1e30, 200.0];
     let r = s.sup.command(&Command::Gains(Gains::Rnfttsm(g)));
     let e = r.outcome.unwrap_err().to_string();
-    assert!(e.contains("beta must be <= 37"), "{e}");
+    assert!(e.contains("beta must be <= 11.18"), "{e}");
     assert_eq!(r.gains_version, 1);
     assert_eq!(s.sup.gains(), ControllerKind::Rnfttsm.paper_gains());
     let mut ok = FixedTimeGains::paper_rnfttsm();

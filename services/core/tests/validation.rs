@@ -77,7 +77,7 @@ fn gains_parse_from_toml_and_unknown_fields_are_refused() {
         p = 1
         q = 9
         h = [200, 200]
-        switching_gain = [1.0, 1.0]
+        switching_gain = [3.0, 3.0]
     "#;
     let g: Gains = toml::from_str(text).expect("parses");
     assert_eq!(g, Gains::Rnfttsm(FixedTimeGains::paper_rnfttsm()));

@@ -3,7 +3,7 @@
 use apdl_core::closed_loop::{self, LoopSample};
 use apdl_core::supervisor::{Idle, Supervisor, SupervisorConfig};
 use apdl_core::config::{ConfigError, ControllerKind, ControllerOptions, Gains, ensure};
-use apdl_core::plant::{EncoderConfig, PlantConfig, Simulator};
+use apdl_core::plant::{ActuatorConfig, EncoderConfig, FrictionConfig, PlantConfig, Simulator};
 use apdl_core::State4;
 use serde::{Deserialize, Serialize};
 
@@ -29,12 +29,42 @@ pub enum Condition {
     TorqueLimits,
     /// Encoder angles only (2^20 counts per revolution); the controller differentiates.
     Encoder,
-    /// Both: what a real scanner is.
+    /// Both.
     Both,
+    /// The paper's plant behind a one-period actuation delay (a CiA 402 drive in cyclic
+    /// synchronous torque mode), known to the controller.
+    Delay,
+    /// The paper's plant behind a first-order torque loop of 2 ms, known to the controller.
+    TorqueLag,
+    /// The paper's plant with its inertia at 0.5x the model's.
+    InertiaLow,
+    /// The paper's plant with its inertia at 2x the model's.
+    InertiaHigh,
+    /// What a real scanner is: torque limits, 2^20-count encoders with one count of noise,
+    /// a one-period delay, a 1.5 ms torque loop, friction, and the inertia off the model's
+    /// by -30 % to +50 % ([`REAL_INERTIA_RATIOS`], one per initial state).
+    Real,
 }
 
+/// True over model inertia in the `real` condition, per initial state (1 to 5, then again).
+pub const REAL_INERTIA_RATIOS: [f64; 5] = [0.7, 1.5, 1.0, 1.25, 0.85];
+
+/// Friction of the `real` condition, both axes: Coulomb 5 N m, breakaway 6 N m, viscous
+/// 2 N m s/rad (a sealed bearing and a motor's cogging, the class the real-loop issue names).
+pub const REAL_FRICTION: FrictionConfig = FrictionConfig { coulomb_nm: [5.0; 2], stiction_nm: [6.0; 2], viscous_nm_s: [2.0; 2] };
+
 impl Condition {
-    pub const ALL: [Condition; 4] = [Self::Paper, Self::TorqueLimits, Self::Encoder, Self::Both];
+    pub const ALL: [Condition; 9] = [
+        Self::Paper,
+        Self::TorqueLimits,
+        Self::Encoder,
+        Self::Both,
+        Self::Delay,
+        Self::TorqueLag,
+        Self::InertiaLow,
+        Self::InertiaHigh,
+        Self::Real,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -42,25 +72,45 @@ impl Condition {
             Self::TorqueLimits => "torque-limits",
             Self::Encoder => "encoder",
             Self::Both => "both",
+            Self::Delay => "delay",
+            Self::TorqueLag => "torque-lag",
+            Self::InertiaLow => "inertia-low",
+            Self::InertiaHigh => "inertia-high",
+            Self::Real => "real",
         }
     }
 
     pub fn limits_torque(self) -> bool {
-        matches!(self, Self::TorqueLimits | Self::Both)
+        matches!(self, Self::TorqueLimits | Self::Both | Self::Real)
     }
 
     pub fn uses_encoder(self) -> bool {
-        matches!(self, Self::Encoder | Self::Both)
+        matches!(self, Self::Encoder | Self::Both | Self::Real)
+    }
+
+    /// The drive between command and mechanism, as it is and as the controller knows it.
+    pub fn actuator(self) -> ActuatorConfig {
+        match self {
+            Self::Delay => ActuatorConfig { delay_periods: 1, torque_lag_s: 0.0 },
+            Self::TorqueLag => ActuatorConfig { delay_periods: 0, torque_lag_s: 2e-3 },
+            Self::Real => ActuatorConfig { delay_periods: 1, torque_lag_s: 1.5e-3 },
+            _ => ActuatorConfig::default(),
+        }
     }
 
     /// `base` under this condition with the scanner's defaults: its torque limits and a
-    /// 2^20-count encoder without noise.
+    /// 2^20-count encoder (with one count of noise under `real`).
     pub fn scanner(self, base: &StudyConfig) -> StudyConfig {
-        self.apply(base, apdl_core::config::SCANNER_TORQUE_LIMIT_NM, EncoderConfig::default())
+        let encoder = match self {
+            Self::Real => EncoderConfig { noise_counts_rms: 1.0, ..EncoderConfig::default() },
+            _ => EncoderConfig::default(),
+        };
+        self.apply(base, apdl_core::config::SCANNER_TORQUE_LIMIT_NM, encoder)
     }
 
     /// `base` under this condition: `torque_limit_nm` for the plant and the controller
-    /// when limited, `encoder` when encoder-only; everything else as in `base`.
+    /// when limited, `encoder` when encoder-only, the actuator, friction and inertia of
+    /// the condition; everything else as in `base`.
     pub fn apply(self, base: &StudyConfig, torque_limit_nm: [f64; 2], encoder: EncoderConfig) -> StudyConfig {
         let mut c = base.clone();
         if self.limits_torque() {
@@ -71,6 +121,16 @@ impl Condition {
             c.options.torque_limit_nm = IDEAL_TORQUE_LIMIT_NM;
         }
         c.plant.encoder = self.uses_encoder().then_some(encoder);
+        c.plant.actuator = self.actuator();
+        c.options.actuator = self.actuator();
+        c.plant.friction = if self == Self::Real { REAL_FRICTION } else { FrictionConfig::default() };
+        c.plant.inertia_ratio = match self {
+            Self::InertiaLow => Some(0.5),
+            Self::InertiaHigh => Some(2.0),
+            _ => None,
+        };
+        c.inertia_ratios = if self == Self::Real { REAL_INERTIA_RATIOS.to_vec() } else { Vec::new() };
+        c.condition = Some(self);
         c
     }
 }
@@ -87,7 +147,10 @@ impl std::str::FromStr for Condition {
         Self::ALL
             .into_iter()
             .find(|c| c.name() == s)
-            .ok_or_else(|| format!("unknown condition `{s}`; expected one of paper, torque-limits, encoder, both"))
+            .ok_or_else(|| {
+                let names: Vec<&str> = Self::ALL.iter().map(|c| c.name()).collect();
+                format!("unknown condition `{s}`; expected one of {}", names.join(", "))
+            })
     }
 }
 
@@ -109,6 +172,12 @@ pub struct StudyConfig {
     pub controllers: Vec<Gains>,
     /// Initial states x(0) = [θ1, θ2, θ̇1, θ̇2].
     pub initial_states: Vec<[f64; 4]>,
+    /// True over model inertia per run, by initial state (cycled); empty: the plant's own.
+    pub inertia_ratios: Vec<f64>,
+    /// The condition these settings were made for ([`Condition::apply`]); read from the
+    /// plant when absent.
+    #[serde(skip)]
+    pub condition: Option<Condition>,
 }
 
 impl Default for StudyConfig {
@@ -122,6 +191,8 @@ impl Default for StudyConfig {
             options: ControllerOptions { torque_limit_nm: IDEAL_TORQUE_LIMIT_NM, ..ControllerOptions::default() },
             controllers: ControllerKind::ALL.iter().map(|k| k.paper_gains()).collect(),
             initial_states: PAPER_INITIAL_STATES.to_vec(),
+            inertia_ratios: Vec::new(),
+            condition: None,
         }
     }
 }
@@ -144,6 +215,9 @@ impl StudyConfig {
         for (i, x) in self.initial_states.iter().enumerate() {
             ensure(x.iter().all(|v| v.is_finite()), format!("initial_states[{i}]"), "every value must be finite")?;
         }
+        for (i, r) in self.inertia_ratios.iter().enumerate() {
+            ensure(r.is_finite() && (0.1..=10.0).contains(r), format!("inertia_ratios[{i}]"), "must be in [0.1, 10]")?;
+        }
         let mut warnings = Vec::new();
         for g in &self.controllers {
             for w in g.validate()? {
@@ -155,11 +229,32 @@ impl StudyConfig {
 
     /// The [`Condition`] this configuration amounts to.
     pub fn condition(&self) -> Condition {
+        if let Some(c) = self.condition {
+            return c;
+        }
         match (self.plant.torque_limit_nm.is_some(), self.plant.encoder.is_some()) {
             (false, false) => Condition::Paper,
             (true, false) => Condition::TorqueLimits,
             (false, true) => Condition::Encoder,
             (true, true) => Condition::Both,
+        }
+    }
+
+    /// The loop a station would check these gains against: this period and drive, the
+    /// runs' own inertia ratios as the range, no literal law.
+    pub fn loop_context(&self) -> apdl_core::supervisor::envelope::LoopContext {
+        let own = self.plant.inertia_ratio.unwrap_or(1.0 + self.plant.uncertainty);
+        let range = if self.inertia_ratios.is_empty() {
+            [own, own]
+        } else {
+            let lo = self.inertia_ratios.iter().copied().fold(f64::INFINITY, f64::min);
+            [lo, self.inertia_ratios.iter().copied().fold(lo, f64::max)]
+        };
+        apdl_core::supervisor::envelope::LoopContext {
+            period_s: self.period_s(),
+            actuator: self.options.actuator,
+            inertia_ratio_range: range,
+            allow_literal_law: false,
         }
     }
 
@@ -224,7 +319,11 @@ pub fn run_one(config: &StudyConfig, gains: &Gains, initial: usize, steps: u64) 
         .ok_or_else(|| ConfigError::new("initial", format!("must be 1..={}", config.initial_states.len())))?;
     let supervision = SupervisorConfig::new(config.period_s(), config.options, config.plant.nominal, Idle::Paper);
     let mut supervisor = Supervisor::new(gains, supervision)?;
-    let mut plant = Simulator::new(&config.plant, State4::from(x0));
+    let mut plant_config = config.plant.clone();
+    if !config.inertia_ratios.is_empty() {
+        plant_config.inertia_ratio = Some(config.inertia_ratios[(initial - 1) % config.inertia_ratios.len()]);
+    }
+    let mut plant = Simulator::new(&plant_config, State4::from(x0));
     let mut samples = Vec::with_capacity(steps as usize);
     closed_loop::run(&mut supervisor, &mut plant, steps, |s| samples.push(*s));
     Ok(Run { controller: gains.kind(), condition: config.condition(), initial, initial_state: x0, period_s: config.period_s(), samples })

@@ -12,12 +12,16 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::RunMetrics;
+use apdl_core::faults;
+use apdl_core::supervisor::envelope;
 use crate::{Condition, StudyConfig, run_one};
 
 /// Settling must happen by this time, s (the paper's observed 1.5 s).
 pub const SETTLE_BY_S: f64 = 1.5;
 /// Largest steady torque step the objective tolerates, N m.
 pub const STEP_LIMIT_NM: f64 = 20.0;
+/// Added per run that the supervisor stopped (diverging, soft limit).
+pub const STOP_PENALTY: f64 = 100.0;
 
 /// What one gain set scores: lower is better.
 ///
@@ -112,12 +116,19 @@ pub fn evaluate(config: &StudyConfig, gains: &Gains, differentiator: Option<Diff
         c.options.differentiator = d;
     }
     let steps = c.steps();
-    let metrics: Result<Vec<RunMetrics>, ConfigError> = (1..=c.initial_states.len())
+    let runs: Result<Vec<(RunMetrics, bool)>, ConfigError> = (1..=c.initial_states.len())
         .into_par_iter()
-        .map(|ic| run_one(&c, gains, ic, steps).map(|r| RunMetrics::of(&r, c.tolerance_rad)))
+        .map(|ic| {
+            run_one(&c, gains, ic, steps).map(|r| {
+                let stopped = r.samples.iter().any(|s| s.faults & (faults::ESTOP | faults::DIVERGING | faults::SOFT_LIMIT) != 0);
+                (RunMetrics::of(&r, c.tolerance_rad), stopped)
+            })
+        })
         .collect();
-    let metrics = metrics?;
-    Ok((objective(&metrics, c.duration_s), metrics))
+    let (metrics, stopped): (Vec<RunMetrics>, Vec<bool>) = runs?.into_iter().unzip();
+    // A run the supervisor had to stop is a failure, however small its error afterwards.
+    let failures = stopped.iter().filter(|s| **s).count() as f64;
+    Ok((objective(&metrics, c.duration_s) + STOP_PENALTY * failures, metrics))
 }
 
 struct Problem<'a> {
@@ -132,6 +143,7 @@ impl Problem<'_> {
         let gains = decode(&self.start, x);
         let diff = self.search_l.then(|| DifferentiatorConfig::Levant {
             lipschitz_rad_s3: x[x.len() - 1].clamp(-10.0, 25.0).exp(),
+            steady_lipschitz_rad_s3: None,
             model_input: true,
         });
         (gains, diff)
@@ -146,6 +158,10 @@ impl CostFunction for Problem<'_> {
         let (gains, diff) = self.candidate(x);
         // Invalid gains (say p/q) cannot arise from the coordinates; refused sets score badly.
         if gains.validate().is_err() {
+            return Ok(1e6);
+        }
+        // The envelope a station applies: a set it would refuse is no candidate.
+        if envelope::check(&gains, &self.config.loop_context()).is_err() {
             return Ok(1e6);
         }
         Ok(evaluate(self.config, &gains, diff).map_or(1e6, |(j, _)| j))

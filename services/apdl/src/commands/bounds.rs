@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use apdl_core::bounds::{SampledBands, SettlingBounds};
 use apdl_core::config::{FixedTimeGains, Gains};
+use apdl_core::control::stability::{self, LinearLaw, LoopModel, MAX_SPECTRAL_RADIUS};
+use apdl_core::plant::ActuatorConfig;
 
 use super::{parse_pair, read_toml};
 
@@ -35,6 +37,21 @@ pub struct Args {
     /// The paper's literal law (no bands).
     #[arg(long)]
     literal: bool,
+    /// c of the sampled-time-safe law (stiff gain x period).
+    #[arg(long)]
+    gain_cap: Option<f64>,
+    /// λ of the TDDO's low-pass (1: the paper's observer).
+    #[arg(long)]
+    tddo_smoothing: Option<f64>,
+    /// The drive's delay, whole control periods (1: CiA 402 cyclic synchronous torque).
+    #[arg(long, default_value_t = 0)]
+    delay_periods: u32,
+    /// The drive's torque-loop time constant, e.g. `1.5ms`.
+    #[arg(long, value_parser = humantime::parse_duration)]
+    torque_lag: Option<std::time::Duration>,
+    /// True over model inertia to check the loop over, `lo,hi`.
+    #[arg(long, value_parser = parse_pair, default_value = "0.6,2.0")]
+    inertia_ratio: [f64; 2],
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -55,6 +72,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     g.n = a.n.unwrap_or(g.n);
     g.p = a.p.unwrap_or(g.p);
     g.q = a.q.unwrap_or(g.q);
+    g.gain_cap = a.gain_cap.unwrap_or(g.gain_cap);
+    g.tddo_smoothing = a.tddo_smoothing.unwrap_or(g.tddo_smoothing);
     anyhow::ensure!(a.rate.is_finite() && a.rate > 0.0, "--rate must be finite and > 0");
     g.literal |= a.literal;
     for w in g.validate("switching_gain")? {
@@ -62,9 +81,18 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let b = SettlingBounds::of(&g);
     let bands = (!g.literal).then(|| SampledBands::of(&g, 1.0 / a.rate));
+    let actuator = ActuatorConfig { delay_periods: a.delay_periods, torque_lag_s: a.torque_lag.map_or(0.0, |d| d.as_secs_f64()) };
+    actuator.validate("drive").map_err(|e| anyhow::anyhow!("--delay-periods / --torque-lag: {e}"))?;
+    let [lo, hi] = a.inertia_ratio;
+    anyhow::ensure!(lo.is_finite() && hi.is_finite() && 0.1 <= lo && lo <= hi && hi <= 10.0, "--inertia-ratio must be lo,hi with 0.1 <= lo <= hi <= 10");
+    let model = LoopModel { period_s: 1.0 / a.rate, actuator };
+    // The sampled loop's stability near e = 0 (control::stability), worst over the range.
+    let stability = LinearLaw::of(&Gains::Rnfttsm(g), 0, 1.0 / a.rate).map(|law| stability::worst_over(&law, &model, a.inertia_ratio));
     if a.json {
         let mut v = serde_json::to_value(b)?;
         v["sampled_bands"] = serde_json::to_value(bands)?;
+        v["spectral_radius"] = serde_json::to_value(stability.map(|(r, _)| r))?;
+        v["spectral_radius_at_inertia_ratio"] = serde_json::to_value(stability.map(|(_, x)| x))?;
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
@@ -83,6 +111,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 println!("    {name:<8} |e1| < {:.3e} rad (smoothed root), |sigma| < {:.3e} rad/s (capped reaching)", s.root_band_rad[i], s.reaching_band[i]);
             }
         }
+    }
+    if let Some((radius, at)) = stability {
+        let verdict = if radius <= MAX_SPECTRAL_RADIUS { "stable" } else { "UNSTABLE: a station refuses this set" };
+        println!(
+            "  sampled loop near e = 0, TDDO lambda = {}, drive delay {} periods, torque lag {} s, true/model inertia {lo} to {hi}:",
+            g.tddo_smoothing, actuator.delay_periods, actuator.torque_lag_s
+        );
+        println!("    worst spectral radius {radius:.3} at inertia ratio {at:.3} (limit {MAX_SPECTRAL_RADIUS}): {verdict}");
     }
     Ok(())
 }

@@ -38,12 +38,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     a.common.validate()?;
     let plant: PlantConfig = match &a.plant_config {
         Some(p) => read_toml(p)?,
-        None => PlantConfig {
-            torque_limit_nm: Some(station.limits.torque_nm),
-            encoder: station.simulation.encoder_counts.map(|counts_per_rev| apdl_core::plant::EncoderConfig { counts_per_rev, ..Default::default() }),
-            end_stops_rad: Some(station.end_stops_rad()),
-            ..PlantConfig::paper()
-        },
+        None => station.simulation.plant(&station),
     };
     plant.validate().context("invalid plant configuration")?;
     let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "plant").map_err(|e| anyhow::anyhow!(e))?;

@@ -19,8 +19,9 @@ pub enum Scenario {
     Paper,
     /// Figure 8 only: the sliding phase from e1(0) = [3, -1].
     SlidingPhase,
-    /// Every controller under every condition (paper, torque-limits, encoder, both), each
-    /// with the gains of the same search (deploy/tuned.toml, or `--tuned FILE`).
+    /// Every controller under every condition (paper, torque-limits, encoder, both, delay,
+    /// torque-lag, inertia-low, inertia-high, real), each with the gains of the same search
+    /// (deploy/tuned.toml, or `--tuned FILE`).
     Compare,
 }
 
@@ -55,8 +56,10 @@ pub struct Args {
     /// Print the configuration in effect (TOML) and exit.
     #[arg(long)]
     print_config: bool,
-    /// With `--scenario paper`: run under this condition (torque-limits, encoder, both)
-    /// with the scanner's limits and encoder, instead of the paper's ideal plant.
+    /// With `--scenario paper`: run under this condition (torque-limits, encoder, both;
+    /// delay: a one-period actuation delay; torque-lag: a 2 ms torque loop; inertia-low,
+    /// inertia-high: true inertia 0.5x, 2x the model's; real: all of a real drive) instead
+    /// of the paper's ideal plant.
     #[arg(long)]
     condition: Option<Condition>,
     /// The paper's RNFTTSM/NFTTSM law exactly as printed, without the sampled-time-safe

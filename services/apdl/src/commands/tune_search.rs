@@ -12,7 +12,7 @@ pub struct Args {
     /// Only this controller (default: all four).
     #[arg(long)]
     controller: Option<ControllerKind>,
-    /// Only this condition: paper, torque-limits, encoder, both (default: all four).
+    /// Only this condition (default: all).
     #[arg(long)]
     condition: Option<Condition>,
     /// Nelder-Mead iterations per search.

@@ -100,7 +100,7 @@ impl Controller for FixedTimeSlidingMode {
             robust[i] = reach;
         }
         let d_hat = match self.tddo.as_mut() {
-            Some(t) => t.estimate(&self.model, self.options.acceleration_source, m, input.period_s), // (4.37)
+            Some(t) => t.estimate_smoothed(&self.model, self.options.acceleration_source, m, input.period_s, g.tddo_smoothing), // (4.37)
             None => Axes::zeros(),
         };
         let out = ControlOutput {

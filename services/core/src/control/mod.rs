@@ -4,12 +4,13 @@
 pub mod fixed_time;
 pub mod pd;
 pub mod sofntsm;
+pub mod stability;
 pub mod surface;
 pub mod tddo;
 
 use crate::config::{ControllerKind, ControllerOptions, Gains};
 use crate::estimate::RateEstimator;
-use crate::plant::{Measurement, Rates, RigidBodyModel};
+use crate::plant::{ActuatorState, Measurement, Rates, RigidBodyModel};
 use crate::reference::Reference;
 use crate::{Axes, math};
 
@@ -115,20 +116,29 @@ pub fn build(
 }
 
 /// Rate estimation in front of a law: measurements without rates (encoders) get θ̇ and θ̈
-/// from the differentiator, which then runs on the torque the law commanded.
+/// from the differentiator, which then runs on the torque that will act over each period:
+/// the command itself for an ideal drive, else the drive's delayed and lagged torque
+/// ([`ActuatorState`], from [`ControllerOptions::actuator`]).
 #[derive(Debug, Clone, Copy)]
 pub struct RateStage {
     rates: RateEstimator,
     model: RigidBodyModel,
+    actuator: ActuatorState,
+    /// The actuator model starts from the torque the plant reports.
+    synced: bool,
 }
 
 impl RateStage {
     pub fn new(options: &ControllerOptions, model: &RigidBodyModel) -> Self {
-        Self { rates: RateEstimator::new(&options.differentiator), model: *model }
+        Self { rates: RateEstimator::new(&options.differentiator), model: *model, actuator: ActuatorState::new(options.actuator), synced: false }
     }
 
     /// `input` with its rates filled in where the measurement has none.
     pub fn fill(&mut self, input: &StepInput) -> StepInput {
+        if !self.synced && math::all_finite(input.measurement.applied_torque_nm.as_slice()) {
+            self.actuator.reset(&input.measurement.applied_torque_nm);
+            self.synced = true;
+        }
         if input.measurement.rates == Rates::Measured {
             return *input;
         }
@@ -145,16 +155,21 @@ impl RateStage {
         estimated
     }
 
-    /// After the law: advance the estimate over the coming period under `torque_nm`.
-    pub fn propagate(&mut self, filled: &StepInput, torque_nm: &Axes) {
+    /// After the law: `out.torque_nm` was commanded; advance the estimate over the coming
+    /// period under the torque that will act then. `out.e1_rad` schedules the next L.
+    pub fn propagate(&mut self, filled: &StepInput, out: &ControlOutput) {
+        self.rates.set_tracking_error(&out.e1_rad);
+        let torque_nm = &out.torque_nm;
+        let acting = self.actuator.issue(torque_nm, filled.period_s).mean(filled.period_s);
         let m = &filled.measurement;
         if m.rates == Rates::Absent && math::all_finite(m.theta_dot_rad_s.as_slice()) {
-            self.rates.propagate(&self.model, &m.theta_rad, &m.theta_dot_rad_s, torque_nm, filled.period_s);
+            self.rates.propagate(&self.model, &m.theta_rad, &m.theta_dot_rad_s, &acting, filled.period_s);
         }
     }
 
     pub fn reset(&mut self) {
         self.rates.reset();
+        self.synced = false;
     }
 }
 
@@ -186,7 +201,7 @@ impl Controller for Estimating {
     fn step(&mut self, input: &StepInput) -> ControlOutput {
         let filled = self.rates.fill(input);
         let out = self.law.step(&filled);
-        self.rates.propagate(&filled, &out.torque_nm);
+        self.rates.propagate(&filled, &out);
         out
     }
 

@@ -8,6 +8,8 @@ use crate::Axes;
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Tddo {
     previous: Option<Measurement>,
+    /// The last estimate, for the low-pass.
+    last: Option<Axes>,
 }
 
 impl Tddo {
@@ -39,8 +41,30 @@ impl Tddo {
         estimate.unwrap_or_default()
     }
 
+    /// (4.37) low-passed: d̂_k = (1 - λ) d̂_{k-1} + λ d̂(4.37). Departure from the paper
+    /// for λ < 1: the raw estimate feeds the model's inertia error back with gain
+    /// 1/α - 1 and is unstable for a plant lighter than half the model (time-delay
+    /// control's condition); the low-pass widens that range (`control::stability`).
+    pub fn estimate_smoothed(
+        &mut self,
+        model: &RigidBodyModel,
+        source: AccelerationSource,
+        now: &Measurement,
+        period_s: f64,
+        smoothing: f64,
+    ) -> Axes {
+        let raw = self.estimate(model, source, now, period_s);
+        let out = match self.last {
+            Some(last) if smoothing < 1.0 && self.previous.is_some() => last * (1.0 - smoothing) + raw * smoothing,
+            _ => raw,
+        };
+        self.last = Some(out);
+        out
+    }
+
     pub fn reset(&mut self) {
         self.previous = None;
+        self.last = None;
     }
 }
 

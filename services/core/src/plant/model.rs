@@ -82,6 +82,12 @@ impl RigidBodyModel {
         }
     }
 
+    /// M and C multiplied by `inertia`, G by `gravity`: a plant whose inertia and mass
+    /// offset are off the model's by different amounts.
+    pub fn scaled_parts(&self, inertia: f64, gravity: f64) -> Self {
+        Self { g2_nm: self.g2_nm * gravity, ..self.scaled(inertia) }
+    }
+
     /// Inertia matrix M(θ) (2.11).
     #[inline]
     pub fn mass(&self, theta: &Axes) -> Mat2 {

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::actuator::{ActuatorConfig, ActuatorState, FrictionConfig, TorqueSpan};
 use super::{Disturbance, RigidBodyModel};
 use crate::{Axes, State4};
 
@@ -26,6 +27,14 @@ pub struct PlantConfig {
     /// Hard end stops [[azimuth lo, hi], [pitch lo, hi]], rad: a joint that reaches one
     /// stops there (inelastic). `None`: free joints (the paper's study).
     pub end_stops_rad: Option<[[f64; 2]; 2]>,
+    /// The drive between command and mechanism: delay and torque loop (ideal by default).
+    pub actuator: ActuatorConfig,
+    /// Joint friction (none by default: the paper's plant).
+    pub friction: FrictionConfig,
+    /// True inertia (M and C) over the nominal model's; `None`: `1 + uncertainty`.
+    pub inertia_ratio: Option<f64>,
+    /// True gravity (G) over the nominal model's; `None`: `1 + uncertainty`.
+    pub gravity_ratio: Option<f64>,
 }
 
 /// End stops of the scanner: 0.15 rad beyond the default joint limits.
@@ -74,7 +83,17 @@ impl PlantConfig {
             torque_limit_nm: None,
             encoder: None,
             end_stops_rad: None,
+            actuator: ActuatorConfig::default(),
+            friction: FrictionConfig::default(),
+            inertia_ratio: None,
+            gravity_ratio: None,
         }
+    }
+
+    /// The true plant: the nominal model with its inertia and gravity errors.
+    pub fn truth(&self) -> RigidBodyModel {
+        let u = 1.0 + self.uncertainty;
+        self.nominal.scaled_parts(self.inertia_ratio.unwrap_or(u), self.gravity_ratio.unwrap_or(u))
     }
 
     /// Checks every number; the message names the field.
@@ -100,6 +119,13 @@ impl PlantConfig {
         }
         if let Some(stops) = self.end_stops_rad {
             ensure(stops.iter().all(|[lo, hi]| lo.is_finite() && hi.is_finite() && lo < hi), "plant.end_stops_rad", "each pair must be finite with lo < hi")?;
+        }
+        self.actuator.validate("plant.actuator")?;
+        self.friction.validate("plant.friction")?;
+        for (r, field) in [(self.inertia_ratio, "plant.inertia_ratio"), (self.gravity_ratio, "plant.gravity_ratio")] {
+            if let Some(r) = r {
+                ensure(r.is_finite() && (0.1..=10.0).contains(&r), field, "must be in [0.1, 10]")?;
+            }
         }
         let terms = self.disturbance.azimuth.iter().chain(&self.disturbance.pitch);
         // Beyond these the simulation means nothing: a disturbance no actuator could answer,
@@ -140,7 +166,9 @@ pub struct Measurement {
     pub theta_dot_rad_s: Axes,
     /// θ̈ just before the sample, under the torque applied over the last period.
     pub theta_ddot_rad_s2: Axes,
-    /// The torque that was actually applied over the last period (after the actuator limit).
+    /// The torque acting on the mechanism at the sample instant (after the actuator limit,
+    /// the drive's delay and its torque loop): what a drive reports as its actual torque.
+    /// Without delay and lag it is the torque applied over the whole last period.
     pub applied_torque_nm: Axes,
     pub rates: Rates,
 }
@@ -162,6 +190,8 @@ pub struct Simulator {
     /// exceed every torque the motors and gravity can make).
     brake: bool,
     on_end_stop: bool,
+    actuator: ActuatorState,
+    friction: FrictionConfig,
 }
 
 /// Quantisation and noise of [`EncoderConfig`].
@@ -188,7 +218,7 @@ impl Encoder {
 impl Simulator {
     pub fn new(config: &PlantConfig, initial: State4) -> Self {
         Self {
-            truth: config.nominal.scaled(1.0 + config.uncertainty),
+            truth: config.truth(),
             disturbance: config.disturbance.clone(),
             max_step_s: config.integration_step_s,
             torque_limit_nm: config.torque_limit_nm.map(Axes::from),
@@ -203,6 +233,8 @@ impl Simulator {
             end_stops_rad: config.end_stops_rad,
             brake: false,
             on_end_stop: false,
+            actuator: ActuatorState::new(config.actuator),
+            friction: config.friction,
         }
     }
 
@@ -252,7 +284,7 @@ impl Simulator {
                 ..Measurement::default()
             };
         }
-        let tau = self.applied_nm + self.disturbance.at(self.t_s);
+        let tau = self.applied_nm + self.disturbance.at(self.t_s) + self.friction.torque_nm(&theta_dot);
         if self.brake {
             return Measurement { t_s: self.t_s, theta_rad: theta, applied_torque_nm: self.applied_nm, ..Measurement::default() };
         }
@@ -279,10 +311,12 @@ impl Simulator {
 
     /// Holds `command_nm` (zero-order hold) from now to `t_end_s`. Callers compute
     /// `t_end_s` as `k * period`, not by summing periods, so time does not drift.
+    /// With a delay or a torque loop ([`ActuatorConfig`]) the torque acting over the
+    /// period is the drive's, not the command's.
     pub fn advance_to(&mut self, command_nm: &Axes, t_end_s: f64) {
-        let tau = self.actuate(command_nm);
-        self.applied_nm = tau;
         let span = t_end_s - self.t_s;
+        let torque = self.actuator.issue(&self.actuate(command_nm), span.max(0.0));
+        self.applied_nm = torque.at(span.max(0.0));
         if !(span > 0.0) {
             return;
         }
@@ -295,7 +329,8 @@ impl Simulator {
             if self.brake {
                 break;
             }
-            self.x = rk4(&self.truth, &self.disturbance, &tau, t, &self.x, h);
+            let forces = Forces { disturbance: &self.disturbance, friction: &self.friction, torque: &torque, t0_s: t0 };
+            self.x = rk4(&self.truth, &forces, t, &self.x, h);
             if let Some(stops) = self.end_stops_rad {
                 for j in 0..2 {
                     let [lo, hi] = stops[j];
@@ -318,16 +353,25 @@ fn split(x: &State4) -> (Axes, Axes) {
     (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]))
 }
 
-fn derivative(truth: &RigidBodyModel, dist: &Disturbance, tau: &Axes, t: f64, x: &State4) -> State4 {
+/// Every torque on the joints over one period but the rigid body's own.
+struct Forces<'a> {
+    disturbance: &'a Disturbance,
+    friction: &'a FrictionConfig,
+    torque: &'a TorqueSpan,
+    t0_s: f64,
+}
+
+fn derivative(truth: &RigidBodyModel, forces: &Forces, t: f64, x: &State4) -> State4 {
     let (theta, theta_dot) = split(x);
-    let a = truth.acceleration(&theta, &theta_dot, &(tau + dist.at(t)));
+    let tau = forces.torque.at(t - forces.t0_s) + forces.disturbance.at(t) + forces.friction.torque_nm(&theta_dot);
+    let a = truth.acceleration(&theta, &theta_dot, &tau);
     State4::new(theta_dot[0], theta_dot[1], a[0], a[1])
 }
 
-fn rk4(truth: &RigidBodyModel, dist: &Disturbance, tau: &Axes, t: f64, x: &State4, h: f64) -> State4 {
-    let k1 = derivative(truth, dist, tau, t, x);
-    let k2 = derivative(truth, dist, tau, t + 0.5 * h, &(x + 0.5 * h * k1));
-    let k3 = derivative(truth, dist, tau, t + 0.5 * h, &(x + 0.5 * h * k2));
-    let k4 = derivative(truth, dist, tau, t + h, &(x + h * k3));
+fn rk4(truth: &RigidBodyModel, forces: &Forces, t: f64, x: &State4, h: f64) -> State4 {
+    let k1 = derivative(truth, forces, t, x);
+    let k2 = derivative(truth, forces, t + 0.5 * h, &(x + 0.5 * h * k1));
+    let k3 = derivative(truth, forces, t + 0.5 * h, &(x + 0.5 * h * k2));
+    let k4 = derivative(truth, forces, t + h, &(x + h * k3));
     x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 }

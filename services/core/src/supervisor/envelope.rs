@@ -3,7 +3,37 @@
 //! current state is checked by the supervisor, which knows that state.
 
 use crate::config::{FixedTimeGains, Gains, PdGains};
+use crate::control::stability::{self, LinearLaw, LoopModel, MAX_SPECTRAL_RADIUS};
 use crate::numbers::num;
+use crate::plant::ActuatorConfig;
+
+/// What a gain set is checked against: the loop it will run in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopContext {
+    pub period_s: f64,
+    pub actuator: ActuatorConfig,
+    /// True over model inertia the gains must be stable for, [lo, hi].
+    pub inertia_ratio_range: [f64; 2],
+    /// The paper's law as printed (`literal = true`) may run.
+    pub allow_literal_law: bool,
+}
+
+impl LoopContext {
+    /// The paper's loop: period `period_s`, an ideal drive, the study's 1.2x inertia.
+    pub fn ideal(period_s: f64) -> Self {
+        Self {
+            period_s,
+            actuator: ActuatorConfig::default(),
+            inertia_ratio_range: [1.2, 1.2],
+            allow_literal_law: true,
+        }
+    }
+}
+
+/// Default range of true over model inertia a station's gains must hold for: the
+/// mechanism's inertia known to within -40 % .. +100 % (a payload change, a wrong CAD
+/// figure), covering the study's 1.2 and the real-loop issue's 0.7 .. 1.5.
+pub const DEFAULT_INERTIA_RATIO_RANGE: [f64; 2] = [0.6, 2.0];
 
 /// Largest band (3βT/c)² of the smoothed root, rad, that the envelope allows. Above it
 /// the sampled law departs from (4.1) over a large part of the operating range; at 1 kHz
@@ -37,6 +67,20 @@ pub enum EnvelopeError {
     PdDamping { axis: usize, kd: f64, product: f64, max: f64, period_s: f64 },
     #[error("kp[{axis}] = {}: kp T^2 = {} exceeds {max} at T = {} s (the sampled loop rings or diverges)", num(*.kp), num(*.product), num(*.period_s))]
     PdStiffness { axis: usize, kp: f64, product: f64, max: f64, period_s: f64 },
+    #[error(
+        "literal = true: the paper's law as printed chatters on a sampled loop (kN m torque steps at 1 kHz, README: Control); a station runs it only with supervision.allow_literal_law = true"
+    )]
+    Literal,
+    #[error(
+        "axis {axis}: the sampled loop would be unstable: spectral radius {} > {} at true/model inertia {} (range [{}, {}]) with a delay of {delay_periods} periods and a torque lag of {} s; lower gain_cap (or kp, kd), or tddo_smoothing",
+        num(*.radius),
+        MAX_SPECTRAL_RADIUS,
+        num(*.ratio),
+        num(*.lo),
+        num(*.hi),
+        num(*.lag_s)
+    )]
+    Unstable { axis: usize, radius: f64, ratio: f64, lo: f64, hi: f64, delay_periods: u32, lag_s: f64 },
 }
 
 /// Largest β of the sampled-time condition for period `period_s` and gain cap `c`.
@@ -81,12 +125,60 @@ fn pd(g: &PdGains, period_s: f64) -> Result<(), EnvelopeError> {
     Ok(())
 }
 
-/// Checks a gain set that already passed [`Gains::validate`] for control period `period_s`.
-/// SOFNTSM has no closed-form condition here; its torque at the current state is checked.
-pub fn check(gains: &Gains, period_s: f64) -> Result<(), EnvelopeError> {
+/// Checks a gain set that already passed [`Gains::validate`] for the loop `context`: the
+/// structural rules, then the discrete loop's stability with the drive's delay and lag
+/// over the inertia range ([`stability`]). SOFNTSM has no linear form here; its torque
+/// at the current state is checked by the supervisor.
+pub fn check(gains: &Gains, context: &LoopContext) -> Result<(), EnvelopeError> {
+    check_structure(gains, context)?;
+    check_stability(gains, context)
+}
+
+/// The linear laws of both axes: what [`check_stability`] depends on (c and λ, or kp and
+/// kd), so a caller may skip it for a set whose laws it has already checked.
+pub fn linear_laws(gains: &Gains, period_s: f64) -> [Option<LinearLaw>; 2] {
+    [LinearLaw::of(gains, 0, period_s), LinearLaw::of(gains, 1, period_s)]
+}
+
+/// The rules that need no eigenvalues: Remark 1, the sampled-time bands, the literal law.
+pub fn check_structure(gains: &Gains, context: &LoopContext) -> Result<(), EnvelopeError> {
+    let period_s = context.period_s;
     match gains {
-        Gains::Rnfttsm(g) | Gains::Nfttsm(g) => fixed_time(g, period_s),
-        Gains::Pd(g) => pd(g, period_s),
-        Gains::Sofntsm(_) => Ok(()),
+        Gains::Rnfttsm(g) | Gains::Nfttsm(g) => {
+            if g.literal && !context.allow_literal_law {
+                return Err(EnvelopeError::Literal);
+            }
+            fixed_time(g, period_s)?
+        }
+        Gains::Pd(g) => pd(g, period_s)?,
+        Gains::Sofntsm(_) => {}
     }
+    Ok(())
+}
+
+/// The discrete loop's stability with the drive over the inertia range ([`stability`]).
+/// An axis whose law equals the one before is not computed again.
+pub fn check_stability(gains: &Gains, context: &LoopContext) -> Result<(), EnvelopeError> {
+    let period_s = context.period_s;
+    let model = LoopModel { period_s, actuator: context.actuator };
+    let laws = linear_laws(gains, period_s);
+    for axis in 0..2 {
+        let Some(law) = laws[axis] else { continue };
+        if axis == 1 && laws[0] == Some(law) {
+            continue;
+        }
+        let (radius, ratio) = stability::worst_over(&law, &model, context.inertia_ratio_range);
+        if !(radius <= MAX_SPECTRAL_RADIUS) {
+            return Err(EnvelopeError::Unstable {
+                axis,
+                radius,
+                ratio,
+                lo: context.inertia_ratio_range[0],
+                hi: context.inertia_ratio_range[1],
+                delay_periods: context.actuator.delay_periods,
+                lag_s: context.actuator.torque_lag_s,
+            });
+        }
+    }
+    Ok(())
 }

@@ -55,6 +55,11 @@ pub struct SupervisorConfig {
     pub divergence_min_error_rad: f64,
     /// An error beyond this is divergence at once, rad.
     pub max_error_rad: f64,
+    /// True over model inertia the gains must be stable for ([`envelope::check`]).
+    pub inertia_ratio_range: [f64; 2],
+    /// The paper's literal law may be set (the study's supervisor; a station's only when
+    /// its file says so).
+    pub allow_literal_law: bool,
 }
 
 impl SupervisorConfig {
@@ -77,6 +82,18 @@ impl SupervisorConfig {
             divergence_min_error_rad: 0.02,
             // The study starts up to 1.25 rad off its reference; half a turn is never normal.
             max_error_rad: std::f64::consts::PI,
+            inertia_ratio_range: envelope::DEFAULT_INERTIA_RATIO_RANGE,
+            allow_literal_law: false,
+        }
+    }
+
+    /// The loop a gain set is checked against.
+    pub fn loop_context(&self) -> envelope::LoopContext {
+        envelope::LoopContext {
+            period_s: self.period_s,
+            actuator: self.options.actuator,
+            inertia_ratio_range: self.inertia_ratio_range,
+            allow_literal_law: self.allow_literal_law,
         }
     }
 
@@ -88,6 +105,8 @@ impl SupervisorConfig {
         self.motion.validate()?;
         ensure(self.stop_decel_rad_s2.iter().all(|a| a.is_finite() && *a > 0.0), "stop_decel_rad_s2", "must be finite and > 0")?;
         ensure(self.soft_margin_rad.is_finite() && self.soft_margin_rad >= 0.0, "soft_margin_rad", "must be finite and >= 0")?;
+        let [lo, hi] = self.inertia_ratio_range;
+        ensure(lo.is_finite() && hi.is_finite() && 0.1 <= lo && lo <= hi && hi <= 10.0, "inertia_ratio_range", "must be [lo, hi] with 0.1 <= lo <= hi <= 10")?;
         let l = &self.limits;
         ensure(l.azimuth_rad[0] < l.azimuth_rad[1] && l.pitch_rad[0] < l.pitch_rad[1], "limits", "lower must be below upper")?;
         ensure(self.stale_periods >= 1 && self.divergence_periods >= 1, "stale_periods", "must be >= 1")?;
@@ -134,6 +153,8 @@ pub struct Supervisor {
     latched: u32,
     pinned_periods: u64,
     pinned_from_rad: f64,
+    /// The linear laws of the last gain set that passed the stability check.
+    stable_laws: Option<[Option<crate::control::stability::LinearLaw>; 2]>,
 }
 
 fn wrap_pi(a: f64) -> f64 {
@@ -174,6 +195,7 @@ impl Supervisor {
             latched: 0,
             pinned_periods: 0,
             pinned_from_rad: 0.0,
+            stable_laws: None,
             config,
         })
     }
@@ -287,7 +309,15 @@ impl Supervisor {
         if *gains == self.law.gains() {
             return Ok(Applied::GainsUnchanged { version: self.gains_version });
         }
-        envelope::check(gains, self.config.period_s)?;
+        // The eigenvalues only for a linear law not checked before: a burst of gain sets
+        // that differ in β or k1 must not cost the loop a Schur decomposition each.
+        let context = self.config.loop_context();
+        envelope::check_structure(gains, &context)?;
+        let laws = envelope::linear_laws(gains, self.config.period_s);
+        if self.stable_laws != Some(laws) {
+            envelope::check_stability(gains, &context)?;
+            self.stable_laws = Some(laws);
+        }
         // The torque the set would demand now, on the last cycle's input.
         if self.mode != Mode::Estop
             && let Some(input) = self.last_input
@@ -572,7 +602,7 @@ impl Supervisor {
             input.reference = self.braking.step(dt);
             output = self.stop_law.step(&input);
         }
-        self.rates.propagate(&input, &output.torque_nm);
+        self.rates.propagate(&input, &output);
         let mut bits = flags | self.latched;
         if output.flags & control::flags::NONFINITE_INPUT != 0 {
             bits |= faults::BAD_STATE;
