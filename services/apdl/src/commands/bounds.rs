@@ -58,9 +58,14 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    let mut observer = true;
     let mut g = match &a.gains {
         Some(path) => match read_toml::<Gains>(path)? {
-            Gains::Rnfttsm(g) | Gains::Nfttsm(g) => g,
+            Gains::Rnfttsm(g) => g,
+            Gains::Nfttsm(g) => {
+                observer = false;
+                g
+            }
             other => anyhow::bail!("{}: `{}` has no fixed-time bounds; use rnfttsm or nfttsm", path.display(), other.kind()),
         },
         None => FixedTimeGains::paper_rnfttsm(),
@@ -87,7 +92,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     anyhow::ensure!(lo.is_finite() && hi.is_finite() && 0.1 <= lo && lo <= hi && hi <= 10.0, "--inertia-ratio must be lo,hi with 0.1 <= lo <= hi <= 10");
     let model = LoopModel { period_s: 1.0 / a.rate, actuator };
     // The sampled loop's stability near e = 0 (control::stability), worst over the range.
-    let stability = LinearLaw::of(&Gains::Rnfttsm(g), 0, 1.0 / a.rate).map(|law| stability::worst_over(&law, &model, a.inertia_ratio));
+    let set = if observer { Gains::Rnfttsm(g) } else { Gains::Nfttsm(g) };
+    let stability = LinearLaw::of(&set, 0, 1.0 / a.rate).map(|law| stability::worst_over(&law, &model, a.inertia_ratio));
     if a.json {
         let mut v = serde_json::to_value(b)?;
         v["sampled_bands"] = serde_json::to_value(bands)?;
@@ -115,8 +121,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     if let Some((radius, at)) = stability {
         let verdict = if radius <= MAX_SPECTRAL_RADIUS { "stable" } else { "UNSTABLE: a station refuses this set" };
         println!(
-            "  sampled loop near e = 0, TDDO lambda = {}, drive delay {} periods, torque lag {} s, true/model inertia {lo} to {hi}:",
-            g.tddo_smoothing, actuator.delay_periods, actuator.torque_lag_s
+            "  sampled loop near e = 0, {}, drive delay {} periods, torque lag {} s, true/model inertia {lo} to {hi}:",
+            if observer { format!("TDDO lambda = {}", g.tddo_smoothing) } else { "no TDDO".to_owned() },
+            actuator.delay_periods,
+            actuator.torque_lag_s
         );
         println!("    worst spectral radius {radius:.3} at inertia ratio {at:.3} (limit {MAX_SPECTRAL_RADIUS}): {verdict}");
     }

@@ -38,10 +38,6 @@ impl ActuatorConfig {
             "must be in [0, 0.1] s",
         )
     }
-
-    pub fn is_ideal(&self) -> bool {
-        self.delay_periods == 0 && self.torque_lag_s == 0.0
-    }
 }
 
 /// The torque over one control period: it starts at `start_nm` and approaches `input_nm`
@@ -92,10 +88,6 @@ impl ActuatorState {
         Self { config, queue: [Axes::zeros(); MAX_DELAY_PERIODS as usize], head: 0, torque_nm: Axes::zeros() }
     }
 
-    pub fn config(&self) -> ActuatorConfig {
-        self.config
-    }
-
     /// Takes `command_nm` at the start of a period of `period_s`; returns the torque over
     /// that period, and moves to its end.
     pub fn issue(&mut self, command_nm: &Axes, period_s: f64) -> TorqueSpan {
@@ -103,11 +95,6 @@ impl ActuatorState {
         let span = TorqueSpan { start_nm: self.torque_nm, input_nm: input, lag_s: self.config.torque_lag_s };
         self.torque_nm = span.at(period_s);
         span
-    }
-
-    /// The span `command_nm` would give, state untouched.
-    pub fn preview(&self, command_nm: &Axes, period_s: f64) -> TorqueSpan {
-        self.clone().issue(command_nm, period_s)
     }
 
     fn enqueue(&mut self, command_nm: &Axes) -> Axes {
