@@ -82,9 +82,14 @@ fn a_burst_loses_nothing_and_estop_always_lands() {
         }
     }
     assert_eq!(c.gains().unwrap().version, last_version);
-    let t = next(&sub);
-    let t = if t.gains_version == last_version { t } else { next(&sub) };
-    assert_eq!(t.gains_version, last_version);
+    // Telemetry queued during the burst is older: read on until the controller's report
+    // says the same version, which never goes back nor beyond.
+    let mut seen = 0;
+    while seen != last_version {
+        let t = next(&sub);
+        assert!(t.gains_version >= seen && t.gains_version <= last_version, "telemetry gains v{} after v{seen}, last reply v{last_version}", t.gains_version);
+        seen = t.gains_version;
+    }
 }
 
 /// Finding 1: a ship crossing due west. The reference never jumps, the scanner turns the
