@@ -138,9 +138,17 @@ fn a_killed_controller_is_restarted_and_takes_over_without_moving_the_scanner() 
     let r = c.setpoint(&angles(0.2, 0.7)).unwrap();
     assert!(r.accepted && r.gains_version == 2, "{r:?}");
     // Status tells the fault that is over from one that is active.
+    // (On a loaded machine a late period can time the drive out again for a moment, so
+    // it looks through the statuses of a few seconds for one without it.)
     let sub = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
-    let s = sub.recv_timeout(HUNG).unwrap().expect("status");
-    let s = v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap();
+    let until = Instant::now() + Duration::from_secs(10);
+    let s = loop {
+        let s = sub.recv_timeout(HUNG).unwrap().expect("status");
+        let s = v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap();
+        if !s.faults.iter().any(|f| f == "torque-timeout") || Instant::now() > until {
+            break s;
+        }
+    };
     assert!(!s.faults.iter().any(|f| f == "torque-timeout"), "{s:?}");
     assert!(s.recent_faults.iter().any(|f| f.fault == "torque-timeout" && f.age_s < 60.0), "{s:?}");
 }
@@ -171,9 +179,11 @@ fn a_hung_plant_resumes_at_the_present_period() {
     let sub = telemetry(&c);
     let before = wait_for(&sub, "a second of control", |t| t.t_s > 1.0);
     let plant = child_of(procs.0[0].id(), "plant").unwrap();
+    let paused = Instant::now();
     signal(plant, "-STOP");
     std::thread::sleep(Duration::from_secs(2));
     signal(plant, "-CONT");
+    let pause_periods = (paused.elapsed().as_secs_f64() * 1000.0) as u64;
     let after = wait_for(&sub, "samples after the pause", |t| t.t_s > before.t_s + 2.5);
     // Plant time jumped with real time.
     assert!(after.t_s - before.t_s < 4.0);
@@ -194,8 +204,11 @@ fn a_hung_plant_resumes_at_the_present_period() {
     let misses = s["deadline_misses"].as_u64().unwrap();
     let cycles = s["cycles"].as_u64().unwrap();
     eprintln!("cycles {cycles}, skipped {skipped}, deadline misses {misses}");
-    assert!((1800..=2600).contains(&skipped), "skipped {skipped}");
-    assert!(misses < 300, "{misses} deadline misses: the pause was replayed");
+    // The pause is skipped, not replayed; a loaded machine skips a few hundred more periods
+    // of its own (3352 for a 2.0 s pause once while the whole suite ran).
+    assert!(skipped + 200 >= pause_periods && skipped <= pause_periods + 1500, "skipped {skipped} for a pause of {pause_periods} periods");
+    // A replay misses about 2000 (1364 extra before the fix); the VM's own noise up to a few hundred.
+    assert!(misses < 800, "{misses} deadline misses: the pause was replayed");
 }
 
 /// SIGKILL of the whole station, then `apdl up` again on the same unit and port: the

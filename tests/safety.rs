@@ -92,6 +92,54 @@ fn a_burst_loses_nothing_and_estop_always_lands() {
     }
 }
 
+/// ESTOP is never busy (issue 16): 10 000 mode requests from three clients at once, an
+/// ESTOP in every seven, the rest RUN and HOLD. Every ESTOP is applied and answered so
+/// by the controller; only the others may find the queue full.
+#[test]
+fn a_mode_flood_never_makes_estop_busy() {
+    let (_p, c, u) = up("modeflood", 27469);
+    let endpoint = "tcp/127.0.0.1:27469";
+    let clients: Vec<_> = (0..3).map(|_| ready(&u, endpoint)).collect();
+    drop(c);
+    let counts: Vec<(usize, usize, usize)> = std::thread::scope(|scope| {
+        let runs: Vec<_> = clients
+            .iter()
+            .enumerate()
+            .map(|(k, client)| {
+                scope.spawn(move || {
+                    let key = keys::mode(client.unit());
+                    let mut pending = Vec::new();
+                    for i in 0..(10_000 + k) / 3 {
+                        let mode = match i % 7 {
+                            3 => v1::Mode::Estop,
+                            0 | 2 | 4 => v1::Mode::Run,
+                            _ => v1::Mode::Hold,
+                        };
+                        pending.push((mode, client.start(key.clone(), v1::ModeRequest { mode: mode as i32 }.encode_to_vec()).unwrap()));
+                    }
+                    let (mut estops, mut others_applied, mut others_busy) = (0, 0, 0);
+                    for (mode, p) in pending {
+                        let r = p.wait().unwrap_or_else(|e| panic!("client {k}: a {mode:?} got no answer: {e}"));
+                        if mode == v1::Mode::Estop {
+                            assert!(!r.busy && r.accepted && r.mode == v1::Mode::Estop as i32, "client {k}: ESTOP answered {r:?}");
+                            estops += 1;
+                        } else if r.busy {
+                            others_busy += 1;
+                        } else {
+                            others_applied += 1;
+                        }
+                    }
+                    (estops, others_applied, others_busy)
+                })
+            })
+            .collect();
+        runs.into_iter().map(|r| r.join().unwrap()).collect()
+    });
+    let total: usize = counts.iter().map(|(a, b, c)| a + b + c).sum();
+    assert_eq!(total, 10_000);
+    eprintln!("ESTOP applied / others applied / others busy, per client: {counts:?}");
+}
+
 /// Finding 1: a ship crossing due west. The reference never jumps, the scanner turns the
 /// long way round within its travel and says so, torque and pitch stay within limits.
 #[test]

@@ -394,12 +394,18 @@ fn a_station_file_is_what_every_process_runs() {
     assert!(ok, "{text}");
     let edited = text
         .replace("torque_nm = [250.0, 120.0]", "torque_nm = [60.0, 40.0]")
+        // Weaker drives: what they can always deliver is 2.3 and 2.5 rad/s² (at 1.3x the
+        // model's inertia at most), so stops brake at the 2 rad/s² of moves.
+        .replace("stop_decel_rad_s2 = [4.0, 4.0]", "stop_decel_rad_s2 = [2.0, 2.0]")
+        .replace("inertia_ratio_range = [0.6, 2.0]", "inertia_ratio_range = [0.6, 1.3]")
         .replace("pitch_rad = [-0.1, 3.2]", "pitch_rad = [-0.1, 1.5]")
         .replace("beta = [8.0, 8.0]", "beta = [7.5, 7.5]");
     assert_ne!(edited, text);
     std::fs::write(&file, &edited).unwrap();
     let (ok, back) = cli(&["up", "--print-config", "--config", file.to_str().unwrap()]);
-    assert!(ok && back == edited, "print-config changed the file:\n{back}");
+    // The same station; the comments (what the limits allow) follow the values.
+    let fields = |t: &str| t.lines().filter(|l| !l.starts_with('#')).map(str::to_owned).collect::<Vec<_>>();
+    assert!(ok && fields(&back) == fields(&edited), "print-config changed the file:\n{back}");
 
     let _up = Procs(vec![apdl(&["up", "--config", file.to_str().unwrap()])]);
     let c = station::ready(&u, "tcp/127.0.0.1:27495");
@@ -421,7 +427,7 @@ fn a_station_file_is_what_every_process_runs() {
 
     // Wrong files are refused before anything starts, naming the field.
     let bad = dir.join("bad.toml");
-    std::fs::write(&bad, edited.replace("torque_nm", "torque")).unwrap();
+    std::fs::write(&bad, edited.replace("\ntorque_nm =", "\ntorque =")).unwrap();
     let (ok, out) = cli(&["up", "--config", bad.to_str().unwrap()]);
     assert!(!ok && out.contains("unknown field `torque`"), "{out}");
     std::fs::write(&bad, edited.replace("rate_hz = 1000.0", "rate_hz = -5.0")).unwrap();

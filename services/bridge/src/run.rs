@@ -10,8 +10,8 @@ use std::time::{Duration, Instant};
 use apdl_api::v1;
 use apdl_api::{Message, convert, keys};
 use apdl_core::config::ControllerKind;
-use apdl_link::bridge_to_controller::{ControllerCommand, Mode, controller_of_code};
-use apdl_link::controller_to_bridge::{ActiveGains, Telemetry};
+use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, Mode, controller_of_code};
+use apdl_link::controller_to_bridge::{ActiveGains, CommandReply, Telemetry};
 use apdl_link::services::MAX_PENDING;
 use apdl_link::{faults, services};
 use apdl_runtime::Shutdown;
@@ -161,6 +161,9 @@ struct Edge {
     active: std::sync::Mutex<Option<ActiveGains>>,
     pending: [AtomicUsize; 2],
     tx: std::sync::Mutex<mpsc::Sender<Forward>>,
+    /// ESTOP queries, beside the queue and never busy: the loop sends one ESTOP for all
+    /// that came since the last one went out, and answers them all with its reply.
+    estops: std::sync::Mutex<Vec<Query>>,
 }
 
 impl Edge {
@@ -231,9 +234,24 @@ impl Edge {
 
     fn mode(&self, q: Query) {
         match Self::payload(&q, "mode").and_then(|bytes| checks::Edge::mode(bytes.as_deref())) {
+            Ok(c) if c.mode == Mode::Estop as u32 => self.estops.lock().expect("estops").push(q),
             Ok(c) => self.forward(q, c, Path::Mode),
             Err(e) => Self::reply(&q, &refused(e)),
         }
+    }
+}
+
+/// The client's form of the controller's reply.
+fn reply_of(r: &CommandReply) -> v1::CommandReply {
+    let text = r.text().to_owned();
+    let accepted = r.accepted != 0;
+    v1::CommandReply {
+        accepted,
+        error: if accepted { String::new() } else { text.clone() },
+        message: if accepted { text } else { String::new() },
+        gains_version: r.gains_version,
+        mode: mode_to_proto(r.mode),
+        busy: false,
     }
 }
 
@@ -263,6 +281,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         active: std::sync::Mutex::new(None),
         pending: [AtomicUsize::new(0), AtomicUsize::new(0)],
         tx: std::sync::Mutex::new(tx),
+        estops: std::sync::Mutex::new(Vec::new()),
     });
     let declare = |key: String, handle: fn(&Edge, Query)| {
         let edge = Arc::clone(&edge);
@@ -284,9 +303,23 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let mut last_key = (u32::MAX, u32::MAX, 0u64, false);
     let mut latest: Option<(Telemetry, Instant)> = None;
     let mut recent = RecentFaults::default();
+    // The ESTOP sent for a group of queries: its id, the queries, when it went out.
+    let mut estop_group: Option<(u64, Vec<Query>, Instant)> = None;
+    let estop = ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Estop as u32, ..ControllerCommand::default() };
     while !shutdown.requested() {
         while let Some(a) = gains_rx.try_next().map_err(|e| err("reading the active gains", e))? {
             *edge.active.lock().expect("active gains") = Some(a);
+        }
+        // One ESTOP in flight at a time, so a flood of them never fills the mode queue.
+        if estop_group.is_none() {
+            let queries = std::mem::take(&mut *edge.estops.lock().expect("estops"));
+            if !queries.is_empty() {
+                next_id += 1;
+                match mode_tx.send(ControllerCommand { id: next_id, ..estop }, false) {
+                    Ok(()) => estop_group = Some((next_id, queries, Instant::now())),
+                    Err(e) => queries.iter().for_each(|q| Edge::reply(q, &refused(format!("could not forward the ESTOP to the controller: {e}")))),
+                }
+            }
         }
         while let Ok(mut f) = rx.try_recv() {
             next_id += 1;
@@ -310,18 +343,19 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             }
             if let Some((q, _, path)) = waiting.remove(&r.id) {
                 edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
-                let text = r.text().to_owned();
-                let accepted = r.accepted != 0;
-                let reply = v1::CommandReply {
-                    accepted,
-                    error: if accepted { String::new() } else { text.clone() },
-                    message: if accepted { text } else { String::new() },
-                    gains_version: r.gains_version,
-                    mode: mode_to_proto(r.mode),
-                    busy: false,
-                };
-                Edge::reply(&q, &reply);
+                Edge::reply(&q, &reply_of(&r));
+            } else if estop_group.as_ref().is_some_and(|(id, _, _)| *id == r.id)
+                && let Some((_, queries, _)) = estop_group.take()
+            {
+                let reply = reply_of(&r);
+                queries.iter().for_each(|q| Edge::reply(q, &reply));
             }
+        }
+        if estop_group.as_ref().is_some_and(|(_, _, at)| at.elapsed() > REPLY_TIMEOUT)
+            && let Some((_, queries, _)) = estop_group.take()
+        {
+            let why = refused(format!("no answer from the controller within {} s (is it running?); it may still apply the ESTOP", REPLY_TIMEOUT.as_secs()));
+            queries.iter().for_each(|q| Edge::reply(q, &why));
         }
         let expired: Vec<u64> = waiting.iter().filter(|(_, (_, at, _))| at.elapsed() > REPLY_TIMEOUT).map(|(id, _)| *id).collect();
         for id in expired {
@@ -366,8 +400,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         // after a millisecond for the commands that Zenoh's callbacks queued meanwhile.
         telemetry_rx.wait(Duration::from_millis(1)).map_err(|e| err("waiting for telemetry", e))?;
     }
+    let closing = refused("the bridge is shutting down; the command may or may not have been applied");
     for (_, (q, _, _)) in waiting.drain() {
-        Edge::reply(&q, &refused("the bridge is shutting down; the command may or may not have been applied"));
+        Edge::reply(&q, &closing);
     }
+    let estops = estop_group.map(|(_, q, _)| q).into_iter().flatten().chain(std::mem::take(&mut *edge.estops.lock().expect("estops")));
+    estops.for_each(|q| Edge::reply(&q, &closing));
     Ok(())
 }

@@ -234,6 +234,10 @@ fn the_controller_loop_adds_no_allocation_to_iceoryx2s_own() {
     let steady = (CYCLES - WARM_UP) as usize;
     eprintln!("allocations over {steady} steady cycles: controller loop {ours}, bare iceoryx2 relay {relay}");
     assert!(relay > 0, "iceoryx2 no longer allocates per send: make this test demand zero");
-    // A lockstep re-send (a state re-published after 20 ms without answer) costs one loan.
-    assert!(ours <= relay + 2, "the controller loop allocates beyond iceoryx2: {ours} vs {relay}");
+    // Sends driven by the clock differ between the two runs by one loan each: a lockstep
+    // re-send (a state re-published after 20 ms without answer), one more twice-a-second
+    // gains report when the run is slower; on a loaded machine a few (5641 against 5638
+    // seen while the whole suite ran). One allocation per command would be 13 more, one
+    // per cycle 2800.
+    assert!(ours <= relay + 6, "the controller loop allocates beyond iceoryx2: {ours} vs {relay}");
 }

@@ -32,8 +32,11 @@ pub const REROUTING: u32 = 1 << 12;
 pub const BRAKE: u32 = 1 << 13;
 /// Plant: a joint is on its end stop.
 pub const END_STOP: u32 = 1 << 14;
+/// Controller: a stop began too fast to end inside the travel even at the feasible
+/// deceleration; it brakes at that.
+pub const CANNOT_STOP_IN_TRAVEL: u32 = 1 << 15;
 
-const NAMES: [(u32, &str); 15] = [
+const NAMES: [(u32, &str); 16] = [
     (TORQUE_TIMEOUT, "torque-timeout"),
     (STALE_STATE, "stale-state"),
     (BAD_STATE, "bad-state"),
@@ -49,6 +52,7 @@ const NAMES: [(u32, &str); 15] = [
     (REROUTING, "rerouting"),
     (BRAKE, "brake"),
     (END_STOP, "end-stop"),
+    (CANNOT_STOP_IN_TRAVEL, "cannot-stop-in-travel"),
 ];
 
 /// Names of the bits set in `bits`.

@@ -54,6 +54,9 @@ pub struct StationConfig {
 pub struct Limits {
     /// The actuators' torque, N m per axis: the controller commands no more, the drive applies no more.
     pub torque_nm: [f64; 2],
+    /// The drives' peak torque, N m per axis: what the mechanism is built for; `torque_nm`
+    /// may not exceed it.
+    pub peak_torque_nm: [f64; 2],
     /// Where the reference may go, rad, and the nearest target, m.
     pub azimuth_rad: [f64; 2],
     pub pitch_rad: [f64; 2],
@@ -63,6 +66,8 @@ pub struct Limits {
     /// Transitions to a new setpoint, per axis.
     pub max_rate_rad_s: [f64; 2],
     pub max_accel_rad_s2: [f64; 2],
+    /// How fast the acceleration of a move may change, rad/s³ per axis (a stop's, 5x).
+    pub max_jerk_rad_s3: [f64; 2],
     /// Deceleration of a controlled stop, rad/s² per axis.
     pub stop_decel_rad_s2: [f64; 2],
 }
@@ -73,12 +78,14 @@ impl Default for Limits {
         let s = SupervisorConfig::new(1e-3, ControllerOptions::default(), RigidBodyModel::paper(), Idle::Paper);
         Self {
             torque_nm: SCANNER_TORQUE_LIMIT_NM,
+            peak_torque_nm: SCANNER_TORQUE_LIMIT_NM,
             azimuth_rad: j.azimuth_rad,
             pitch_rad: j.pitch_rad,
             min_range_m: j.min_range_m,
             soft_margin_rad: s.soft_margin_rad,
             max_rate_rad_s: m.max_rate_rad_s,
             max_accel_rad_s2: m.max_accel_rad_s2,
+            max_jerk_rad_s3: m.max_jerk_rad_s3,
             stop_decel_rad_s2: s.stop_decel_rad_s2,
         }
     }
@@ -175,6 +182,12 @@ impl Simulation {
     }
 }
 
+const AXIS_NAMES: [&str; 2] = ["azimuth", "pitch"];
+/// Longest watchdog a station may set, s.
+const MAX_TIMEOUT_S: f64 = 0.1;
+/// Longest divergence window, s.
+const MAX_DIVERGENCE_S: f64 = 1.0;
+
 fn default_rate() -> f64 {
     1000.0
 }
@@ -217,6 +230,17 @@ impl StationConfig {
         self.gains.check().map_err(|e| ConfigError { field: format!("gains.{}", e.field).into(), ..e })?;
         let l = &self.limits;
         axes(l.torque_nm, "limits.torque_nm", |v| v > 0.0, "must be finite and > 0")?;
+        axes(l.peak_torque_nm, "limits.peak_torque_nm", |v| v > 0.0, "must be finite and > 0")?;
+        for i in 0..2 {
+            ensure(
+                l.torque_nm[i] <= l.peak_torque_nm[i],
+                format!("limits.torque_nm[{i}]"),
+                format!(
+                    "{} N m is beyond the {} drive's peak torque of {} N m (limits.peak_torque_nm)",
+                    l.torque_nm[i], AXIS_NAMES[i], l.peak_torque_nm[i]
+                ),
+            )?;
+        }
         ensure(l.azimuth_rad[0] < l.azimuth_rad[1], "limits.azimuth_rad", "the lower limit must be below the upper")?;
         ensure(l.pitch_rad[0] < l.pitch_rad[1], "limits.pitch_rad", "the lower limit must be below the upper")?;
         axes(l.azimuth_rad, "limits.azimuth_rad", |v| v.abs() <= 2.0 * std::f64::consts::PI, "must be within one turn either way")?;
@@ -225,6 +249,7 @@ impl StationConfig {
         ensure(l.soft_margin_rad.is_finite() && l.soft_margin_rad >= 0.0, "limits.soft_margin_rad", "must be finite and >= 0")?;
         axes(l.max_rate_rad_s, "limits.max_rate_rad_s", |v| v > 0.0, "must be finite and > 0")?;
         axes(l.max_accel_rad_s2, "limits.max_accel_rad_s2", |v| v > 0.0, "must be finite and > 0")?;
+        axes(l.max_jerk_rad_s3, "limits.max_jerk_rad_s3", |v| v > 0.0, "must be finite and > 0")?;
         axes(l.stop_decel_rad_s2, "limits.stop_decel_rad_s2", |v| v > 0.0, "must be finite and > 0")?;
         let g = &self.geometry;
         for (v, f) in [(g.l1_m, "geometry.l1_m"), (g.l2_m, "geometry.l2_m"), (g.l3_m, "geometry.l3_m")] {
@@ -234,9 +259,23 @@ impl StationConfig {
             p.validate("position")?;
         }
         let s = &self.supervision;
-        ensure(s.timeout_periods >= 1, "supervision.timeout_periods", "must be at least 1")?;
-        ensure(s.divergence_s.is_finite() && s.divergence_s > 0.0, "supervision.divergence_s", "must be finite and > 0")?;
-        ensure(s.max_error_rad.is_finite() && s.max_error_rad > 0.0, "supervision.max_error_rad", "must be finite and > 0")?;
+        // Longer than these switch the protections off in all but name.
+        let most_periods = ((MAX_TIMEOUT_S * self.rate_hz).round() as u64).max(1);
+        ensure(
+            (1..=most_periods).contains(&s.timeout_periods),
+            "supervision.timeout_periods",
+            format!("must be in 1..={most_periods} ({MAX_TIMEOUT_S} s at rate_hz): the drive's watchdog holds the mechanism after them"),
+        )?;
+        ensure(
+            s.divergence_s.is_finite() && s.divergence_s >= 1.0 / self.rate_hz && s.divergence_s <= MAX_DIVERGENCE_S,
+            "supervision.divergence_s",
+            format!("must be from one period to {MAX_DIVERGENCE_S} s"),
+        )?;
+        ensure(
+            s.max_error_rad.is_finite() && s.max_error_rad > 0.0 && s.max_error_rad <= std::f64::consts::PI,
+            "supervision.max_error_rad",
+            "must be in (0, pi] rad",
+        )?;
         let [lo, hi] = s.inertia_ratio_range;
         ensure(
             lo.is_finite() && hi.is_finite() && 0.1 <= lo && lo <= hi && hi <= 10.0,
@@ -263,9 +302,34 @@ impl StationConfig {
             ensure(r.is_finite() && (0.1..=10.0).contains(&r), "simulation.inertia_ratio", "must be in [0.1, 10]")?;
         }
         self.simulation.friction.validate("simulation.friction")?;
+        self.check_feasible()?;
         // The gains it starts with meet the envelope live changes must meet.
         crate::supervisor::envelope::check(&self.gains, &self.supervisor(Idle::Paper).loop_context())
             .map_err(|e| ConfigError::new("gains", e.to_string()))?;
+        Ok(())
+    }
+
+    /// Motion and stops within what the torque can always deliver, and stops no gentler
+    /// than moves.
+    fn check_feasible(&self) -> Result<(), ConfigError> {
+        let l = &self.limits;
+        let feasible = self.supervisor(Idle::Paper).feasible_accel_rad_s2();
+        for i in 0..2 {
+            let beyond = |v: f64| v > feasible[i] * (1.0 + 1e-9);
+            let why = |v: f64| {
+                format!(
+                    "{v} rad/s² is more than the {} axis can always command: {:.2} rad/s² from {} N m at the top of supervision.inertia_ratio_range, with the worst gravity and the disturbance",
+                    AXIS_NAMES[i], feasible[i], l.torque_nm[i]
+                )
+            };
+            ensure(!beyond(l.max_accel_rad_s2[i]), format!("limits.max_accel_rad_s2[{i}]"), why(l.max_accel_rad_s2[i]))?;
+            ensure(!beyond(l.stop_decel_rad_s2[i]), format!("limits.stop_decel_rad_s2[{i}]"), why(l.stop_decel_rad_s2[i]))?;
+            ensure(
+                l.stop_decel_rad_s2[i] >= l.max_accel_rad_s2[i],
+                format!("limits.stop_decel_rad_s2[{i}]"),
+                format!("must be at least limits.max_accel_rad_s2[{i}] ({} rad/s²): a stop brakes no gentler than a move", l.max_accel_rad_s2[i]),
+            )?;
+        }
         Ok(())
     }
 
@@ -291,7 +355,11 @@ impl StationConfig {
         let mut s = SupervisorConfig::new(period, options, RigidBodyModel::paper(), idle);
         s.limits = self.joint_limits();
         s.soft_margin_rad = self.limits.soft_margin_rad;
-        s.motion = MotionLimits { max_rate_rad_s: self.limits.max_rate_rad_s, max_accel_rad_s2: self.limits.max_accel_rad_s2 };
+        s.motion = MotionLimits {
+            max_rate_rad_s: self.limits.max_rate_rad_s,
+            max_accel_rad_s2: self.limits.max_accel_rad_s2,
+            max_jerk_rad_s3: self.limits.max_jerk_rad_s3,
+        };
         s.stop_decel_rad_s2 = self.limits.stop_decel_rad_s2;
         s.geometry = self.geometry;
         s.stale_periods = self.supervision.timeout_periods;

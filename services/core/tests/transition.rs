@@ -1,11 +1,12 @@
-//! A new setpoint never steps the reference, and the reference's derivatives agree.
+//! A new setpoint never steps the reference (nor its acceleration), the reference's
+//! derivatives agree, and a transition given its travel can always stop inside it.
 
 use apdl_core::Axes;
 use apdl_core::reference::{MotionLimits, PaperReference, Trajectory, Transition};
 
 #[test]
 fn transition_respects_limits_arrives_and_is_consistent() {
-    let limits = MotionLimits { max_rate_rad_s: [0.5, 1.0], max_accel_rad_s2: [1.0, 4.0] };
+    let limits = MotionLimits { max_rate_rad_s: [0.5, 1.0], max_accel_rad_s2: [1.0, 4.0], ..MotionLimits::default() };
     let dt = 1e-3;
     // Start mid-motion on the paper's reference: position, rate and acceleration kept.
     let start = PaperReference.sample(0.2);
@@ -19,6 +20,8 @@ fn transition_respects_limits_arrives_and_is_consistent() {
         let r = t.step(dt);
         for i in 0..2 {
             assert!(r.theta_ddot_rad_s2[i].abs() <= limits.max_accel_rad_s2[i] + 1e-12);
+            // The acceleration ramps: the torque never steps by M a.
+            assert!((r.theta_ddot_rad_s2[i] - prev.theta_ddot_rad_s2[i]).abs() <= limits.max_jerk_rad_s3[i] * dt + 1e-9, "jerk at {steps}");
             // Exact integrals of the held acceleration.
             let p = prev.theta_rad[i] + prev.theta_dot_rad_s[i] * dt + 0.5 * prev.theta_ddot_rad_s2[i] * dt * dt;
             let v = prev.theta_dot_rad_s[i] + prev.theta_ddot_rad_s2[i] * dt;
@@ -67,4 +70,21 @@ fn moving_goal_is_caught_and_followed_with_its_rate() {
     let goal = Axes::new(0.2, 0.1) + rate * time;
     assert!((t.now().theta_rad - goal).amax() < 1e-6, "{:?} vs {goal}", t.now());
     assert!((t.now().theta_dot_rad_s - rate).amax() < 1e-6);
+}
+
+/// The governor: sent far beyond an end of its travel at full rate, the reference brakes
+/// in time and rests at the end, never past it.
+#[test]
+fn a_transition_never_runs_past_its_travel() {
+    let limits = MotionLimits::default();
+    let travel = [[-1.0, 1.0], [-0.1, 3.2]];
+    let start = apdl_core::reference::Reference { theta_rad: Axes::new(0.0, 2.5), theta_dot_rad_s: Axes::new(1.0, 1.0), theta_ddot_rad_s2: Axes::zeros() };
+    let mut t = Transition::new(start, Axes::new(5.0, 9.0), limits).within(travel);
+    let mut top = Axes::new(f64::MIN, f64::MIN);
+    for _ in 0..6000 {
+        let r = t.step(1e-3);
+        top = top.sup(&r.theta_rad);
+    }
+    assert!(top[0] <= 1.0 + 1e-9 && top[1] <= 3.2 + 1e-9, "passed the travel: {top:?}");
+    assert!((t.now().theta_rad - Axes::new(1.0, 3.2)).amax() < 1e-3, "rests at {:?}", t.now().theta_rad);
 }

@@ -122,3 +122,35 @@ fn no_windup_after_a_long_saturated_start() {
         }
     }
 }
+
+/// Issue 16: under the four conditions of the paper's question (paper, torque-limits,
+/// encoder, both), every controller but PD settles 5/5 within 1.5 s with its shipped gains
+/// and the supervisor in the loop, never stopped by it; RNFTTSM holds within 5e-6 rad with
+/// steps of at most 20 N m.
+#[test]
+fn every_sliding_mode_law_settles_in_the_four_conditions() {
+    let tuned = TunedSets::shipped();
+    for condition in [Condition::Paper, Condition::TorqueLimits, Condition::Encoder, Condition::Both] {
+        for kind in [ControllerKind::Rnfttsm, ControllerKind::Nfttsm, ControllerKind::Sofntsm] {
+            let set = tuned.find(kind, condition).unwrap_or_else(|| panic!("deploy/tuned.toml has no {kind:?} under {condition}"));
+            let mut config = condition.scanner(&StudyConfig::default());
+            if let Some(d) = set.differentiator {
+                config.options.differentiator = d;
+            }
+            for ic in 1..=5 {
+                let run = run_one(&config, &set.gains, ic, config.steps()).unwrap();
+                let stopped = run.samples.iter().any(|s| s.faults & (apdl_core::faults::ESTOP | apdl_core::faults::DIVERGING) != 0);
+                assert!(!stopped, "{kind:?} under {condition}, x(0) no. {ic}: the supervisor stopped it");
+                let m = RunMetrics::of(&run, 1e-3);
+                for axis in 0..2 {
+                    let ts = m.settling_time_s[axis].unwrap_or(f64::INFINITY);
+                    assert!(ts <= 1.5, "{kind:?} under {condition}, x(0) no. {ic} axis {axis}: settles at {ts} s");
+                    if kind == ControllerKind::Rnfttsm {
+                        assert!(m.rms_error_rad_after_4s[axis] <= 5e-6, "{condition}, x(0) no. {ic}: {m:?}");
+                        assert!(m.max_torque_step_nm_after_4s[axis] <= 20.0, "{condition}, x(0) no. {ic}: {m:?}");
+                    }
+                }
+            }
+        }
+    }
+}

@@ -65,7 +65,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
             let mut s = station_file::from_options(&a.common, &a.choice)?;
             s.limits.max_rate_rad_s = a.max_rate;
             s.limits.max_accel_rad_s2 = a.max_accel;
-            MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel }.validate().context("invalid motion limits")?;
+            MotionLimits { max_rate_rad_s: a.max_rate, max_accel_rad_s2: a.max_accel, ..MotionLimits::default() }.validate().context("invalid motion limits")?;
             s
         }
     };

@@ -59,6 +59,10 @@ pub struct LoopArgs {
     /// commands no more. Default: the scanner's (README, Control).
     #[arg(long, value_parser = parse_pair, default_value = "250,120", allow_hyphen_values = true)]
     pub torque_limit: [f64; 2],
+    /// The drives' peak torque per axis, N m: `--torque-limit` may not exceed it. Raise it
+    /// only for a simulated mechanism (e.g. the paper's study, which has no limit).
+    #[arg(long, value_parser = parse_pair, default_value = "250,120", allow_hyphen_values = true)]
+    pub peak_torque: [f64; 2],
     /// The plant publishes encoder angles only (no velocity, no acceleration); the
     /// controller differentiates them.
     #[arg(long)]

@@ -15,6 +15,7 @@ pub const STATION_OPTIONS: &[(&str, &str, &str)] = &[
     ("unit", "--unit", "unit"),
     ("rate", "--rate", "rate_hz"),
     ("torque_limit", "--torque-limit", "limits.torque_nm"),
+    ("peak_torque", "--peak-torque", "limits.peak_torque_nm"),
     ("timeout_periods", "--timeout-periods", "supervision.timeout_periods"),
     ("encoder", "--encoder", "simulation.encoder_counts"),
     ("encoder_counts", "--encoder-counts", "simulation.encoder_counts"),
@@ -80,6 +81,7 @@ pub fn from_options(common: &LoopArgs, choice: &ControllerChoice) -> anyhow::Res
     s.rate_hz = common.rate;
     s.gains = super::controller::gains_of(choice)?;
     s.limits.torque_nm = common.torque_limit;
+    s.limits.peak_torque_nm = common.peak_torque;
     s.supervision.timeout_periods = common.timeout_periods;
     s.simulation.encoder_counts = common.encoder.then_some(common.encoder_counts);
     Ok(s)
@@ -120,6 +122,11 @@ pub fn to_text(s: &StationConfig) -> anyhow::Result<String> {
         unset.push("simulation.encoder_counts = 1048576   # the simulated plant publishes encoder angles only");
     }
     let mut text = format!("# The station file of `{}` (apdl up --config FILE): every field, with its value.\n", s.unit);
+    let a = s.supervisor(apdl_core::supervisor::Idle::Paper).feasible_accel_rad_s2();
+    text += &format!(
+        "# The torque can always deliver {:.2} rad/s² in azimuth, {:.2} in pitch (at the top of the inertia range, with the worst\n# gravity and the disturbance): limits.max_accel_rad_s2 and limits.stop_decel_rad_s2 may not exceed them.\n",
+        a[0], a[1]
+    );
     if !unset.is_empty() {
         text += "# Not set here (write them in their [section] to use them):\n";
         for u in unset {
@@ -135,6 +142,7 @@ impl LoopArgs {
         self.unit = apdl_link::Unit::new(&s.unit)?;
         self.rate = s.rate_hz;
         self.torque_limit = s.limits.torque_nm;
+        self.peak_torque = s.limits.peak_torque_nm;
         self.timeout_periods = s.supervision.timeout_periods;
         self.encoder = s.simulation.encoder_counts.is_some();
         if let Some(c) = s.simulation.encoder_counts {

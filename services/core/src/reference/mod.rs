@@ -2,7 +2,7 @@
 
 pub mod transition;
 
-pub use transition::{MotionLimits, Transition};
+pub use transition::{MotionLimits, Transition, braking_rate, stopping_distance};
 
 use serde::{Deserialize, Serialize};
 

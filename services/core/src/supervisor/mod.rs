@@ -6,6 +6,7 @@
 
 pub mod command;
 pub mod envelope;
+pub mod feasible;
 
 pub use command::{Applied, Command, Mode, Refusal, Reply, TargetSpec};
 
@@ -15,7 +16,7 @@ use crate::faults;
 use crate::plant::kinematics::Geometry;
 use crate::plant::{Measurement, RigidBodyModel};
 use crate::pointing::{JointLimits, TargetTrack};
-use crate::reference::{MotionLimits, PaperReference, Reference, Trajectory, Transition};
+use crate::reference::{MotionLimits, PaperReference, Reference, Trajectory, Transition, stopping_distance};
 use crate::Axes;
 
 /// What the reference is before any setpoint.
@@ -60,6 +61,8 @@ pub struct SupervisorConfig {
     /// The paper's literal law may be set (the study's supervisor; a station's only when
     /// its file says so).
     pub allow_literal_law: bool,
+    /// A bound on the disturbance torque, N m per axis (the feasible acceleration keeps it).
+    pub disturbance_bound_nm: [f64; 2],
 }
 
 impl SupervisorConfig {
@@ -84,7 +87,23 @@ impl SupervisorConfig {
             max_error_rad: std::f64::consts::PI,
             inertia_ratio_range: envelope::DEFAULT_INERTIA_RATIO_RANGE,
             allow_literal_law: false,
+            disturbance_bound_nm: {
+                let b = crate::plant::Disturbance::paper().bound_nm();
+                [b[0], b[1]]
+            },
         }
+    }
+
+    /// The acceleration each axis can always command ([`feasible::feasible_accel_rad_s2`]).
+    pub fn feasible_accel_rad_s2(&self) -> [f64; 2] {
+        feasible::feasible_accel_rad_s2(
+            &self.model,
+            self.options.torque_limit_nm,
+            &self.limits,
+            self.motion.max_rate_rad_s,
+            self.inertia_ratio_range[1],
+            self.disturbance_bound_nm,
+        )
     }
 
     /// The loop a gain set is checked against.
@@ -114,8 +133,32 @@ impl SupervisorConfig {
     }
 }
 
-/// The stop law: computed-torque PD on the nominal model (gravity compensated), whatever
-/// the running gains. ω_n = 20 rad/s, critically damped.
+/// Growth of the divergence measure over the window that counts: a margin for the
+/// discrete steps and the estimated rate's noise.
+const DIVERGENCE_GROWTH: f64 = 1.05;
+
+/// A stop ramps its deceleration this many times faster than a move ramps its
+/// acceleration: 1000 rad/s³ by default, 4 ms to the default 4 rad/s².
+const STOP_JERK_FACTOR: f64 = 5.0;
+
+/// The least deceleration that stops rate `v` within `d` with deceleration ramped at `j`
+/// ([`stopping_distance`] = d, the smaller root); infinite where no deceleration can.
+fn decel_to_stop_within(v: f64, d: f64, j: f64) -> f64 {
+    if v == 0.0 {
+        return 0.0;
+    }
+    // v a² - 2 d j a + v² j = 0.
+    let disc = d * d * j * j - v * v * v * j;
+    if d <= 0.0 || disc < 0.0 { f64::INFINITY } else { (d * j - disc.sqrt()) / v }
+}
+
+/// A stop that must brake harder than configured to stay in the travel plans for this
+/// much more deceleration than the exact v²/2d.
+const STOP_DECEL_MARGIN: f64 = 1.1;
+
+/// The stop law: computed-torque PD on the nominal model (gravity compensated) with the
+/// TDDO's compensation, whatever the running gains, so a hold rejects the disturbance as
+/// the running law does. ω_n = 20 rad/s, critically damped.
 const STOP_GAINS: PdGains = PdGains { kp: [400.0; 2], kd: [40.0; 2] };
 
 /// One cycle's result.
@@ -153,19 +196,24 @@ pub struct Supervisor {
     latched: u32,
     pinned_periods: u64,
     pinned_from_rad: f64,
+    /// Signs of e1 (>= 0) when the count began.
+    pinned_sides: [bool; 2],
     /// The linear laws of the last gain set that passed the stability check.
     stable_laws: Option<[Option<crate::control::stability::LinearLaw>; 2]>,
+    /// [`SupervisorConfig::feasible_accel_rad_s2`], rad/s².
+    feasible_rad_s2: [f64; 2],
 }
 
 fn wrap_pi(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
-/// Rough time for a transition over `d` rad: accelerate, cruise, brake, settle.
-fn travel_time_s(d: f64, v: f64, a: f64) -> f64 {
+/// Rough time for a transition over `d` rad: accelerate, cruise, brake (each ramp of the
+/// acceleration adds a / j), settle.
+fn travel_time_s(d: f64, v: f64, a: f64, j: f64) -> f64 {
     let d = d.abs();
     let t = if d > v * v / a { d / v + v / a } else { 2.0 * (d / a).sqrt() };
-    if d > 0.0 { t + 0.15 } else { 0.0 }
+    if d > 0.0 { t + a / j + 0.15 } else { 0.0 }
 }
 
 impl Supervisor {
@@ -179,7 +227,7 @@ impl Supervisor {
         };
         Ok(Self {
             law,
-            stop_law: ComputedTorquePd::new(STOP_GAINS, config.options, config.model),
+            stop_law: ComputedTorquePd::new(STOP_GAINS, config.options, config.model).with_tddo(crate::config::DEFAULT_TDDO_SMOOTHING),
             rates: RateStage::new(&config.options, &config.model),
             mode: Mode::Run,
             gains_version: 1,
@@ -195,7 +243,9 @@ impl Supervisor {
             latched: 0,
             pinned_periods: 0,
             pinned_from_rad: 0.0,
+            pinned_sides: [true; 2],
             stable_laws: None,
+            feasible_rad_s2: config.feasible_accel_rad_s2(),
             config,
         })
     }
@@ -244,16 +294,26 @@ impl Supervisor {
         Axes::new(theta[0].clamp(l.azimuth_rad[0], l.azimuth_rad[1]), theta[1].clamp(l.pitch_rad[0], l.pitch_rad[1]))
     }
 
-    /// Where `r` comes to rest braking at `decel`, inside the joint limits.
-    fn stopping_point(&self, r: &Reference, decel: [f64; 2]) -> Axes {
+    /// Where `r` comes to rest braking at `decel` with `jerk`, inside the joint limits.
+    fn stopping_point(&self, r: &Reference, decel: [f64; 2], jerk: [f64; 2]) -> Axes {
         let v = r.theta_dot_rad_s;
-        let p = r.theta_rad + Axes::new(v[0] * v[0].abs() / (2.0 * decel[0]), v[1] * v[1].abs() / (2.0 * decel[1]));
-        self.clamp_to_limits(p)
+        let d = |i: usize| stopping_distance(v[i], decel[i], jerk[i]).copysign(v[i]);
+        self.clamp_to_limits(r.theta_rad + Axes::new(d(0), d(1)))
+    }
+
+    /// [lo, hi] of the reference per axis.
+    fn travel(&self) -> [[f64; 2]; 2] {
+        [self.config.limits.azimuth_rad, self.config.limits.pitch_rad]
+    }
+
+    /// A transition of RUN and HOLD from `from` to `goal`, within the motion limits and the travel.
+    fn move_to(&self, from: Reference, goal: Axes) -> Transition {
+        Transition::new(from, goal, self.config.motion).within(self.travel())
     }
 
     fn arrival_s(&self, from: &Axes, goal: &Axes) -> f64 {
         let m = &self.config.motion;
-        (0..2).map(|i| travel_time_s(goal[i] - from[i], m.max_rate_rad_s[i], m.max_accel_rad_s2[i])).fold(0.0, f64::max)
+        (0..2).map(|i| travel_time_s(goal[i] - from[i], m.max_rate_rad_s[i], m.max_accel_rad_s2[i], m.max_jerk_rad_s3[i])).fold(0.0, f64::max)
     }
 
     /// Applies one command between cycles. A refused command changes nothing.
@@ -276,7 +336,7 @@ impl Supervisor {
         self.target = None;
         self.locked = false;
         self.rerouting = false;
-        self.transition = Some(Transition::new(from, goal, self.config.motion));
+        self.transition = Some(self.move_to(from, goal));
         self.mode = Mode::Run;
         self.latched = 0;
         Ok(Applied::Goal { goal, arrival_s: self.arrival_s(&from.theta_rad, &goal) })
@@ -295,7 +355,7 @@ impl Supervisor {
         self.target = Some(track);
         self.locked = false;
         self.rerouting = false;
-        self.transition = Some(Transition::new(from, from.theta_rad, self.config.motion));
+        self.transition = Some(self.move_to(from, from.theta_rad));
         self.mode = Mode::Run;
         self.latched = 0;
         Ok(Applied::Target { aim, arrival_s: self.arrival_s(&from.theta_rad, &aim) })
@@ -365,17 +425,17 @@ impl Supervisor {
                 }
                 self.locked = false;
                 self.rerouting = false;
-                self.transition = Some(Transition::new(here, goal, self.config.motion));
+                self.transition = Some(self.move_to(here, goal));
                 self.last_reference = here;
                 self.latched = 0;
             }
             (Mode::Run, Mode::Hold) => {
                 let from_ref = self.now();
-                let goal = self.stopping_point(&from_ref, self.config.motion.max_accel_rad_s2);
+                let goal = self.stopping_point(&from_ref, self.config.motion.max_accel_rad_s2, self.config.motion.max_jerk_rad_s3);
                 self.target = None;
                 self.locked = false;
                 self.rerouting = false;
-                self.transition = Some(Transition::new(from_ref, goal, self.config.motion));
+                self.transition = Some(self.move_to(from_ref, goal));
             }
             _ => {}
         }
@@ -389,16 +449,58 @@ impl Supervisor {
     /// Starts a controlled stop from the measured state; returns the braking time, s.
     fn enter_stop(&mut self, m: Option<&Measurement>) -> f64 {
         let start = match m {
-            Some(m) => Reference { theta_rad: m.theta_rad, theta_dot_rad_s: m.theta_dot_rad_s, theta_ddot_rad_s2: Axes::zeros() },
+            // From where the mechanism is and how fast, with the acceleration it was given:
+            // the braking reference ramps from it, so the torque does not step.
+            Some(m) => Reference {
+                theta_rad: m.theta_rad,
+                theta_dot_rad_s: m.theta_dot_rad_s,
+                theta_ddot_rad_s2: if crate::math::all_finite(self.last_reference.theta_ddot_rad_s2.as_slice()) {
+                    self.last_reference.theta_ddot_rad_s2
+                } else {
+                    Axes::zeros()
+                },
+            },
             None => Reference::hold(self.last_reference.theta_rad),
         };
-        let decel = self.config.stop_decel_rad_s2;
-        let goal = self.stopping_point(&start, decel);
-        self.braking = Transition::new(start, goal, MotionLimits { max_rate_rad_s: self.config.motion.max_rate_rad_s, max_accel_rad_s2: decel });
+        let (decel, in_travel) = self.stop_decel(&start);
+        if !in_travel {
+            self.latched |= faults::CANNOT_STOP_IN_TRAVEL;
+        }
+        let jerk = self.stop_jerk();
+        let goal = self.stopping_point(&start, decel, jerk);
+        let limits = MotionLimits { max_rate_rad_s: self.config.motion.max_rate_rad_s, max_accel_rad_s2: decel, max_jerk_rad_s3: jerk };
+        self.braking = Transition::new(start, goal, limits).within(self.travel());
         self.stop_law.reset();
         self.mode = Mode::Estop;
         self.pinned_periods = 0;
         (0..2).map(|i| start.theta_dot_rad_s[i].abs() / decel[i]).fold(0.0, f64::max)
+    }
+
+    /// The deceleration of a stop from `start`: the configured one, or harder where that
+    /// would pass the end of the travel, up to the feasible one (`false`: even that cannot
+    /// stop inside the travel, so it brakes at the feasible maximum).
+    fn stop_decel(&self, start: &Reference) -> ([f64; 2], bool) {
+        let l = &self.config.limits;
+        let travel = [l.azimuth_rad, l.pitch_rad];
+        let mut decel = self.config.stop_decel_rad_s2;
+        let mut in_travel = true;
+        for i in 0..2 {
+            let (p, v) = (start.theta_rad[i], start.theta_dot_rad_s[i]);
+            let room = if v > 0.0 { travel[i][1] - p } else { p - travel[i][0] };
+            // The transition brakes along sqrt(2 a e); a little harder absorbs its discrete steps.
+            let needed = if v == 0.0 { 0.0 } else { STOP_DECEL_MARGIN * decel_to_stop_within(v.abs(), room, self.stop_jerk()[i]) };
+            let cap = self.feasible_rad_s2[i].max(decel[i]);
+            if needed > cap {
+                in_travel = false;
+            }
+            decel[i] = decel[i].max(needed).min(cap);
+        }
+        (decel, in_travel)
+    }
+
+    /// A stop ramps its deceleration faster than a move: [`STOP_JERK_FACTOR`] times.
+    fn stop_jerk(&self) -> [f64; 2] {
+        self.config.motion.max_jerk_rad_s3.map(|j| STOP_JERK_FACTOR * j)
     }
 
     fn trip(&mut self, bit: u32, m: &Measurement) {
@@ -433,6 +535,7 @@ impl Supervisor {
     fn tracking_reference(&mut self, t_s: f64, flags: &mut u32) -> Reference {
         let dt = self.config.period_s;
         let motion = self.config.motion;
+        let travel = self.travel();
         let near = self.last_reference.theta_rad[0];
         let mut r = if let Some(track) = self.target {
             let range = track.position_at(t_s).norm();
@@ -445,25 +548,47 @@ impl Supervisor {
                     self.locked = false;
                     self.rerouting = false;
                     let from = self.last_reference.advanced(dt);
-                    let goal = self.stopping_point(&from, motion.max_accel_rad_s2);
-                    let mut tr = Transition::new(from, goal, motion);
+                    let goal = self.stopping_point(&from, motion.max_accel_rad_s2, motion.max_jerk_rad_s3);
+                    let mut tr = Transition::new(from, goal, motion).within(travel);
                     let r = tr.step(dt);
                     self.transition = Some(tr);
                     r
                 }
                 Ok((goal, rerouted)) => {
-                    if rerouted && self.locked {
-                        self.locked = false;
+                    if rerouted {
+                        // Locked, it starts a transition the long way; chasing (the
+                        // governor may have unlocked it near the end), the running one turns.
+                        if self.locked {
+                            self.locked = false;
+                            self.transition = Some(Transition::new(self.last_reference.advanced(dt), goal.theta_rad, motion).within(travel));
+                        }
                         self.rerouting = true;
-                        self.transition = Some(Transition::new(self.last_reference.advanced(dt), goal.theta_rad, motion));
+                    }
+                    // A target faster than the motion limits (near the zenith), or heading
+                    // for an end faster than the reference could stop, is chased within
+                    // them by the transition, not followed.
+                    let fits = (0..2).all(|i| {
+                        let (p, v) = (goal.theta_rad[i], goal.theta_dot_rad_s[i]);
+                        let room = if v > 0.0 { travel[i][1] - p } else { p - travel[i][0] };
+                        v.abs() <= motion.max_rate_rad_s[i]
+                            && goal.theta_ddot_rad_s2[i].abs() <= motion.max_accel_rad_s2[i]
+                            && stopping_distance(v, motion.max_accel_rad_s2[i], motion.max_jerk_rad_s3[i]) <= room
+                    });
+                    if self.locked && !fits {
+                        self.locked = false;
+                        *flags |= faults::REFERENCE_LIMITED;
+                        self.transition = Some(Transition::new(self.last_reference.advanced(dt), goal.theta_rad, motion).within(travel));
                     }
                     if self.locked {
                         goal
                     } else {
                         let from = self.last_reference.advanced(dt);
-                        let tr = self.transition.get_or_insert_with(|| Transition::new(from, from.theta_rad, motion));
+                        let tr = self.transition.get_or_insert_with(|| Transition::new(from, from.theta_rad, motion).within(travel));
                         tr.set_moving_goal(goal.theta_rad, goal.theta_dot_rad_s);
                         let r = tr.step(dt);
+                        if tr.rate_limited() {
+                            *flags |= faults::REFERENCE_LIMITED;
+                        }
                         let now = tr.now();
                         if let Ok((next, _)) = self.place(track.sample(t_s + dt), now.theta_rad[0]) {
                             self.locked = (now.theta_rad - next.theta_rad).amax() < 1e-8
@@ -500,7 +625,7 @@ impl Supervisor {
             if self.target.is_none()
                 && let Some(goal) = self.transition.map(|tr| self.clamp_to_limits(tr.goal()))
             {
-                self.transition = Some(Transition::new(r.advanced(dt), goal, motion));
+                self.transition = Some(Transition::new(r.advanced(dt), goal, motion).within(travel));
             }
         }
         if self.rerouting {
@@ -515,26 +640,43 @@ impl Supervisor {
         !(theta[0] >= l.azimuth_rad[0] - m && theta[0] <= l.azimuth_rad[1] + m && theta[1] >= l.pitch_rad[0] - m && theta[1] <= l.pitch_rad[1] + m)
     }
 
-    /// Error grown while the torque sat on its limit for `divergence_periods`, or beyond
-    /// `max_error_rad`.
-    fn diverging(&mut self, out: &ControlOutput) -> bool {
-        let e = out.e1_rad.amax();
-        if e > self.config.max_error_rad {
+    /// Divergence, told from a large move under the torque limit. While the torque sits on
+    /// its limit, a move the mechanism can make brakes the error at no less than the
+    /// feasible deceleration a (less the reference's own), so on each axis
+    /// V = |e1| + e2²/2a while the error grows (e1 e2 > 0), |e1| while it returns,
+    /// does not grow between two zero crossings of e1 (a crossing starts the count
+    /// again). V grown over `divergence_periods` of saturation is divergence: the torque
+    /// cannot hold the error (a disturbance beyond the drive, a runaway), where the former
+    /// rule (the error grew while saturated) also tripped on every overshoot of a big
+    /// move. An error beyond `max_error_rad` is divergence at once.
+    fn diverging(&mut self, out: &ControlOutput, reference: &Reference) -> bool {
+        if out.e1_rad.amax() > self.config.max_error_rad {
             return true;
         }
-        if !(out.limited[0] || out.limited[1]) {
+        let sides = [out.e1_rad[0] >= 0.0, out.e1_rad[1] >= 0.0];
+        if !(out.limited[0] || out.limited[1]) || (self.pinned_periods > 0 && sides != self.pinned_sides) {
             self.pinned_periods = 0;
-            return false;
+            if !(out.limited[0] || out.limited[1]) {
+                return false;
+            }
         }
+        let v = (0..2)
+            .map(|i| {
+                let a = (self.feasible_rad_s2[i] - reference.theta_ddot_rad_s2[i].abs()).max(0.1 * self.feasible_rad_s2[i]).max(1e-3);
+                let (e1, e2) = (out.e1_rad[i], out.e2_rad_s[i]);
+                e1.abs() + if e1 * e2 > 0.0 { e2 * e2 / (2.0 * a) } else { 0.0 }
+            })
+            .fold(0.0, f64::max);
         if self.pinned_periods == 0 {
-            self.pinned_from_rad = e;
+            self.pinned_from_rad = v;
+            self.pinned_sides = sides;
         }
         self.pinned_periods += 1;
         if self.pinned_periods < self.config.divergence_periods {
             return false;
         }
         self.pinned_periods = 0;
-        e > self.pinned_from_rad && e > self.config.divergence_min_error_rad
+        v > DIVERGENCE_GROWTH * self.pinned_from_rad && out.e1_rad.amax() > self.config.divergence_min_error_rad
     }
 
     /// One period without a new state. Returns the fault bits to report.
@@ -576,10 +718,10 @@ impl Supervisor {
                 self.enter_stop(Some(&meas));
             } else if let Some(tr) = self.transition {
                 let goal = if self.target.is_some() { here.theta_rad } else { tr.goal() };
-                self.transition = Some(Transition::new(here, goal, self.config.motion));
+                self.transition = Some(self.move_to(here, goal));
                 self.locked = false;
             } else if let Idle::Hold(a) = self.config.idle {
-                self.transition = Some(Transition::new(here, a, self.config.motion));
+                self.transition = Some(self.move_to(here, a));
             }
             if self.config.idle != Idle::Paper || self.transition.is_some() {
                 self.last_reference = here;
@@ -593,7 +735,7 @@ impl Supervisor {
         if self.mode != Mode::Estop {
             input.reference = self.tracking_reference(meas.t_s, &mut flags);
             output = self.law.step(&input);
-            if self.diverging(&output) {
+            if self.diverging(&output, &input.reference) {
                 self.trip(faults::DIVERGING, &meas);
                 flags &= !faults::REROUTING;
             }
