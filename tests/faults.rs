@@ -236,6 +236,37 @@ fn sigkill_of_everything_then_a_restart_comes_up_clean() {
     assert!(c.setpoint(&angles(0.1, 0.6)).unwrap().accepted);
 }
 
+/// SIGKILL of `apdl up` alone: its children die with it (within 2 s), so no station runs
+/// on unsupervised, and a new `apdl up` on the same unit and port comes up.
+#[test]
+fn a_killed_apdl_up_takes_its_children_with_it() {
+    let (mut procs, c, u) = up("kill-up", 27483);
+    let up_pid = procs.0[0].id();
+    let children: Vec<u32> = ["plant", "controller", "bridge"].iter().filter_map(|r| child_of(up_pid, r)).collect();
+    assert_eq!(children.len(), 3);
+    let killed = Instant::now();
+    kill(up_pid);
+    let _ = procs.0[0].wait();
+    procs.0.clear();
+    drop(c);
+    // Gone, or a zombie waiting for init to reap it.
+    let running = |pid: &u32| {
+        std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| s.rsplit(')').next().is_some_and(|rest| !rest.trim_start().starts_with('Z')))
+    };
+    while children.iter().any(running) && killed.elapsed() < Duration::from_secs(2) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let left: Vec<u32> = children.iter().copied().filter(running).collect();
+    eprintln!("children gone {:?} after SIGKILL of apdl up", killed.elapsed());
+    for pid in &left {
+        apdl_runtime::process::kill(*pid);
+    }
+    assert!(left.is_empty(), "still running 2 s after apdl up was killed: {left:?}");
+    let _procs = Procs(vec![apdl(&["up", "--unit", &u, "--endpoint", "tcp/127.0.0.1:27483"])]);
+    let c = ready(&u, "tcp/127.0.0.1:27483");
+    assert!(c.setpoint(&angles(0.1, 0.6)).unwrap().accepted);
+}
+
 /// A payload over the bridge's limit is refused with the reason; one over Zenoh's message
 /// limit never reaches the bridge. Either way the station answers the next command.
 #[test]

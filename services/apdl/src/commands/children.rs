@@ -1,5 +1,6 @@
 //! How `apdl up` keeps its processes running: each child has a policy, every exit is
-//! reported with its time, and a child that fails is restarted with back-off.
+//! reported with its time, a child that fails is restarted with back-off, and every child
+//! dies with `apdl up`.
 
 use std::collections::VecDeque;
 use std::process::{Child, Command, ExitStatus};
@@ -56,7 +57,9 @@ pub fn timestamp() -> String {
 }
 
 impl Supervised {
+    /// Starts `command`; the child dies with `apdl up`, even a killed one.
     pub fn start(name: &'static str, policy: Policy, mut command: Command) -> anyhow::Result<Self> {
+        apdl_runtime::process::die_with_parent(&mut command);
         let process = command.spawn().map_err(|e| anyhow::anyhow!("starting the {name}: {e}"))?;
         Ok(Self { name, policy, process: Some(process), started: Instant::now(), restart_at: None, backoff: FIRST_BACKOFF, restarts: VecDeque::new(), restart_count: 0 })
     }
@@ -111,6 +114,7 @@ impl Supervised {
         self.restarts.push_back(now);
         self.restart_count += 1;
         self.started = now;
+        apdl_runtime::process::die_with_parent(&mut command);
         let p = command.spawn().map_err(|e| anyhow::anyhow!("restarting the {}: {e}", self.name))?;
         eprintln!("{} {} restarted (pid {}, restart {})", timestamp(), self.name, p.id(), self.restart_count);
         self.process = Some(p);

@@ -473,7 +473,8 @@ impl Supervisor {
         self.stop_law.reset();
         self.mode = Mode::Estop;
         self.pinned_periods = 0;
-        (0..2).map(|i| start.theta_dot_rad_s[i].abs() / decel[i]).fold(0.0, f64::max)
+        // The S-curve takes a / j longer than braking at a from the start.
+        (0..2).map(|i| start.theta_dot_rad_s[i].abs() / decel[i] + decel[i] / jerk[i]).fold(0.0, f64::max)
     }
 
     /// The deceleration of a stop from `start`: the configured one, or harder where that
