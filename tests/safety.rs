@@ -140,6 +140,26 @@ fn a_mode_flood_never_makes_estop_busy() {
     eprintln!("ESTOP applied / others applied / others busy, per client: {counts:?}");
 }
 
+/// An ESTOP sent right after a RUN never goes ahead of it: the station ends stopped, as
+/// the client asked last, in each of 20 trials.
+#[test]
+fn an_estop_right_after_a_run_ends_stopped() {
+    let (_p, c, _) = up("runestop", 27484);
+    let sub = telemetry(&c);
+    let key = keys::mode(c.unit());
+    for trial in 0..20 {
+        assert!(c.mode(v1::Mode::Estop).unwrap().accepted);
+        let run = c.start(key.clone(), v1::ModeRequest { mode: v1::Mode::Run as i32 }.encode_to_vec()).unwrap();
+        let estop = c.start(key.clone(), v1::ModeRequest { mode: v1::Mode::Estop as i32 }.encode_to_vec()).unwrap();
+        let (r, e) = (run.wait().unwrap(), estop.wait().unwrap());
+        assert!(r.accepted && e.accepted && e.mode == v1::Mode::Estop as i32, "trial {trial}: {r:?} {e:?}");
+        // The next telemetry after both replies: stopped.
+        let _ = next(&sub);
+        let t = next(&sub);
+        assert_eq!(t.mode, v1::Mode::Estop as i32, "trial {trial}: the station runs after RUN, ESTOP");
+    }
+}
+
 /// Finding 1: a ship crossing due west. The reference never jumps, the scanner turns the
 /// long way round within its travel and says so, torque and pitch stay within limits.
 #[test]

@@ -32,6 +32,10 @@ fn err(what: &str, e: impl std::fmt::Display) -> BridgeError {
 
 /// How long a command may wait for the controller's reply.
 const REPLY_TIMEOUT: Duration = Duration::from_secs(2);
+/// ESTOP groups waiting for the controller at once (with the mode requests' own limit,
+/// within the mode queue), and the wait before another is sent while one is unanswered.
+const MAX_ESTOP_GROUPS: usize = 4;
+const ESTOP_RESEND: Duration = Duration::from_millis(50);
 /// Status older than this is reported stale.
 const STALE_AFTER: Duration = Duration::from_millis(500);
 
@@ -304,22 +308,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let mut latest: Option<(Telemetry, Instant)> = None;
     let mut recent = RecentFaults::default();
     // The ESTOP sent for a group of queries: its id, the queries, when it went out.
-    let mut estop_group: Option<(u64, Vec<Query>, Instant)> = None;
+    let mut estop_groups: Vec<(u64, Vec<Query>, Instant)> = Vec::with_capacity(MAX_ESTOP_GROUPS);
     let estop = ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Estop as u32, ..ControllerCommand::default() };
     while !shutdown.requested() {
         while let Some(a) = gains_rx.try_next().map_err(|e| err("reading the active gains", e))? {
             *edge.active.lock().expect("active gains") = Some(a);
-        }
-        // One ESTOP in flight at a time, so a flood of them never fills the mode queue.
-        if estop_group.is_none() {
-            let queries = std::mem::take(&mut *edge.estops.lock().expect("estops"));
-            if !queries.is_empty() {
-                next_id += 1;
-                match mode_tx.send(ControllerCommand { id: next_id, ..estop }, false) {
-                    Ok(()) => estop_group = Some((next_id, queries, Instant::now())),
-                    Err(e) => queries.iter().for_each(|q| Edge::reply(q, &refused(format!("could not forward the ESTOP to the controller: {e}")))),
-                }
-            }
         }
         while let Ok(mut f) = rx.try_recv() {
             next_id += 1;
@@ -336,6 +329,19 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
                 }
             }
         }
+        // After the queued commands, so an ESTOP never goes ahead of a RUN sent with it
+        // (the station ends stopped). A few groups in flight at most, so a flood never
+        // fills the mode queue; a new one once the last has waited ESTOP_RESEND.
+        if estop_groups.len() < MAX_ESTOP_GROUPS && estop_groups.last().is_none_or(|(_, _, at)| at.elapsed() >= ESTOP_RESEND) {
+            let queries = std::mem::take(&mut *edge.estops.lock().expect("estops"));
+            if !queries.is_empty() {
+                next_id += 1;
+                match mode_tx.send(ControllerCommand { id: next_id, ..estop }, false) {
+                    Ok(()) => estop_groups.push((next_id, queries, Instant::now())),
+                    Err(e) => queries.iter().for_each(|q| Edge::reply(q, &refused(format!("could not forward the ESTOP to the controller: {e}")))),
+                }
+            }
+        }
         while let Some(r) = reply_rx.try_next().map_err(|e| err("reading replies", e))? {
             // The controller published the active set before this reply.
             while let Some(a) = gains_rx.try_next().map_err(|e| err("reading the active gains", e))? {
@@ -344,16 +350,14 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             if let Some((q, _, path)) = waiting.remove(&r.id) {
                 edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
                 Edge::reply(&q, &reply_of(&r));
-            } else if estop_group.as_ref().is_some_and(|(id, _, _)| *id == r.id)
-                && let Some((_, queries, _)) = estop_group.take()
-            {
+            } else if let Some(k) = estop_groups.iter().position(|(id, _, _)| *id == r.id) {
+                let (_, queries, _) = estop_groups.remove(k);
                 let reply = reply_of(&r);
                 queries.iter().for_each(|q| Edge::reply(q, &reply));
             }
         }
-        if estop_group.as_ref().is_some_and(|(_, _, at)| at.elapsed() > REPLY_TIMEOUT)
-            && let Some((_, queries, _)) = estop_group.take()
-        {
+        while estop_groups.first().is_some_and(|(_, _, at)| at.elapsed() > REPLY_TIMEOUT) {
+            let (_, queries, _) = estop_groups.remove(0);
             let why = refused(format!("no answer from the controller within {} s (is it running?); it may still apply the ESTOP", REPLY_TIMEOUT.as_secs()));
             queries.iter().for_each(|q| Edge::reply(q, &why));
         }
@@ -404,7 +408,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     for (_, (q, _, _)) in waiting.drain() {
         Edge::reply(&q, &closing);
     }
-    let estops = estop_group.map(|(_, q, _)| q).into_iter().flatten().chain(std::mem::take(&mut *edge.estops.lock().expect("estops")));
+    let estops = estop_groups.into_iter().flat_map(|(_, q, _)| q).chain(std::mem::take(&mut *edge.estops.lock().expect("estops")));
     estops.for_each(|q| Edge::reply(&q, &closing));
     Ok(())
 }

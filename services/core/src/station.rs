@@ -264,7 +264,7 @@ impl StationConfig {
         ensure(
             (1..=most_periods).contains(&s.timeout_periods),
             "supervision.timeout_periods",
-            format!("must be in 1..={most_periods} ({MAX_TIMEOUT_S} s at rate_hz): the drive's watchdog holds the mechanism after them"),
+            format!("must be in 1..={most_periods} ({MAX_TIMEOUT_S} s at rate_hz): a silent controller must have the drive hold the mechanism within {MAX_TIMEOUT_S} s"),
         )?;
         ensure(
             s.divergence_s.is_finite() && s.divergence_s >= 1.0 / self.rate_hz && s.divergence_s <= MAX_DIVERGENCE_S,
@@ -316,10 +316,19 @@ impl StationConfig {
         let feasible = self.supervisor(Idle::Paper).feasible_accel_rad_s2();
         for i in 0..2 {
             let beyond = |v: f64| v > feasible[i] * (1.0 + 1e-9);
+            let sup = self.supervisor(Idle::Paper);
             let why = |v: f64| {
+                let what = if feasible[i] == 0.0 {
+                    format!("nothing is left for the {} axis", AXIS_NAMES[i])
+                } else {
+                    format!("the {} axis can always command {:.2} rad/s²", AXIS_NAMES[i], feasible[i])
+                };
                 format!(
-                    "{v} rad/s² is more than the {} axis can always command: {:.2} rad/s² from {} N m at the top of supervision.inertia_ratio_range, with the worst gravity and the disturbance",
-                    AXIS_NAMES[i], feasible[i], l.torque_nm[i]
+                    "{v} rad/s² is more than the torque allows: {what} ({:.0} % of limits.torque_nm, {} N m, less the worst gravity, the Coriolis torque at limits.max_rate_rad_s, the disturbance bound of {:.1} N m and the other axis' coupling, on {}x the model's inertia, the top of supervision.inertia_ratio_range)",
+                    100.0 * crate::supervisor::feasible::PLANNED_TORQUE_SHARE,
+                    l.torque_nm[i],
+                    sup.disturbance_bound_nm[i],
+                    sup.inertia_ratio_range[1],
                 )
             };
             ensure(!beyond(l.max_accel_rad_s2[i]), format!("limits.max_accel_rad_s2[{i}]"), why(l.max_accel_rad_s2[i]))?;

@@ -54,7 +54,7 @@ impl MotionLimits {
 }
 
 /// Share of the deceleration the travel's braking curve is planned with.
-const GOVERNOR_SHARE: f64 = 0.8;
+pub const GOVERNOR_SHARE: f64 = 0.8;
 
 /// Time constant of the final, linear approach, s: below the braking curve's knee the
 /// commanded rate is (goal - θ)/τ, which removes the bang-bang chatter at the goal.

@@ -16,6 +16,7 @@ use crate::faults;
 use crate::plant::kinematics::Geometry;
 use crate::plant::{Measurement, RigidBodyModel};
 use crate::pointing::{JointLimits, TargetTrack};
+use crate::reference::transition::GOVERNOR_SHARE;
 use crate::reference::{MotionLimits, PaperReference, Reference, Trajectory, Transition, stopping_distance};
 use crate::Axes;
 
@@ -153,7 +154,7 @@ fn decel_to_stop_within(v: f64, d: f64, j: f64) -> f64 {
 }
 
 /// A stop that must brake harder than configured to stay in the travel plans for this
-/// much more deceleration than the exact v²/2d.
+/// much more deceleration than [`decel_to_stop_within`] (as far as the feasible one allows).
 const STOP_DECEL_MARGIN: f64 = 1.1;
 
 /// The stop law: computed-torque PD on the nominal model (gravity compensated) with the
@@ -488,13 +489,14 @@ impl Supervisor {
         for i in 0..2 {
             let (p, v) = (start.theta_rad[i], start.theta_dot_rad_s[i]);
             let room = if v > 0.0 { travel[i][1] - p } else { p - travel[i][0] };
-            // The transition brakes along sqrt(2 a e); a little harder absorbs its discrete steps.
-            let needed = if v == 0.0 { 0.0 } else { STOP_DECEL_MARGIN * decel_to_stop_within(v.abs(), room, self.stop_jerk()[i]) };
+            // The braking transition follows the S-curve of `stopping_distance`; planning a
+            // little harder absorbs its discrete steps.
+            let needed = decel_to_stop_within(v.abs(), room, self.stop_jerk()[i]);
             let cap = self.feasible_rad_s2[i].max(decel[i]);
             if needed > cap {
                 in_travel = false;
             }
-            decel[i] = decel[i].max(needed).min(cap);
+            decel[i] = decel[i].max(STOP_DECEL_MARGIN * needed).min(cap);
         }
         (decel, in_travel)
     }
@@ -573,7 +575,7 @@ impl Supervisor {
                         let room = if v > 0.0 { travel[i][1] - p } else { p - travel[i][0] };
                         v.abs() <= motion.max_rate_rad_s[i]
                             && goal.theta_ddot_rad_s2[i].abs() <= motion.max_accel_rad_s2[i]
-                            && stopping_distance(v, motion.max_accel_rad_s2[i], motion.max_jerk_rad_s3[i]) <= room
+                            && stopping_distance(v, GOVERNOR_SHARE * motion.max_accel_rad_s2[i], motion.max_jerk_rad_s3[i]) <= room
                     });
                     if self.locked && !fits {
                         self.locked = false;
@@ -655,7 +657,11 @@ impl Supervisor {
             return true;
         }
         let sides = [out.e1_rad[0] >= 0.0, out.e1_rad[1] >= 0.0];
-        if !(out.limited[0] || out.limited[1]) || (self.pinned_periods > 0 && sides != self.pinned_sides) {
+        // A crossing counts on an axis whose error is beyond the least that counts: a
+        // quiet axis's error chatters about zero and must not restart the count.
+        let min = self.config.divergence_min_error_rad;
+        let crossed = (0..2).any(|i| out.e1_rad[i].abs() > min && sides[i] != self.pinned_sides[i]);
+        if !(out.limited[0] || out.limited[1]) || (self.pinned_periods > 0 && crossed) {
             self.pinned_periods = 0;
             if !(out.limited[0] || out.limited[1]) {
                 return false;
