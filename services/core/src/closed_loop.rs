@@ -23,10 +23,12 @@ pub struct LoopSample {
     pub faults: u32,
 }
 
-/// Runs `steps` control periods, handing each sample to `sink`.
+/// Runs `steps` control periods from the plant's present time (0 for a new plant), handing
+/// each sample to `sink`; a second call goes on where the first ended.
 pub fn run(supervisor: &mut Supervisor, plant: &mut Simulator, steps: u64, mut sink: impl FnMut(&LoopSample)) {
     let period_s = supervisor.config().period_s;
-    for k in 0..steps {
+    let first = (plant.time_s() / period_s).round() as u64;
+    for k in first..first + steps {
         let theta_true_rad = plant.state().fixed_rows::<2>(0).into_owned();
         let measurement = plant.measure();
         let cycle = supervisor.cycle(&measurement);

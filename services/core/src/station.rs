@@ -313,26 +313,26 @@ impl StationConfig {
     /// than moves.
     fn check_feasible(&self) -> Result<(), ConfigError> {
         let l = &self.limits;
-        let feasible = self.supervisor(Idle::Paper).feasible_accel_rad_s2();
+        let sup = self.supervisor(Idle::Paper);
+        let feasible = sup.feasible_accel_rad_s2();
         for i in 0..2 {
-            let beyond = |v: f64| v > feasible[i] * (1.0 + 1e-9);
-            let sup = self.supervisor(Idle::Paper);
-            let why = |v: f64| {
-                let what = if feasible[i] == 0.0 {
-                    format!("nothing is left for the {} axis", AXIS_NAMES[i])
-                } else {
-                    format!("the {} axis can always command {:.2} rad/s²", AXIS_NAMES[i], feasible[i])
-                };
-                format!(
-                    "{v} rad/s² is more than the torque allows: {what} ({:.0} % of limits.torque_nm, {} N m, less the worst gravity, the Coriolis torque at limits.max_rate_rad_s, the disturbance bound of {:.1} N m and the other axis' coupling, on {}x the model's inertia, the top of supervision.inertia_ratio_range)",
-                    100.0 * crate::supervisor::feasible::PLANNED_TORQUE_SHARE,
-                    l.torque_nm[i],
-                    sup.disturbance_bound_nm[i],
-                    sup.inertia_ratio_range[1],
-                )
-            };
-            ensure(!beyond(l.max_accel_rad_s2[i]), format!("limits.max_accel_rad_s2[{i}]"), why(l.max_accel_rad_s2[i]))?;
-            ensure(!beyond(l.stop_decel_rad_s2[i]), format!("limits.stop_decel_rad_s2[{i}]"), why(l.stop_decel_rad_s2[i]))?;
+            for (field, v) in [("max_accel_rad_s2", l.max_accel_rad_s2[i]), ("stop_decel_rad_s2", l.stop_decel_rad_s2[i])] {
+                if v > feasible[i] * (1.0 + 1e-9) {
+                    let what = if feasible[i] == 0.0 {
+                        format!("nothing is left for the {} axis", AXIS_NAMES[i])
+                    } else {
+                        format!("the {} axis can always command {:.2} rad/s²", AXIS_NAMES[i], feasible[i])
+                    };
+                    let why = format!(
+                        "{v} rad/s² is more than the torque allows: {what} ({:.0} % of limits.torque_nm, {} N m, less the worst gravity, the Coriolis torque at limits.max_rate_rad_s, the disturbance bound of {:.1} N m and the other axis' coupling, on {}x the model's inertia, the top of supervision.inertia_ratio_range)",
+                        100.0 * crate::supervisor::feasible::PLANNED_TORQUE_SHARE,
+                        l.torque_nm[i],
+                        sup.disturbance_bound_nm[i],
+                        sup.inertia_ratio_range[1],
+                    );
+                    return Err(ConfigError::new(format!("limits.{field}[{i}]"), why));
+                }
+            }
             ensure(
                 l.stop_decel_rad_s2[i] >= l.max_accel_rad_s2[i],
                 format!("limits.stop_decel_rad_s2[{i}]"),

@@ -2,7 +2,7 @@
 //! (250 / 120 N m, pitch travel [-0.1, 3.2] rad, end stops 0.15 rad beyond), its
 //! supervisor and the simulated scanner stepped together, as `apdl up --lockstep` steps them.
 
-use apdl_core::closed_loop::LoopSample;
+use apdl_core::closed_loop::{self, LoopSample};
 use apdl_core::config::ControllerKind;
 use apdl_core::plant::{Simulator, Sinusoid};
 use apdl_core::station::StationConfig;
@@ -19,24 +19,15 @@ fn station() -> StationConfig {
 }
 
 /// The station's supervisor and its simulated plant, stepped as `apdl up --lockstep`
-/// steps them, with one clock across runs.
+/// steps them.
 struct Rig {
     sup: Supervisor,
     plant: Simulator,
-    k: u64,
 }
 
 impl Rig {
-    fn run(&mut self, steps: u64, mut sink: impl FnMut(&LoopSample)) {
-        let period_s = self.sup.config().period_s;
-        for _ in 0..steps {
-            let theta_true_rad = Axes::new(self.plant.state()[0], self.plant.state()[1]);
-            let measurement = self.plant.measure();
-            let c = self.sup.cycle(&measurement);
-            sink(&LoopSample { step: self.k, measurement, theta_true_rad, reference: c.reference, output: c.output, faults: c.faults });
-            self.k += 1;
-            self.plant.advance_to(&c.output.torque_nm, self.k as f64 * period_s);
-        }
+    fn run(&mut self, steps: u64, sink: impl FnMut(&LoopSample)) {
+        closed_loop::run(&mut self.sup, &mut self.plant, steps, sink);
     }
 
     fn command(&mut self, c: Command) {
@@ -53,7 +44,7 @@ impl Rig {
 fn rig(s: &StationConfig, gains: &apdl_core::config::Gains, idle: Idle, x0: [f64; 4]) -> Rig {
     let sup = Supervisor::new(gains, s.supervisor(idle)).unwrap();
     let plant = Simulator::new(&s.simulation.plant(s), State4::from(x0));
-    Rig { sup, plant, k: 0 }
+    Rig { sup, plant }
 }
 
 fn settle_time(samples: &[LoopSample], tol: f64) -> Option<f64> {
@@ -148,7 +139,7 @@ fn a_runaway_still_trips_within_0_3_s() {
     let mut plant_config = s.simulation.plant(&s);
     plant_config.disturbance.azimuth.push(Sinusoid { amplitude_nm: -300.0, frequency_rad_s: 0.0, phase_rad: std::f64::consts::FRAC_PI_2 });
     let sup = Supervisor::new(&ControllerKind::Rnfttsm.paper_gains(), s.supervisor(Idle::Hold(Axes::new(0.0, 0.5)))).unwrap();
-    let mut r = Rig { sup, plant: Simulator::new(&plant_config, State4::new(0.0, 0.5, 0.0, 0.0)), k: 0 };
+    let mut r = Rig { sup, plant: Simulator::new(&plant_config, State4::new(0.0, 0.5, 0.0, 0.0)) };
     let (mut limited_at, mut tripped_at) = (None, None);
     r.run(2000, |x| {
         if limited_at.is_none() && x.output.limited[0] {
