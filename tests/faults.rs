@@ -169,8 +169,9 @@ fn a_killed_plant_is_restarted_and_control_resumes() {
     assert!(e[0].abs() < 1e-3 && e[1].abs() < 1e-3, "error {e:?}");
 }
 
-/// A plant paused for 2 s resumes at the present period: no replay of the missed ones
-/// (before: 1364 extra deadline misses and a 0.235 rad sag).
+/// A plant paused for 1.2 s (less than `apdl up`'s 2 s hang limit) resumes at the present
+/// period: no replay of the missed ones (before: 1364 extra deadline misses and a 0.235
+/// rad sag after 2 s).
 #[test]
 fn a_hung_plant_resumes_at_the_present_period() {
     let summary = std::env::temp_dir().join(format!("apdl-faults-{}-hung-plant.json", std::process::id()));
@@ -181,10 +182,10 @@ fn a_hung_plant_resumes_at_the_present_period() {
     let plant = child_of(procs.0[0].id(), "plant").unwrap();
     let paused = Instant::now();
     signal(plant, "-STOP");
-    std::thread::sleep(Duration::from_secs(2));
+    std::thread::sleep(Duration::from_millis(1200));
     signal(plant, "-CONT");
     let pause_periods = (paused.elapsed().as_secs_f64() * 1000.0) as u64;
-    let after = wait_for(&sub, "samples after the pause", |t| t.t_s > before.t_s + 2.5);
+    let after = wait_for(&sub, "samples after the pause", |t| t.t_s > before.t_s + 1.7);
     // Plant time jumped with real time.
     assert!(after.t_s - before.t_s < 4.0);
     let mut worst = 0.0f64;
@@ -420,4 +421,38 @@ fn a_restarted_router_is_rejoined_and_telemetry_resumes() {
     }
     drop(c);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Issue 18, finding 5: a hung child (SIGSTOP), first the controller, then the plant, is
+/// killed and restarted by `apdl up` once it made no progress for
+/// `supervision.hang_after_s` (2 s); the station then takes commands again.
+#[test]
+fn apdl_up_restarts_a_hung_child() {
+    let (procs, c, _u) = up("hang-up", 27485);
+    let up_pid = procs.0[0].id();
+    for role in ["controller", "plant"] {
+        let old = child_of(up_pid, role).unwrap_or_else(|| panic!("no {role} child"));
+        let stopped = Instant::now();
+        signal(old, "-STOP");
+        let new = loop {
+            match child_of(up_pid, role) {
+                Some(p) if p != old => break p,
+                _ => {}
+            }
+            assert!(stopped.elapsed() < HUNG, "the hung {role} (pid {old}) was never restarted");
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let restarted = stopped.elapsed();
+        eprintln!("hung {role} {old} replaced by {new} after {restarted:?}");
+        assert!(restarted >= Duration::from_millis(1900), "restarted after {restarted:?}, before the 2 s of no progress");
+        c.wait_for_station(HUNG).unwrap();
+        let deadline = Instant::now() + HUNG;
+        loop {
+            match c.setpoint(&angles(0.1, 0.6)) {
+                Ok(r) if r.accepted => break,
+                r => assert!(Instant::now() < deadline, "the station never took a setpoint after the {role} restarted: {r:?}"),
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
 }

@@ -25,6 +25,9 @@ impl Proc {
     fn start(args: &[&str]) -> Self {
         Self(Command::new(env!("CARGO_BIN_EXE_apdl")).args(args).spawn().expect("spawn apdl"))
     }
+    fn signal(&self, sig: &str) {
+        assert!(Command::new("kill").args([sig, &self.0.id().to_string()]).status().unwrap().success());
+    }
     fn sigkill(&mut self) {
         apdl_runtime::process::kill(self.0.id());
         let _ = self.0.wait();
@@ -134,7 +137,8 @@ fn lockstep_loop_reproduces_the_offline_simulation() {
 }
 
 /// Killing the controller (SIGKILL) makes the plant's drive hold the mechanism within 5
-/// periods (gravity compensation, then the brake): the pitch does not drop. A new
+/// periods (its quick stop: gravity compensation and damping), and engage the brake only
+/// after `supervision.brake_after_s` (2 s) at rest: the pitch does not drop. A new
 /// controller takes over without restarting the plant or cleaning up.
 #[test]
 fn plant_holds_the_mechanism_when_the_controller_dies_and_recovers() {
@@ -161,6 +165,8 @@ fn plant_holds_the_mechanism_when_the_controller_dies_and_recovers() {
         assert!((s.theta_rad[1] - pitch).abs() < 0.05, "pitch dropped from {pitch} to {}", s.theta_rad[1]);
         s.faults & faults::BRAKE != 0
     });
+    // Held by the quick stop for 2 s (400 periods at 200 Hz) before the brake.
+    assert!(braked.seq >= timeout.seq + 380, "the brake engaged {} periods after the timeout", braked.seq - timeout.seq);
     // Braked: still where it was, for another second.
     let later = until(&states, "a second braked", |s| s.seq >= braked.seq + 200);
     assert!((later.theta_rad[1] - pitch).abs() < 0.05 && later.faults & faults::BRAKE != 0, "{later:?}");
@@ -169,6 +175,42 @@ fn plant_holds_the_mechanism_when_the_controller_dies_and_recovers() {
     let back = until(&states, "recovery", |s| s.faults & faults::TORQUE_TIMEOUT == 0 && s.applied_torque_nm[1].abs() > 5.0);
     assert!(back.seq > timeout.seq);
     assert!(controller2.sigterm().success());
+    assert!(plant.sigterm().success());
+}
+
+/// A controller stopped (SIGSTOP) for 0.3 s and continued: the drive's quick stop holds
+/// the mechanism meanwhile and hands it back; the brake never engages, and the start
+/// before it raised no fault at all.
+#[test]
+fn a_brief_controller_stall_is_held_without_the_brake() {
+    let u = unit("stall-ctrl");
+    let rate = ["--rate", "200", "--unit", &u];
+    let plant = Proc::start(&[&["plant"][..], &rate].concat());
+    let controller = Proc::start(&[&["controller"][..], &rate].concat());
+    let node = services::node(&format!("obs-{}", u)).unwrap();
+    let states = services::state_receiver(&node, &Unit::new(&u).unwrap()).unwrap();
+    let mut any_bits = 0u32;
+    let enabled = until(&states, "an enabled drive", |s| {
+        any_bits |= s.faults;
+        s.drive_enabled == 1
+    });
+    let running = until(&states, "a second of control", |s| {
+        any_bits |= s.faults;
+        s.seq >= enabled.seq + 200
+    });
+    assert_eq!(any_bits, 0, "a clean start raises nothing: {:?}", faults::names(any_bits).collect::<Vec<_>>());
+    controller.signal("-STOP");
+    let timeout = until(&states, "the torque timeout", |s| s.faults & faults::TORQUE_TIMEOUT != 0);
+    let pitch = timeout.theta_rad[1];
+    until(&states, "0.3 s stalled", |s| s.seq >= timeout.seq + 60);
+    controller.signal("-CONT");
+    let back = until(&states, "the controller back", |s| {
+        assert!(s.faults & faults::BRAKE == 0, "the brake engaged after a brief stall: {s:?}");
+        assert!((s.theta_rad[1] - pitch).abs() < 0.05, "pitch dropped from {pitch} to {}", s.theta_rad[1]);
+        s.faults & faults::TORQUE_TIMEOUT == 0
+    });
+    assert!(back.seq > running.seq && back.drive_enabled == 1, "{back:?}");
+    assert!(controller.sigterm().success());
     assert!(plant.sigterm().success());
 }
 

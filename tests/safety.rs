@@ -341,3 +341,78 @@ fn a_hung_controller_does_not_drop_the_pitch() {
         prev = Some(q);
     }
 }
+
+fn status_until(c: &apdl_bridge::client::Client, what: &str, mut pred: impl FnMut(&v1::Status) -> bool) -> v1::Status {
+    let sub = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
+    let deadline = Instant::now() + HUNG;
+    loop {
+        assert!(Instant::now() < deadline, "no status with {what}");
+        if let Ok(Some(s)) = sub.recv_timeout(Duration::from_millis(200)) {
+            let st = v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap();
+            if pred(&st) {
+                return st;
+            }
+        }
+    }
+}
+
+/// Issue 18, finding 4: commands sent to a stopped (SIGSTOP) controller are answered
+/// `timed out ... expired unapplied`, and after SIGCONT none of them runs: not the
+/// setpoint, not the ESTOP, not the RUN. The controller counts them.
+#[test]
+fn commands_to_a_hung_controller_are_never_applied_later() {
+    let u = unit("expire");
+    let endpoint = "tcp/127.0.0.1:27470";
+    let plant = apdl(&["plant", "--unit", &u]);
+    let controller = apdl(&["controller", "--unit", &u]);
+    let bridge = apdl(&["bridge", "--unit", &u, "--endpoint", endpoint]);
+    let pid = controller.id().to_string();
+    let _procs = Procs(vec![plant, controller, bridge]);
+    let c = ready(&u, endpoint);
+    let sub = telemetry(&c);
+    let before = next(&sub);
+    assert_eq!(before.mode, v1::Mode::Run as i32);
+    assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    let replies = [c.setpoint(&angles(0.4, 1.2)), c.mode(v1::Mode::Estop), c.mode(v1::Mode::Run)];
+    assert!(Command::new("kill").args(["-CONT", &pid]).status().unwrap().success());
+    for r in &replies {
+        let r = r.as_ref().unwrap();
+        assert!(!r.accepted && r.error.starts_with("timed out") && r.error.contains("expired unapplied"), "{r:?}");
+    }
+    let s = status_until(&c, "the three commands dropped", |s| s.commands_expired >= 3 && !s.stale);
+    assert_eq!(s.commands_expired, 3, "{s:?}");
+    // For a second after: still running where it was, never stopped, never moving to 1.2.
+    while sub.try_recv().ok().flatten().is_some() {}
+    let until = Instant::now() + Duration::from_secs(1);
+    while Instant::now() < until {
+        let t = next(&sub);
+        assert_eq!(t.mode, v1::Mode::Run as i32, "an expired command ran: {t:?}");
+        // (The drive braked during the 6 s stall; the controller holds where it rests.)
+        assert!((pair(&t.theta_ref)[1] - pair(&before.theta_ref)[1]).abs() < 0.05, "the expired setpoint ran: {:?}", t.theta_ref);
+    }
+    // And the station still takes a fresh command.
+    assert!(c.setpoint(&angles(0.1, 0.6)).unwrap().accepted);
+}
+
+/// Issue 18: with the plant stopped, no arrival is promised: a setpoint is refused as the
+/// plant being silent, and an ESTOP is taken without a rest time.
+#[test]
+fn a_silent_plant_gets_no_promise() {
+    let u = unit("silent-plant");
+    let endpoint = "tcp/127.0.0.1:27482";
+    let plant = apdl(&["plant", "--unit", &u]);
+    let controller = apdl(&["controller", "--unit", &u]);
+    let bridge = apdl(&["bridge", "--unit", &u, "--endpoint", endpoint]);
+    let pid = plant.id().to_string();
+    let _procs = Procs(vec![plant, controller, bridge]);
+    let c = ready(&u, endpoint);
+    let live = c.setpoint(&angles(0.1, 0.6)).unwrap();
+    assert!(live.accepted && live.message.contains("arrives in about"), "{live:?}");
+    assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    std::thread::sleep(Duration::from_millis(100));
+    let r = c.setpoint(&angles(0.4, 1.2)).unwrap();
+    let e = c.mode(v1::Mode::Estop).unwrap();
+    assert!(Command::new("kill").args(["-CONT", &pid]).status().unwrap().success());
+    assert!(!r.accepted && r.error.contains("the plant has been silent"), "{r:?}");
+    assert!(e.accepted && e.message.contains("the plant is silent") && !e.message.contains("at rest in"), "{e:?}");
+}

@@ -125,7 +125,7 @@ fn operators_command_observers_watch_and_stations_never_cross_talk() {
 
     // The same from the command line, with the observer's file.
     let observer_file = site.file("observer.json5");
-    let (ok, out) = cli(&["mode", "estop", "--unit", &a, "--zenoh-config", observer_file.to_str().unwrap()]);
+    let (ok, out) = cli(&["mode", "estop", "--unit", &a, "--within", "1s", "--zenoh-config", observer_file.to_str().unwrap()]);
     assert!(!ok && out.contains("no reply"), "{out}");
 
     // The operator commands station a; station b does not move and keeps its gains.
@@ -155,6 +155,19 @@ fn operators_command_observers_watch_and_stations_never_cross_talk() {
     // And `watch --unit` works through the router.
     let (ok, out) = cli(&["watch", "--unit", &b, "--count", "3", "--zenoh-config", observer_file.to_str().unwrap()]);
     assert!(ok && out.lines().count() >= 3, "{out}");
+
+    // One ESTOP for the whole site reaches both stations, each answering for itself.
+    let operator_file = site.file("operator.json5");
+    let (ok, out) = cli(&["mode", "estop", "--all", "--zenoh-config", operator_file.to_str().unwrap()]);
+    assert!(ok, "{out}");
+    for u in [&a, &b] {
+        assert!(out.lines().any(|l| l.starts_with(u.as_str()) && l.contains("mode estop")), "{u}: {out}");
+    }
+    // (The test's own subscribers are full by now, so ask as another operator would.)
+    let (ok, out) = cli(&["status", "--all", "--zenoh-config", operator_file.to_str().unwrap()]);
+    for u in [&a, &b] {
+        assert!(ok && out.lines().any(|l| l.starts_with(u.as_str()) && l.contains("Estop")), "{u}: {out}");
+    }
 }
 
 /// Each of these cannot connect: a wrong password, no password, no TLS, no client

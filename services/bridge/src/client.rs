@@ -5,6 +5,7 @@ use std::time::Duration;
 use apdl_api::v1;
 use apdl_api::{Message, keys};
 use zenoh::Wait;
+use zenoh::qos::{CongestionControl, Priority};
 
 /// A request failed: no station, no reply, or a reply that does not decode.
 #[derive(Debug, thiserror::Error)]
@@ -34,7 +35,16 @@ impl Client {
 
     /// One get on `key` with an optional payload; the first reply's bytes.
     pub fn query(&self, key: &str, payload: Option<Vec<u8>>) -> Result<Vec<u8>, ClientError> {
+        self.query_as(key, payload, false)
+    }
+
+    /// [`Self::query`]; `urgent`: at Zenoh's highest priority, not batched, and blocking
+    /// rather than dropped under congestion (its reply travels the same way).
+    fn query_as(&self, key: &str, payload: Option<Vec<u8>>, urgent: bool) -> Result<Vec<u8>, ClientError> {
         let mut get = self.session.get(key).timeout(self.timeout);
+        if urgent {
+            get = get.priority(Priority::RealTime).express(true).congestion_control(CongestionControl::Block);
+        }
         if let Some(p) = payload {
             get = get.payload(p);
         }
@@ -49,7 +59,11 @@ impl Client {
     }
 
     fn command(&self, key: String, payload: Vec<u8>) -> Result<v1::CommandReply, ClientError> {
-        let bytes = self.query(&key, Some(payload))?;
+        self.command_as(key, payload, false)
+    }
+
+    fn command_as(&self, key: String, payload: Vec<u8>, urgent: bool) -> Result<v1::CommandReply, ClientError> {
+        let bytes = self.query_as(&key, Some(payload), urgent)?;
         v1::CommandReply::decode(bytes.as_slice()).map_err(|e| ClientError(format!("{key}: malformed reply: {e}")))
     }
 
@@ -80,8 +94,51 @@ impl Client {
         }
     }
 
+    /// A mode request, urgent (see [`Self::query_as`]).
     pub fn mode(&self, mode: v1::Mode) -> Result<v1::CommandReply, ClientError> {
-        self.command(keys::mode(&self.unit), v1::ModeRequest { mode: mode as i32 }.encode_to_vec())
+        self.command_as(keys::mode(&self.unit), v1::ModeRequest { mode: mode as i32 }.encode_to_vec(), true)
+    }
+
+    /// ESTOP, sent again until the station's own acknowledgement or a refusal that is not
+    /// a lost or unanswered request, or until `within` has passed. An ESTOP is idempotent,
+    /// and one the station answered `timed out` expired unapplied, so sending it again
+    /// never stops the station twice. Returns the last answer and the attempts made.
+    pub fn estop(&self, within: Duration) -> (Result<v1::CommandReply, ClientError>, u32) {
+        let until = std::time::Instant::now() + within;
+        let mut attempts = 0;
+        loop {
+            attempts += 1;
+            let answer = self.mode(v1::Mode::Estop);
+            let again = match &answer {
+                Ok(r) => !r.accepted && (r.busy || r.error.starts_with("timed out")),
+                Err(_) => true,
+            };
+            if !again || std::time::Instant::now() >= until {
+                return (answer, attempts);
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// The units of every live station (their bridges' liveliness tokens).
+    pub fn live_units(&self, within: Duration) -> Result<Vec<String>, ClientError> {
+        let alive = self.session.liveliness().get(keys::alive("*")).timeout(within).wait().map_err(|e| ClientError(format!("liveliness: {e}")))?;
+        let mut units: Vec<String> = Vec::new();
+        while let Ok(reply) = alive.recv() {
+            if let Ok(sample) = reply.result()
+                && let Some(u) = keys::unit_of(sample.key_expr().as_str())
+            {
+                units.push(u.to_owned());
+            }
+        }
+        units.sort();
+        units.dedup();
+        Ok(units)
+    }
+
+    /// The same session for another station.
+    pub fn for_unit(&self, unit: &str) -> Self {
+        Self { session: self.session.clone(), unit: unit.to_owned(), timeout: self.timeout }
     }
 
     /// Raw bytes to a command key (for tests of malformed input).

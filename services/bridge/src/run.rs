@@ -14,7 +14,7 @@ use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, Mode, cont
 use apdl_link::controller_to_bridge::{ActiveGains, CommandReply, Telemetry};
 use apdl_link::services::MAX_PENDING;
 use apdl_link::{faults, services};
-use apdl_runtime::Shutdown;
+use apdl_runtime::{Shutdown, monotonic_ns};
 use zenoh::Wait;
 use zenoh::query::Query;
 
@@ -30,8 +30,12 @@ fn err(what: &str, e: impl std::fmt::Display) -> BridgeError {
     BridgeError(format!("{what}: {}", crate::zenoh_message(&e)))
 }
 
-/// How long a command may wait for the controller's reply.
+/// How long a command may wait for the controller: its deadline, after which the
+/// controller drops it unapplied.
 const REPLY_TIMEOUT: Duration = Duration::from_secs(2);
+/// After the deadline, how long a reply may still be on its way (the controller checks the
+/// deadline, then applies and replies in one go) before the client is told it timed out.
+const REPLY_GRACE: Duration = Duration::from_millis(200);
 /// ESTOP groups waiting for the controller at once (with the mode requests' own limit,
 /// within the mode queue), and the wait before another is sent while one is unanswered.
 const MAX_ESTOP_GROUPS: usize = 4;
@@ -122,6 +126,7 @@ fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaul
         last_latency_us: t.latency_ns as f64 / 1000.0,
         compute: Some(v1::Percentiles { p50_us: t.compute.p50_us, p99_us: t.compute.p99_us, p999_us: t.compute.p999_us, max_us: t.compute.max_us }),
         commands_rejected: t.commands_rejected,
+        commands_expired: t.commands_expired,
         t_s: t.t_s,
         data_age_s: age.as_secs_f64(),
         stale: age > STALE_AFTER,
@@ -302,13 +307,16 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let mut next_t: Option<f64> = None;
     let mut published = 0u64;
     let mut next_id = 0u64;
-    let mut waiting: HashMap<u64, (Query, Instant, Path)> = HashMap::new();
+    // Forwarded commands waiting for their reply: the query, the command's deadline (ns), its path.
+    let mut waiting: HashMap<u64, (Query, u64, Path)> = HashMap::new();
+    let deadline = || monotonic_ns() + REPLY_TIMEOUT.as_nanos() as u64;
+    let answer_by = |deadline_ns: u64| deadline_ns + REPLY_GRACE.as_nanos() as u64;
     let mut last_status = Instant::now() - Duration::from_secs(2);
     let mut last_key = (u32::MAX, u32::MAX, 0u64, false);
     let mut latest: Option<(Telemetry, Instant)> = None;
     let mut recent = RecentFaults::default();
     // The ESTOP sent for a group of queries: its id, the queries, when it went out.
-    let mut estop_groups: Vec<(u64, Vec<Query>, Instant)> = Vec::with_capacity(MAX_ESTOP_GROUPS);
+    let mut estop_groups: Vec<(u64, Vec<Query>, Instant, u64)> = Vec::with_capacity(MAX_ESTOP_GROUPS);
     let estop = ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Estop as u32, ..ControllerCommand::default() };
     while !shutdown.requested() {
         while let Some(a) = gains_rx.try_next().map_err(|e| err("reading the active gains", e))? {
@@ -317,11 +325,12 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         while let Ok(mut f) = rx.try_recv() {
             next_id += 1;
             f.command.id = next_id;
+            f.command.deadline_ns = deadline();
             let port = if f.path == Path::Mode { &mode_tx } else { &command_tx };
             // The pending limit is below the buffer, so a send only fails if the service is broken.
             match port.send(f.command, false) {
                 Ok(()) => {
-                    waiting.insert(next_id, (f.query, Instant::now(), f.path));
+                    waiting.insert(next_id, (f.query, f.command.deadline_ns, f.path));
                 }
                 Err(e) => {
                     edge.pending[f.path as usize].fetch_sub(1, Ordering::SeqCst);
@@ -332,12 +341,13 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         // After the queued commands, so an ESTOP never goes ahead of a RUN sent with it
         // (the station ends stopped). A few groups in flight at most, so a flood never
         // fills the mode queue; a new one once the last has waited ESTOP_RESEND.
-        if estop_groups.len() < MAX_ESTOP_GROUPS && estop_groups.last().is_none_or(|(_, _, at)| at.elapsed() >= ESTOP_RESEND) {
+        if estop_groups.len() < MAX_ESTOP_GROUPS && estop_groups.last().is_none_or(|(_, _, at, _)| at.elapsed() >= ESTOP_RESEND) {
             let queries = std::mem::take(&mut *edge.estops.lock().expect("estops"));
             if !queries.is_empty() {
                 next_id += 1;
-                match mode_tx.send(ControllerCommand { id: next_id, ..estop }, false) {
-                    Ok(()) => estop_groups.push((next_id, queries, Instant::now())),
+                let command = ControllerCommand { id: next_id, deadline_ns: deadline(), ..estop };
+                match mode_tx.send(command, false) {
+                    Ok(()) => estop_groups.push((next_id, queries, Instant::now(), command.deadline_ns)),
                     Err(e) => queries.iter().for_each(|q| Edge::reply(q, &refused(format!("could not forward the ESTOP to the controller: {e}")))),
                 }
             }
@@ -350,22 +360,25 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             if let Some((q, _, path)) = waiting.remove(&r.id) {
                 edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
                 Edge::reply(&q, &reply_of(&r));
-            } else if let Some(k) = estop_groups.iter().position(|(id, _, _)| *id == r.id) {
-                let (_, queries, _) = estop_groups.remove(k);
+            } else if let Some(k) = estop_groups.iter().position(|(id, _, _, _)| *id == r.id) {
+                let (_, queries, _, _) = estop_groups.remove(k);
                 let reply = reply_of(&r);
                 queries.iter().for_each(|q| Edge::reply(q, &reply));
             }
         }
-        while estop_groups.first().is_some_and(|(_, _, at)| at.elapsed() > REPLY_TIMEOUT) {
-            let (_, queries, _) = estop_groups.remove(0);
-            let why = refused(format!("no answer from the controller within {} s (is it running?); it may still apply the ESTOP", REPLY_TIMEOUT.as_secs()));
+        // Past its deadline the controller drops a command unapplied, so "timed out" is
+        // the whole truth.
+        let now = monotonic_ns();
+        while estop_groups.first().is_some_and(|(_, _, _, d)| now >= answer_by(*d)) {
+            let (_, queries, _, _) = estop_groups.remove(0);
+            let why = refused(format!("timed out: no answer from the controller within {} s (is it running?); the ESTOP expired unapplied", REPLY_TIMEOUT.as_secs()));
             queries.iter().for_each(|q| Edge::reply(q, &why));
         }
-        let expired: Vec<u64> = waiting.iter().filter(|(_, (_, at, _))| at.elapsed() > REPLY_TIMEOUT).map(|(id, _)| *id).collect();
+        let expired: Vec<u64> = waiting.iter().filter(|(_, (_, d, _))| now >= answer_by(*d)).map(|(id, _)| *id).collect();
         for id in expired {
             if let Some((q, _, path)) = waiting.remove(&id) {
                 edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
-                Edge::reply(&q, &refused(format!("no answer from the controller within {} s (is it running?); it may still apply the command", REPLY_TIMEOUT.as_secs())));
+                Edge::reply(&q, &refused(format!("timed out: no answer from the controller within {} s (is it running?); the command expired unapplied", REPLY_TIMEOUT.as_secs())));
             }
         }
         while let Some(t) = telemetry_rx.try_next().map_err(|e| err("reading telemetry", e))? {
@@ -408,7 +421,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     for (_, (q, _, _)) in waiting.drain() {
         Edge::reply(&q, &closing);
     }
-    let estops = estop_groups.into_iter().flat_map(|(_, q, _)| q).chain(std::mem::take(&mut *edge.estops.lock().expect("estops")));
+    let estops = estop_groups.into_iter().flat_map(|(_, q, _, _)| q).chain(std::mem::take(&mut *edge.estops.lock().expect("estops")));
     estops.for_each(|q| Edge::reply(&q, &closing));
     Ok(())
 }

@@ -36,6 +36,8 @@ pub struct ControllerSummary {
     pub compute_us: PercentileSummary,
     pub stale_periods: u64,
     pub commands_rejected: u64,
+    /// Dropped unapplied: past their deadline.
+    pub commands_expired: u64,
     pub gains_version: u64,
     /// Fault episodes, in order: (name, monotonic seconds since start).
     pub faults: Vec<(String, f64)>,
@@ -105,19 +107,29 @@ pub fn run_observed(
     let mut next_gains_ns = 0u64;
 
     let mut compute = Histogram::new();
-    let mut summary = ControllerSummary { cycles: 0, compute_us: PercentileSummary::default(), stale_periods: 0, commands_rejected: 0, gains_version: 1, faults: Vec::new() };
+    let mut summary = ControllerSummary { cycles: 0, compute_us: PercentileSummary::default(), stale_periods: 0, commands_rejected: 0, commands_expired: 0, gains_version: 1, faults: Vec::new() };
     let mut last: Option<(PlantState, TorqueCommand)> = None;
     let mut next_silent_ns = u64::MAX;
     // Silence counts only while a plant is there: before its first state, or after it
     // said goodbye, the controller just waits.
     let mut plant_present = false;
     let mut last_bits = 0u32;
+    let mut drive_disabled = false;
     let mut telemetry = Telemetry { controller: controller_code(sup.kind()), ..Telemetry::default() };
 
     while !shutdown.requested() && config.cycles.is_none_or(|n| summary.cycles < n) {
         // Read: mode requests on their own path first, then the others. Never blocks.
         for rx in [&mode_rx, &command_rx] {
             while let Some(cmd) = rx.try_next()? {
+                // Its sender told the client it timed out (a controller stopped meanwhile
+                // finds it on waking): never applied later.
+                if cmd.expired(monotonic_ns()) {
+                    summary.commands_expired += 1;
+                    telemetry.commands_expired = summary.commands_expired;
+                    let why = format_args!("expired: the command waited past its deadline and was not applied");
+                    reply_tx.send(CommandReply::new(cmd.id, false, sup.mode() as u32, sup.gains_version(), why), false)?;
+                    continue;
+                }
                 let before = (sup.gains_version(), sup.mode());
                 let reply = apply(&mut sup, &cmd);
                 if reply.accepted == 0 {
@@ -176,6 +188,20 @@ pub fn run_observed(
         // A plant that restarted counts from 0 again: forget the old history.
         if last.is_some_and(|(prev, _)| state.seq < prev.seq) {
             sup.restart();
+        }
+        // A disabled drive (its brake holds) waits for answers every period before it
+        // enables: answer, compute nothing. Once enabled, start afresh from where the
+        // mechanism is.
+        if state.drive_enabled == 0 {
+            let answer = TorqueCommand { seq: state.seq, ..TorqueCommand::default() };
+            torque_tx.send(answer, wake)?;
+            last = Some((state, answer));
+            drive_disabled = true;
+            continue;
+        }
+        if drive_disabled {
+            sup.restart();
+            drive_disabled = false;
         }
         // Update.
         let t0 = monotonic_ns();

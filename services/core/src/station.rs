@@ -107,6 +107,12 @@ pub struct Supervision {
     pub inertia_ratio_range: [f64; 2],
     /// Let the paper's law as printed (`literal = true`) run on this station.
     pub allow_literal_law: bool,
+    /// Seconds the drive holds the mechanism at rest by its quick stop, with no controller,
+    /// before it engages the holding brake and disables itself (a brief timeout never
+    /// cycles the brake).
+    pub brake_after_s: f64,
+    /// `apdl up` restarts a child that made no progress for this long, s.
+    pub hang_after_s: f64,
 }
 
 impl Default for Supervision {
@@ -117,6 +123,8 @@ impl Default for Supervision {
             max_error_rad: std::f64::consts::PI,
             inertia_ratio_range: crate::supervisor::envelope::DEFAULT_INERTIA_RATIO_RANGE,
             allow_literal_law: false,
+            brake_after_s: 2.0,
+            hang_after_s: 2.0,
         }
     }
 }
@@ -275,6 +283,16 @@ impl StationConfig {
             s.max_error_rad.is_finite() && s.max_error_rad > 0.0 && s.max_error_rad <= std::f64::consts::PI,
             "supervision.max_error_rad",
             "must be in (0, pi] rad",
+        )?;
+        ensure(
+            s.brake_after_s.is_finite() && (0.0..=3600.0).contains(&s.brake_after_s),
+            "supervision.brake_after_s",
+            "must be in [0, 3600] s",
+        )?;
+        ensure(
+            s.hang_after_s.is_finite() && (0.1..=60.0).contains(&s.hang_after_s),
+            "supervision.hang_after_s",
+            "must be in [0.1, 60] s",
         )?;
         let [lo, hi] = s.inertia_ratio_range;
         ensure(

@@ -68,11 +68,14 @@ impl GainsPayload {
 
 /// One command. Unused fields are zero.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.ControllerCommand.v2")]
+#[type_name("apdl.ControllerCommand.v3")]
 #[repr(C)]
 pub struct ControllerCommand {
     /// Increasing per sender; the controller's reply carries it.
     pub id: u64,
+    /// The host's monotonic clock (ns) after which the controller drops the command
+    /// unapplied: by then its sender has told the client it timed out. 0: no deadline.
+    pub deadline_ns: u64,
     /// A [`CommandKind`] as u32.
     pub kind: u32,
     /// A [`Mode`] as u32, for [`CommandKind::Mode`].
@@ -85,6 +88,11 @@ pub struct ControllerCommand {
 }
 
 impl ControllerCommand {
+    /// Whether it waited past its deadline at monotonic time `now_ns`.
+    pub fn expired(&self, now_ns: u64) -> bool {
+        self.deadline_ns != 0 && now_ns >= self.deadline_ns
+    }
+
     /// The supervisor's command, or why it is not one.
     pub fn decode(&self) -> Result<Command, ConfigError> {
         let bad = |rule: &'static str| ConfigError::new("kind", rule);

@@ -14,7 +14,7 @@ pub struct Percentiles {
 
 /// Everything the controller step returned for one cycle, plus loop statistics.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.Telemetry.v1")]
+#[type_name("apdl.Telemetry.v2")]
 #[repr(C)]
 pub struct Telemetry {
     /// The state's `seq`.
@@ -46,6 +46,8 @@ pub struct Telemetry {
     /// Id of the last command applied.
     pub last_command_id: u64,
     pub commands_rejected: u64,
+    /// Commands dropped unapplied because they waited past their deadline.
+    pub commands_expired: u64,
     /// Cycles run, stale periods seen.
     pub cycles: u64,
     pub stale_periods: u64,

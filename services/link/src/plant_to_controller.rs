@@ -5,7 +5,7 @@ use iceoryx2::prelude::*;
 
 /// One sample of the sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.PlantState.v2")]
+#[type_name("apdl.PlantState.v3")]
 #[repr(C)]
 pub struct PlantState {
     /// Period number k, from 0.
@@ -25,7 +25,9 @@ pub struct PlantState {
     pub has_acceleration: u32,
     /// 1 when `theta_dot_rad_s` is measured; 0 for encoder angles only (then it is 0).
     pub has_velocity: u32,
-    pub _pad: u32,
+    /// 1 once the drive is enabled (CiA 402 OPERATION ENABLED): the controller's torque
+    /// acts. 0 while its brake holds and it waits for a controller to answer steadily.
+    pub drive_enabled: u32,
     /// Control period the plant runs at, s.
     pub period_s: f64,
     /// State-to-torque latency of the previous period, ns (0 if it was missed).

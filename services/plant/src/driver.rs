@@ -11,11 +11,14 @@ pub trait PlantDriver {
     /// Applies `torque_nm` until plant time `until_s` (the end of this period). A
     /// simulator integrates; a drive latches the command.
     fn write(&mut self, torque_nm: &Axes, until_s: f64);
-    /// The controller is silent: the torque the drive applies on its own this period (a
-    /// drive's quick stop: gravity compensation and damping), engaging the brake once at
-    /// rest.
-    fn fallback(&mut self) -> Axes;
-    /// The controller is back: release the brake.
+    /// The drive's quick stop, for a controller that is silent or not there yet: the torque
+    /// it applies on its own this period (gravity compensation and damping about where the
+    /// stop began); zero once the brake holds.
+    fn quick_stop(&mut self) -> Axes;
+    /// Whether the mechanism rests where the quick stop began (the brake may engage).
+    fn at_rest(&self) -> bool;
+    fn engage_brake(&mut self);
+    /// A controller took over: release the brake, end the quick stop.
     fn release(&mut self);
     /// [`apdl_core::faults`] bits of the drive itself (brake, end stop).
     fn faults(&self) -> u32;
@@ -26,8 +29,8 @@ pub trait PlantDriver {
 }
 
 /// The drive's quick stop: a PD on the position where it began (ω_n = 10 rad/s,
-/// critically damped) on top of gravity compensation; the brake engages below
-/// [`BRAKE_AT_RAD_S`].
+/// critically damped) on top of gravity compensation; below [`BRAKE_AT_RAD_S`] the
+/// mechanism is at rest.
 const FALLBACK_KP_PER_S2: f64 = 100.0;
 const FALLBACK_KD_PER_S: f64 = 20.0;
 const BRAKE_AT_RAD_S: f64 = 0.02;
@@ -70,7 +73,7 @@ impl PlantDriver for SimulatedDriver {
         self.sim.advance_to(torque_nm, until_s);
     }
 
-    fn fallback(&mut self) -> Axes {
+    fn quick_stop(&mut self) -> Axes {
         if self.sim.brake_engaged() {
             return Axes::zeros();
         }
@@ -78,13 +81,19 @@ impl PlantDriver for SimulatedDriver {
         let x = self.sim.state();
         let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
         let at = *self.hold_at.get_or_insert(theta);
-        if rate.amax() < BRAKE_AT_RAD_S && (theta - at).amax() < 0.05 {
-            self.sim.set_brake(true);
-            return Axes::zeros();
-        }
         let mass = self.model.mass(&theta);
         let tau = self.sim.holding_torque(&self.model) - mass * (FALLBACK_KP_PER_S2 * (theta - at) + FALLBACK_KD_PER_S * rate);
         apdl_core::math::clamp_finite(&tau, &self.torque_limit_nm)
+    }
+
+    fn at_rest(&self) -> bool {
+        let x = self.sim.state();
+        let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
+        rate.amax() < BRAKE_AT_RAD_S && self.hold_at.is_none_or(|at| (theta - at).amax() < 0.05)
+    }
+
+    fn engage_brake(&mut self) {
+        self.sim.set_brake(true);
     }
 
     fn release(&mut self) {

@@ -23,6 +23,9 @@ pub struct PlantLoopConfig {
     pub cycles: Option<u64>,
     /// No torque for this many periods -> the drive's own quick stop and TORQUE_TIMEOUT.
     pub torque_timeout_periods: u64,
+    /// Held at rest by the quick stop this long, s, the drive engages the brake and
+    /// disables itself until a controller answers again.
+    pub brake_after_s: f64,
     /// Real time: how long after the start of a period the torque may still arrive, as a
     /// fraction of the period. Later counts as a deadline miss (the last command is held).
     pub torque_budget: f64,
@@ -39,6 +42,7 @@ impl Default for PlantLoopConfig {
             lockstep: false,
             cycles: None,
             torque_timeout_periods: 5,
+            brake_after_s: 2.0,
             torque_budget: 0.5,
             wait: WaitMode::Event,
             peer_waits_on_events: true,
@@ -58,10 +62,13 @@ pub struct PlantSummary {
     pub jitter_us: PercentileSummary,
     /// Periods the drive held the mechanism itself because the controller was silent.
     pub torque_timeout_periods: u64,
+    /// Times the watchdog engaged the holding brake (a start, with the brake on until the
+    /// controller answers, is not one).
+    pub brake_engagements: u64,
     /// Periods that passed while this process did not run (stalled, or woke more than a
     /// period late): the drive kept its last command, or its quick stop, meanwhile.
     pub skipped_periods: u64,
-    /// Fault episodes, in order: ("torque-timeout", plant time s).
+    /// Fault episodes, in order: ("torque-timeout" or "brake", plant time s).
     pub faults: Vec<(String, f64)>,
 }
 
@@ -90,12 +97,12 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         latency_us: PercentileSummary::default(),
         jitter_us: PercentileSummary::default(),
         torque_timeout_periods: 0,
+        brake_engagements: 0,
         skipped_periods: 0,
         faults: Vec::new(),
     };
     let mut command = Axes::zeros();
-    let mut last_answered: Option<u64> = None;
-    let mut fault_bits = 0u32;
+    let mut drive = Drive::new(config);
     let mut last_latency_ns = 0u64;
     // First deadline a little ahead, so the controller's first wake is not a miss.
     let start_ns = monotonic_ns() + 2 * period_ns;
@@ -122,12 +129,12 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             if present > k {
                 // A wake-up a few periods late is the machine's noise; a stall long
                 // enough for the watchdog is an episode.
-                if present - k >= config.torque_timeout_periods {
+                if drive.enabled && present - k >= config.torque_timeout_periods {
                     summary.faults.push(("plant-stalled".into(), driver.read().t_s));
                 }
                 while k < present {
-                    command = watchdog(config, driver, &mut summary, &mut fault_bits, last_answered, k, command);
-                    driver.write(&command, (k + 1) as f64 * period_s);
+                    let torque = drive.torque(driver, &mut summary, false, k, command);
+                    driver.write(&torque, (k + 1) as f64 * period_s);
                     summary.skipped_periods += 1;
                     k += 1;
                 }
@@ -144,10 +151,10 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             theta_dot_rad_s: m.theta_dot_rad_s.into(),
             theta_ddot_rad_s2: m.theta_ddot_rad_s2.into(),
             applied_torque_nm: m.applied_torque_nm.into(),
-            faults: fault_bits | driver.faults(),
+            faults: drive.bits(driver),
             has_acceleration: u32::from(driver.has_acceleration()),
             has_velocity: u32::from(driver.has_velocity()),
-            _pad: 0,
+            drive_enabled: u32::from(drive.enabled),
             period_s,
             last_latency_ns,
             deadline_misses: summary.deadline_misses,
@@ -159,12 +166,12 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         } else {
             wait_until(&ports, k, deadline_ns + budget_ns, config.wait)?
         };
+        let answered = answer.is_some();
         match answer {
             Some(cmd) => {
                 last_latency_ns = monotonic_ns().saturating_sub(state.published_ns);
                 latency.record_ns(last_latency_ns);
                 command = Axes::from(cmd.torque_nm);
-                last_answered = Some(k);
             }
             None if !shutdown.requested() => {
                 last_latency_ns = 0;
@@ -172,8 +179,8 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             }
             None => break,
         }
-        command = watchdog(config, driver, &mut summary, &mut fault_bits, last_answered, k, command);
-        driver.write(&command, (k + 1) as f64 * period_s);
+        let torque = drive.torque(driver, &mut summary, answered, k, command);
+        driver.write(&torque, (k + 1) as f64 * period_s);
         k += 1;
     }
     // Say goodbye, so the controller does not take the silence for a fault.
@@ -182,7 +189,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         seq: k,
         plant_time_s: m.t_s,
         published_ns: monotonic_ns(),
-        faults: fault_bits | faults::PLANT_STOPPED,
+        faults: drive.bits(driver) | faults::PLANT_STOPPED,
         period_s,
         ..PlantState::default()
     };
@@ -193,31 +200,113 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
     Ok(summary)
 }
 
-/// For a controller silent `torque_timeout_periods`, the drive holds the mechanism itself
-/// (its quick stop); otherwise the latest command stands. Returns the torque to apply.
-fn watchdog(
-    config: &PlantLoopConfig,
-    driver: &mut dyn PlantDriver,
-    summary: &mut PlantSummary,
-    fault_bits: &mut u32,
-    last_answered: Option<u64>,
-    k: u64,
-    command: Axes,
-) -> Axes {
-    let silent = last_answered.map_or(k + 1, |a| k - a);
-    if silent >= config.torque_timeout_periods {
-        if *fault_bits & faults::TORQUE_TIMEOUT == 0 {
+/// How long a controller must answer every period before the drive enables, s: the walk
+/// through CiA 402's states, one per cycle on a real drive, and the brake's release.
+const ENABLE_S: f64 = 0.02;
+
+/// The drive between the loop and the mechanism, as a CiA 402 drive: disabled, its brake
+/// holding, until a controller has answered every period for [`ENABLE_S`] (so a start
+/// raises no fault); then operation enabled, the controller's torque acting and the
+/// watchdog armed. A controller silent for
+/// `torque_timeout_periods` gets the drive's quick stop, which holds the mechanism; only
+/// after `brake_after_s` at rest under it does the brake engage and the drive disable
+/// itself, so a brief timeout never cycles the brake.
+struct Drive {
+    timeout_periods: u64,
+    brake_after_periods: u64,
+    enable_periods: u64,
+    /// Periods answered in a row while disabled.
+    handshake: u64,
+    enabled: bool,
+    ever_enabled: bool,
+    last_answered: u64,
+    timed_out: bool,
+    rest_periods: u64,
+}
+
+impl Drive {
+    fn new(config: &PlantLoopConfig) -> Self {
+        Self {
+            timeout_periods: config.torque_timeout_periods,
+            brake_after_periods: (config.brake_after_s * config.rate_hz).round() as u64,
+            enable_periods: ((ENABLE_S * config.rate_hz).round() as u64).max(3),
+            handshake: 0,
+            // Lockstep is the offline simulation run across processes: its first period is
+            // the controller's, as in `apdl simulate`.
+            enabled: config.lockstep,
+            ever_enabled: config.lockstep,
+            last_answered: 0,
+            timed_out: false,
+            rest_periods: 0,
+        }
+    }
+
+    /// The torque over period `k`: the controller's `command` (answered in this period, or
+    /// the latest within the timeout), or the drive's own.
+    fn torque(&mut self, driver: &mut dyn PlantDriver, summary: &mut PlantSummary, answered: bool, k: u64, command: Axes) -> Axes {
+        if !self.enabled {
+            self.handshake = if answered { self.handshake + 1 } else { 0 };
+            if self.handshake >= self.enable_periods {
+                // The brake released, the drive holds this last period itself, and is
+                // enabled from the next: the state says so before any controller torque acts.
+                driver.release();
+                let tau = driver.quick_stop();
+                driver.release();
+                self.enabled = true;
+                self.ever_enabled = true;
+                self.timed_out = false;
+                self.last_answered = k;
+                self.rest_periods = 0;
+                self.handshake = 0;
+                return tau;
+            }
+            let tau = driver.quick_stop();
+            if driver.at_rest() {
+                driver.engage_brake();
+                return Axes::zeros();
+            }
+            return tau;
+        }
+        if answered {
+            if self.timed_out {
+                driver.release();
+            }
+            self.timed_out = false;
+            self.last_answered = k;
+            self.rest_periods = 0;
+            return command;
+        }
+        if k - self.last_answered < self.timeout_periods {
+            return command;
+        }
+        if !self.timed_out {
             summary.faults.push(("torque-timeout".into(), driver.read().t_s));
+            self.timed_out = true;
         }
-        *fault_bits |= faults::TORQUE_TIMEOUT;
         summary.torque_timeout_periods += 1;
-        driver.fallback()
-    } else {
-        if *fault_bits & faults::TORQUE_TIMEOUT != 0 {
-            driver.release();
+        let tau = driver.quick_stop();
+        self.rest_periods = if driver.at_rest() { self.rest_periods + 1 } else { 0 };
+        if self.rest_periods >= self.brake_after_periods {
+            driver.engage_brake();
+            self.enabled = false;
+            summary.brake_engagements += 1;
+            summary.faults.push(("brake".into(), driver.read().t_s));
+            return Axes::zeros();
         }
-        *fault_bits &= !faults::TORQUE_TIMEOUT;
-        command
+        tau
+    }
+
+    /// The drive's [`faults`] bits. Before the first controller the brake is the drive's
+    /// normal state, not a fault.
+    fn bits(&self, driver: &dyn PlantDriver) -> u32 {
+        let mut bits = driver.faults();
+        if !self.ever_enabled {
+            bits &= !faults::BRAKE;
+        }
+        if self.timed_out {
+            bits |= faults::TORQUE_TIMEOUT;
+        }
+        bits
     }
 }
 

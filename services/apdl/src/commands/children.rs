@@ -1,6 +1,6 @@
 //! How `apdl up` keeps its processes running: each child has a policy, every exit is
-//! reported with its time, a child that fails is restarted with back-off, and every child
-//! dies with `apdl up`.
+//! reported with its time, a child that fails or hangs is restarted with back-off, and
+//! every child dies with `apdl up`.
 
 use std::collections::VecDeque;
 use std::process::{Child, Command, ExitStatus};
@@ -121,6 +121,20 @@ impl Supervised {
         Ok(())
     }
 
+    /// Whether the process is there (not exited, not waiting for its restart).
+    pub fn is_running(&self) -> bool {
+        self.process.is_some()
+    }
+
+    /// A child that made no progress for `for_s`: SIGKILL (a stopped process takes no
+    /// SIGTERM); [`Self::poll`] then sees the exit and restarts it.
+    pub fn kill_hung(&mut self, for_s: f64) {
+        if let Some(p) = self.process.as_ref() {
+            eprintln!("\n{} {} made no progress for {for_s:.1} s (hung); killing it", timestamp(), self.name);
+            apdl_runtime::process::kill(p.id());
+        }
+    }
+
     /// SIGTERM, then waits for the exit.
     pub fn stop(&mut self) -> Option<ExitStatus> {
         let p = self.process.as_mut()?;
@@ -136,5 +150,55 @@ impl Supervised {
 impl Drop for Supervised {
     fn drop(&mut self) {
         self.stop();
+    }
+}
+
+/// Watches one child's progress: hung once nothing came for `after` since its last sign of
+/// life. Armed by the first sign after a (re)start, so a slow start is not a hang.
+#[derive(Debug, Clone, Copy)]
+pub struct Progress {
+    after: Duration,
+    last: Option<Instant>,
+}
+
+impl Progress {
+    pub fn new(after: Duration) -> Self {
+        Self { after, last: None }
+    }
+
+    pub fn seen(&mut self, now: Instant) {
+        self.last = Some(now);
+    }
+
+    /// After a (re)start, or while the child is not running.
+    pub fn disarm(&mut self) {
+        self.last = None;
+    }
+
+    pub fn is_armed(&self) -> bool {
+        self.last.is_some()
+    }
+
+    pub fn hung(&self, now: Instant) -> bool {
+        self.last.is_some_and(|t| now.duration_since(t) >= self.after)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_is_hung_only_when_armed_and_silent_long_enough() {
+        let t0 = Instant::now();
+        let mut p = Progress::new(Duration::from_secs(2));
+        assert!(!p.hung(t0 + Duration::from_secs(100)), "not armed before the first sign of life");
+        p.seen(t0);
+        assert!(!p.hung(t0 + Duration::from_millis(1999)));
+        assert!(p.hung(t0 + Duration::from_secs(2)));
+        p.seen(t0 + Duration::from_secs(2));
+        assert!(!p.hung(t0 + Duration::from_secs(3)));
+        p.disarm();
+        assert!(!p.hung(t0 + Duration::from_secs(100)));
     }
 }

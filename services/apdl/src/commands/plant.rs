@@ -50,6 +50,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         lockstep: a.common.lockstep,
         cycles: a.common.cycles(),
         torque_timeout_periods: a.common.timeout_periods,
+        brake_after_s: station.supervision.brake_after_s,
         wait: a.common.wait,
         peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
         ..PlantLoopConfig::default()

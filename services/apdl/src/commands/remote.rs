@@ -294,6 +294,13 @@ pub struct ModeArgs {
     pub mode: ModeWord,
     #[command(flatten)]
     pub remote: Remote,
+    /// With `estop`: every live station (by its liveliness token), each one's answer on its
+    /// own line.
+    #[arg(long)]
+    pub all: bool,
+    /// With `estop`: how long to keep sending it until the station acknowledges it.
+    #[arg(long, default_value = "10s", value_parser = humantime::parse_duration)]
+    pub within: Duration,
 }
 
 pub fn mode(a: ModeArgs) -> anyhow::Result<()> {
@@ -302,7 +309,41 @@ pub fn mode(a: ModeArgs) -> anyhow::Result<()> {
         ModeWord::Hold => v1::Mode::Hold,
         ModeWord::Estop => v1::Mode::Estop,
     };
-    show(&a.remote.client()?.mode(m)?)
+    anyhow::ensure!(!a.all || m == v1::Mode::Estop, "--all is for `mode estop` only: RUN and HOLD go to one station at a time");
+    let client = a.remote.client()?;
+    if m != v1::Mode::Estop {
+        return show(&client.mode(m)?);
+    }
+    if !a.all {
+        let (answer, attempts) = client.estop(a.within);
+        if attempts > 1 {
+            eprintln!("(sent {attempts} times)");
+        }
+        return show(&answer?);
+    }
+    let units = client.live_units(Duration::from_secs(2))?;
+    anyhow::ensure!(!units.is_empty(), "no live station (no liveliness token under apdl/*/alive within 2 s): nothing was stopped");
+    // All at once: one station's silence delays no other's stop.
+    let answers: Vec<_> = std::thread::scope(|s| {
+        let runs: Vec<_> = units.iter().map(|u| (u, s.spawn(|| client.for_unit(u).estop(a.within)))).collect();
+        runs.into_iter().map(|(u, h)| (u, h.join().map_or_else(|_| (Err(apdl_bridge::client::ClientError("panicked".into())), 0), |r| r))).collect()
+    });
+    let mut failed = 0;
+    for (u, (answer, _)) in &answers {
+        match answer {
+            Ok(r) if r.accepted => println!("{u:<20} {}", r.message),
+            Ok(r) => {
+                failed += 1;
+                println!("{u:<20} refused: {}", r.error);
+            }
+            Err(e) => {
+                failed += 1;
+                println!("{u:<20} no answer: {e}");
+            }
+        }
+    }
+    anyhow::ensure!(failed == 0, "{failed} of {} stations did not acknowledge the ESTOP", answers.len());
+    Ok(())
 }
 
 #[derive(Debug, clap::Args)]
@@ -316,17 +357,7 @@ pub struct StatusArgs {
 
 /// Every live station: its liveliness token, then its latest status.
 fn status_all(client: &Client) -> anyhow::Result<()> {
-    let alive = client.session().liveliness().get(keys::alive("*")).timeout(Duration::from_secs(2)).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut units: Vec<String> = Vec::new();
-    while let Ok(reply) = alive.recv() {
-        if let Ok(sample) = reply.result()
-            && let Some(u) = keys::unit_of(sample.key_expr().as_str())
-        {
-            units.push(u.to_owned());
-        }
-    }
-    units.sort();
-    units.dedup();
+    let units = client.live_units(Duration::from_secs(2))?;
     anyhow::ensure!(!units.is_empty(), "no live station (no liveliness token under apdl/*/alive within 2 s)");
     let sub = client.session().declare_subscriber(keys::status("*")).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     let mut latest: std::collections::BTreeMap<String, v1::Status> = std::collections::BTreeMap::new();

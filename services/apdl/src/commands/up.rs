@@ -18,7 +18,7 @@ use apdl_link::{faults, services};
 use apdl_runtime::Shutdown;
 use serde_json::{Value, json};
 
-use super::children::{Event, Policy, Supervised};
+use super::children::{Event, Policy, Progress, Supervised};
 use super::hard_loop::{ControllerChoice, LoopArgs};
 use super::station_file;
 use apdl_core::station::StationConfig;
@@ -179,9 +179,31 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     let mut last_active: Option<ActiveGains> = None;
     let mut plant_exit = None;
     let mut failed: Option<String> = None;
+    // A hung child: the controller publishes telemetry every period while a plant is there
+    // (stale while the plant is silent); the plant's progress is the state's seq moving.
+    let hang_after = station.supervision.hang_after_s;
+    let mut controller_progress = Progress::new(Duration::from_secs_f64(hang_after));
+    let mut plant_progress = Progress::new(Duration::from_secs_f64(hang_after));
     while !shutdown.requested() {
         std::thread::sleep(Duration::from_millis(1));
-        seen_since += drain(&telemetry, &mut recorder, &mut line, &mut last, (!drawing).then_some(&mut logged))?;
+        let seq_before = last.seq;
+        let n = drain(&telemetry, &mut recorder, &mut line, &mut last, (!drawing).then_some(&mut logged))?;
+        seen_since += n;
+        let now = Instant::now();
+        if n > 0 {
+            controller_progress.seen(now);
+            if last.seq != seq_before && last.faults & faults::STALE_STATE == 0 {
+                plant_progress.seen(now);
+            }
+        }
+        if controller.is_running() && plant.is_running() && controller_progress.hung(now) {
+            controller.kill_hung(hang_after);
+            controller_progress.disarm();
+            plant_progress.disarm();
+        } else if plant.is_running() && controller_progress.is_armed() && !controller_progress.hung(now) && plant_progress.hung(now) {
+            plant.kill_hung(hang_after);
+            plant_progress.disarm();
+        }
         while let Some(g) = active_gains.try_next()? {
             last_active = Some(g);
         }
@@ -199,7 +221,10 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
                 plant_exit = Some(s);
                 break;
             }
-            Event::Restart => plant.restart(plant_cmd())?,
+            Event::Restart => {
+                plant_progress.disarm();
+                plant.restart(plant_cmd())?
+            }
             Event::GaveUp(why) => {
                 failed = Some(why);
                 break;
@@ -208,6 +233,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         }
         match controller.poll(false)? {
             Event::Restart => {
+                controller_progress.disarm();
                 let resume = last_active.and_then(|g| Some((g.gains.decode().ok()?, g.version)));
                 match resume {
                     Some((g, version)) => {
@@ -278,6 +304,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         "jitter_us": p["jitter_us"],
         "compute_us": c["compute_us"],
         "torque_timeout_periods": p["torque_timeout_periods"],
+        "brake_engagements": p["brake_engagements"],
         "skipped_periods": p["skipped_periods"],
         "stale_periods": c["stale_periods"],
         "faults": fault_list,

@@ -67,8 +67,9 @@ pub enum Applied {
     Gains { version: u64 },
     /// The set sent is the one running: nothing changed.
     GainsUnchanged { version: u64 },
-    /// `from` -> `to`. For ESTOP, `stop_s` is how long braking takes.
-    Mode { from: Mode, to: Mode, stop_s: f64 },
+    /// `from` -> `to`. For ESTOP, `stop_s` is how long braking takes: None while the plant
+    /// is silent (nothing can be promised; its drive holds the mechanism).
+    Mode { from: Mode, to: Mode, stop_s: Option<f64> },
 }
 
 impl std::fmt::Display for Applied {
@@ -77,9 +78,10 @@ impl std::fmt::Display for Applied {
             Self::Goal { goal, arrival_s } => write!(f, "going to {}; arrives in about {arrival_s:.1} s", InBothUnits(goal)),
             Self::Target { aim, arrival_s } => write!(f, "tracking the target, now at {}; caught in about {arrival_s:.1} s", InBothUnits(aim)),
             Self::Gains { version } => write!(f, "gains version {version} active"),
-            Self::Mode { from, to: Mode::Estop, stop_s } if from != Mode::Estop => {
-                write!(f, "mode estop: braking, at rest in about {stop_s:.1} s, then holding")
-            }
+            Self::Mode { from, to: Mode::Estop, stop_s } if from != Mode::Estop => match stop_s {
+                Some(s) => write!(f, "mode estop: braking, at rest in about {s:.1} s, then holding"),
+                None => write!(f, "mode estop: the plant is silent (its drive holds the mechanism); the station brakes and holds from where it answers"),
+            },
             Self::Mode { from: Mode::Estop, to: Mode::Run, .. } => {
                 write!(f, "mode run (was estop): from where the scanner came to rest, on to the goal or target it had (`mode hold` instead holds it there)")
             }
@@ -107,6 +109,10 @@ impl std::fmt::Display for InBothUnits {
 pub enum Refusal {
     #[error("the station is stopped (estop): send `mode run` or `mode hold` first")]
     Stopped,
+    #[error("no state from the plant yet: nothing to plan a motion from")]
+    NoPlant,
+    #[error("the plant has been silent for {} s (its drive holds the mechanism): no motion can be promised", num(*.for_s))]
+    PlantSilent { for_s: f64 },
     #[error("{0}")]
     Pointing(#[from] PointingError),
     #[error("gains are for `{given}` but the station runs `{running}`")]

@@ -328,10 +328,22 @@ impl Supervisor {
         self.reply(outcome)
     }
 
+    /// A motion is planned, and its arrival promised, only on a plant that is there.
+    fn plant_live(&self) -> Result<(), Refusal> {
+        if self.last_input.is_none() {
+            return Err(Refusal::NoPlant);
+        }
+        if self.silent_periods >= self.config.stale_periods {
+            return Err(Refusal::PlantSilent { for_s: self.silent_periods as f64 * self.config.period_s });
+        }
+        Ok(())
+    }
+
     fn go_to(&mut self, goal: Axes) -> Result<Applied, Refusal> {
         if self.mode == Mode::Estop {
             return Err(Refusal::Stopped);
         }
+        self.plant_live()?;
         self.config.limits.check(&goal)?;
         let from = self.now();
         self.target = None;
@@ -347,6 +359,7 @@ impl Supervisor {
         if self.mode == Mode::Estop {
             return Err(Refusal::Stopped);
         }
+        self.plant_live()?;
         let t0 = self.last_input.map_or(0.0, |i| i.measurement.t_s);
         let track = TargetTrack { geometry: self.config.geometry, t0_s: t0, position_m: t.position_m, velocity_mps: t.velocity_mps };
         track.validate(&self.config.limits)?;
@@ -403,12 +416,13 @@ impl Supervisor {
 
     fn set_mode(&mut self, to: Mode) -> Applied {
         let from = self.mode;
-        let mut stop_s = 0.0;
+        let mut stop_s = None;
         match (from, to) {
             (a, b) if a == b => {}
             (_, Mode::Estop) => {
                 let m = self.last_input.map(|i| i.measurement);
-                stop_s = self.enter_stop(m.as_ref());
+                let s = self.enter_stop(m.as_ref());
+                stop_s = self.plant_live().is_ok().then_some(s);
             }
             (Mode::Estop, _) => {
                 // Bumpless: from the braking reference (at rest, where the mechanism is),
