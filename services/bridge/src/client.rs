@@ -106,6 +106,7 @@ impl Client {
     pub fn estop(&self, within: Duration) -> (Result<v1::CommandReply, ClientError>, u32) {
         let until = std::time::Instant::now() + within;
         let mut attempts = 0;
+        let mut pause = Duration::from_millis(100);
         loop {
             attempts += 1;
             let answer = self.mode(v1::Mode::Estop);
@@ -116,7 +117,8 @@ impl Client {
             if !again || std::time::Instant::now() >= until {
                 return (answer, attempts);
             }
-            std::thread::sleep(Duration::from_millis(100));
+            std::thread::sleep(pause.min(until.saturating_duration_since(std::time::Instant::now())));
+            pause = (pause * 2).min(Duration::from_secs(1));
         }
     }
 

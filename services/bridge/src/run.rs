@@ -173,6 +173,8 @@ struct Edge {
     /// ESTOP queries, beside the queue and never busy: the loop sends one ESTOP for all
     /// that came since the last one went out, and answers them all with its reply.
     estops: std::sync::Mutex<Vec<Query>>,
+    /// Wakes the loop when a command is queued, so it leaves at once.
+    wakeup: apdl_runtime::Wakeup,
 }
 
 impl Edge {
@@ -188,9 +190,12 @@ impl Edge {
             return Self::reply(&q, &busy(if path == Path::Mode { "mode requests" } else { "commands" }));
         }
         let sent = self.tx.lock().expect("bridge queue").send(Forward { query: q, command, path });
-        if let Err(mpsc::SendError(f)) = sent {
-            counter.fetch_sub(1, Ordering::SeqCst);
-            Self::reply(&f.query, &refused("the bridge is shutting down"));
+        match sent {
+            Ok(()) => self.wakeup.notify(),
+            Err(mpsc::SendError(f)) => {
+                counter.fetch_sub(1, Ordering::SeqCst);
+                Self::reply(&f.query, &refused("the bridge is shutting down"));
+            }
         }
     }
 
@@ -243,7 +248,10 @@ impl Edge {
 
     fn mode(&self, q: Query) {
         match Self::payload(&q, "mode").and_then(|bytes| checks::Edge::mode(bytes.as_deref())) {
-            Ok(c) if c.mode == Mode::Estop as u32 => self.estops.lock().expect("estops").push(q),
+            Ok(c) if c.mode == Mode::Estop as u32 => {
+                self.estops.lock().expect("estops").push(q);
+                self.wakeup.notify();
+            }
             Ok(c) => self.forward(q, c, Path::Mode),
             Err(e) => Self::reply(&q, &refused(e)),
         }
@@ -291,6 +299,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         pending: [AtomicUsize::new(0), AtomicUsize::new(0)],
         tx: std::sync::Mutex::new(tx),
         estops: std::sync::Mutex::new(Vec::new()),
+        wakeup: apdl_runtime::Wakeup::new().map_err(|e| err("creating the loop's wake-up", e))?,
     });
     let declare = |key: String, handle: fn(&Edge, Query)| {
         let edge = Arc::clone(&edge);
@@ -327,8 +336,9 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             f.command.id = next_id;
             f.command.deadline_ns = deadline();
             let port = if f.path == Path::Mode { &mode_tx } else { &command_tx };
-            // The pending limit is below the buffer, so a send only fails if the service is broken.
-            match port.send(f.command, false) {
+            // The pending limit is below the buffer, so a send only fails if the service is
+            // broken. It wakes the controller: the command waits for no cycle.
+            match port.send(f.command, true) {
                 Ok(()) => {
                     waiting.insert(next_id, (f.query, f.command.deadline_ns, f.path));
                 }
@@ -346,7 +356,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             if !queries.is_empty() {
                 next_id += 1;
                 let command = ControllerCommand { id: next_id, deadline_ns: deadline(), ..estop };
-                match mode_tx.send(command, false) {
+                match mode_tx.send(command, true) {
                     Ok(()) => estop_groups.push((next_id, queries, Instant::now(), command.deadline_ns)),
                     Err(e) => queries.iter().for_each(|q| Edge::reply(q, &refused(format!("could not forward the ESTOP to the controller: {e}")))),
                 }
@@ -413,9 +423,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             last_key = key;
             last_status = Instant::now();
         }
-        // Woken by the controller's next telemetry sample (so it goes out at once), or
-        // after a millisecond for the commands that Zenoh's callbacks queued meanwhile.
-        telemetry_rx.wait(Duration::from_millis(1)).map_err(|e| err("waiting for telemetry", e))?;
+        // Woken by the controller (a telemetry sample or a reply: either goes out at once),
+        // by a command Zenoh's callbacks queued (it goes to the controller at once), or
+        // after a millisecond for the ESTOP resends and timeouts.
+        edge.wakeup.wait_with(telemetry_rx.raw_fd(), Duration::from_millis(1));
+        telemetry_rx.wait(Duration::ZERO).map_err(|e| err("waiting for telemetry", e))?;
     }
     let closing = refused("the bridge is shutting down; the command may or may not have been applied");
     for (_, (q, _, _)) in waiting.drain() {

@@ -117,10 +117,14 @@ pub fn run_observed(
     let mut drive_disabled = false;
     let mut telemetry = Telemetry { controller: controller_code(sup.kind()), ..Telemetry::default() };
 
-    while !shutdown.requested() && config.cycles.is_none_or(|n| summary.cycles < n) {
-        // Read: mode requests on their own path first, then the others. Never blocks.
+    // Read commands: mode requests on their own path first, then the others. Never blocks.
+    // Replies wake the bridge (on the telemetry's event, which it waits on), so they leave
+    // at once rather than with the next sample.
+    let take_commands = |sup: &mut Supervisor, summary: &mut ControllerSummary, telemetry: &mut Telemetry| -> Result<(), LinkError> {
+        let mut replied = false;
         for rx in [&mode_rx, &command_rx] {
             while let Some(cmd) = rx.try_next()? {
+                replied = true;
                 // Its sender told the client it timed out (a controller stopped meanwhile
                 // finds it on waking): never applied later.
                 if cmd.expired(monotonic_ns()) {
@@ -131,21 +135,40 @@ pub fn run_observed(
                     continue;
                 }
                 let before = (sup.gains_version(), sup.mode());
-                let reply = apply(&mut sup, &cmd);
+                let reply = apply(sup, &cmd);
                 if reply.accepted == 0 {
                     summary.commands_rejected += 1;
                 }
                 telemetry.last_command_id = cmd.id;
                 // The new active set before its reply: whoever reads the reply finds it.
                 if before != (sup.gains_version(), sup.mode()) {
-                    gains_tx.send(active(&sup), false)?;
+                    gains_tx.send(active(sup), false)?;
                 }
                 reply_tx.send(reply, false)?;
             }
         }
+        if replied {
+            let _ = telemetry_tx.notifier.notify();
+        }
+        Ok(())
+    };
+
+    let listeners = [state_rx.raw_fd(), command_rx.raw_fd(), mode_rx.raw_fd()];
+    while !shutdown.requested() && config.cycles.is_none_or(|n| summary.cycles < n) {
+        // Between cycles: commands that woke the loop, or came with no plant there.
+        take_commands(&mut sup, &mut summary, &mut telemetry)?;
         let mut state = state_rx.newest()?;
         if state.is_none() && config.wait == WaitMode::Event {
-            state_rx.wait(Duration::from_nanos(period_ns))?;
+            // Woken by the state, or by a command (taken at once, between cycles, so it
+            // waits for no cycle): then round again.
+            let ready = apdl_runtime::wakeup::wait_any(&listeners, Duration::from_nanos(period_ns));
+            if ready & 1 != 0 {
+                state_rx.wait(Duration::ZERO)?;
+            }
+            if ready & 0b110 != 0 {
+                command_rx.wait(Duration::ZERO)?;
+                mode_rx.wait(Duration::ZERO)?;
+            }
             state = state_rx.newest()?;
         }
         let now = monotonic_ns();
@@ -213,13 +236,17 @@ pub fn run_observed(
         torque_tx.send(answer, wake)?;
         last = Some((state, answer));
         summary.cycles += 1;
+        // Commands that came while this cycle waited for its state: taken now, after the
+        // torque (never delaying it), so they wait at most one period.
+        take_commands(&mut sup, &mut summary, &mut telemetry)?;
 
         let bits = cycle.faults | state.faults;
         note_faults(&mut summary, last_bits, bits, (monotonic_ns() - started_ns) as f64 * 1e-9);
         last_bits = bits;
         fill_telemetry(&mut telemetry, &state, &cycle.reference, &cycle.output);
         telemetry.faults = bits;
-        telemetry.mode = cycle.mode as u32;
+        // The mode now: a command taken after this cycle's torque already shows.
+        telemetry.mode = sup.mode() as u32;
         telemetry.gains_version = sup.gains_version();
         telemetry.target_range_m = sup.target_range_m(state.plant_time_s).unwrap_or(0.0);
         telemetry.commands_rejected = summary.commands_rejected;

@@ -177,6 +177,15 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
         Ok(last)
     }
 
+    /// The listener's file descriptor, for a loop that sleeps on it beside others (poll);
+    /// [`Self::wait`] with a zero timeout drains it after.
+    #[allow(unsafe_code)]
+    pub fn raw_fd(&self) -> i32 {
+        use iceoryx2::prelude::FileDescriptorBased;
+        // SAFETY: the descriptor stays owned by the listener; callers only poll it.
+        unsafe { self.listener.file_descriptor().native_handle() }
+    }
+
     /// Blocks until a notification, a signal or `timeout`, then drains the notifications.
     #[inline]
     pub fn wait(&self, timeout: std::time::Duration) -> Result<(), LinkError> {

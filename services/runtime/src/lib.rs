@@ -6,8 +6,10 @@ pub mod ownership;
 pub mod process;
 pub mod shutdown;
 pub mod wait;
+pub mod wakeup;
 
 pub use clock::{monotonic_ns, sleep_until_ns};
 pub use histogram::{Histogram, PercentileSummary};
 pub use shutdown::Shutdown;
 pub use wait::WaitMode;
+pub use wakeup::Wakeup;

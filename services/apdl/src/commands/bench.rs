@@ -191,7 +191,7 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     use zenoh::Wait;
     let exe = std::env::current_exe()?;
     let pid = std::process::id();
-    let run_station = |name: &str, port: u16, telemetry_hz: f64, subscribe: bool| -> anyhow::Result<(Histogram, Histogram, serde_json::Value)> {
+    let run_station = |name: &str, port: u16, telemetry_hz: f64, subscribe: bool| -> anyhow::Result<(Histogram, Histogram, Histogram, serde_json::Value)> {
         let unit = format!("bench-{name}-{pid}");
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let summary = std::env::temp_dir().join(format!("apdl-bench-{name}-{pid}.json"));
@@ -203,9 +203,11 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
         let client = Client::open(apdl_bridge::config::connecting(&endpoint).map_err(|e| anyhow::anyhow!("{e}"))?, &unit)?;
         client.wait_for_station(Duration::from_secs(30))?;
         let mut rtt = Histogram::new();
+        let mut commands = Histogram::new();
         let mut latency = Histogram::new();
         if subscribe {
             rtt = round_trips(&client, queries)?;
+            commands = setpoint_round_trips(&client, queries)?;
             let sub = client.session().declare_subscriber(keys::telemetry(&unit)).wait().map_err(|e| anyhow::anyhow!("{e}"))?;
             while let Ok(Some(s)) = sub.recv_timeout(Duration::from_secs(2)) {
                 let t = v1::Telemetry::decode(s.payload().to_bytes().as_ref())?;
@@ -215,20 +217,102 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
         let _ = up.wait();
         let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).context("the loop summary")?)?;
         let _ = std::fs::remove_file(&summary);
-        Ok((rtt, latency, s))
+        Ok((rtt, commands, latency, s))
     };
-    let (rtt, latency, with_sub) = run_station("sub", 27861, rate, true)?;
-    let (_, _, without) = run_station("nosub", 27862, 1.0, false)?;
-    let (r, l) = (rtt.summary(), latency.summary());
+    let (rtt, commands, latency, with_sub) = run_station("sub", 27861, rate, true)?;
+    let (_, _, _, without) = run_station("nosub", 27862, 1.0, false)?;
+    // The anchor, in the same run: bare Zenoh on the same transport and version.
+    let (bare_get, bare_pub) = bare_zenoh(queries, (duration.as_secs_f64() * 1000.0) as u64)?;
+    let (r, c, l, bg, bp) = (rtt.summary(), commands.summary(), latency.summary(), bare_get.summary(), bare_pub.summary());
     println!("Zenoh on loopback, microseconds ({rate} Hz loop)");
-    println!("  {:<34} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");
-    println!("  {:<34} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("command round trip ({queries} gets)"), r.p50, r.p99, r.p999, r.max);
-    println!("  {:<34} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("telemetry latency ({} samples)", latency.count()), l.p50, l.p99, l.p999, l.max);
+    println!("  {:<40} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");
+    let row = |name: String, x: &apdl_runtime::PercentileSummary| println!("  {name:<40} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", x.p50, x.p99, x.p999, x.max);
+    row(format!("tune get round trip ({queries} gets)"), &r);
+    row(format!("setpoint round trip ({queries})"), &c);
+    row("bare Zenoh get, answered at once".into(), &bg);
+    row(format!("telemetry latency ({} samples)", latency.count()), &l);
+    row(format!("bare Zenoh publication, 1 kHz ({})", bare_pub.count()), &bp);
+    let period_us = 1e6 / rate;
+    println!(
+        "  ratios to bare: tune get {:.2}x / {:.2}x, telemetry {:.2}x / {:.2}x (p50 / p99); setpoint minus bare get: {:+.0} / {:+.0} us, against half a period / a period ({:.0} / {:.0} us)",
+        r.p50 / bg.p50,
+        r.p99 / bg.p99,
+        l.p50 / bp.p50,
+        l.p99 / bp.p99,
+        c.p50 - bg.p50,
+        c.p99 - bg.p99,
+        period_us / 2.0,
+        period_us
+    );
     println!(
         "  deadline misses: {} of {} with a {rate} Hz telemetry subscriber, {} of {} with 1 Hz telemetry and none",
         with_sub["deadline_misses"], with_sub["cycles"], without["deadline_misses"], without["cycles"]
     );
     Ok(())
+}
+
+/// `n` setpoint round trips, each a small move the controller takes (waiting for its cycle).
+fn setpoint_round_trips(client: &apdl_bridge::client::Client, n: u64) -> anyhow::Result<Histogram> {
+    use apdl_api::v1;
+    let mut rtt = Histogram::new();
+    for k in 0..n {
+        let pitch = if k % 2 == 0 { 0.5005 } else { 0.5 };
+        let sp = v1::Setpoint { kind: Some(v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: 0.0, pitch_rad: pitch })) };
+        let t0 = monotonic_ns();
+        let r = client.setpoint(&sp)?;
+        rtt.record_ns(monotonic_ns() - t0);
+        anyhow::ensure!(r.accepted, "a bench setpoint was refused: {}", r.error);
+    }
+    Ok(rtt)
+}
+
+/// Bare Zenoh on loopback TCP: `gets` round trips to a queryable that answers at once, and
+/// the latency of `samples` 200-byte publications at 1 kHz.
+fn bare_zenoh(gets: u64, samples: u64) -> anyhow::Result<(Histogram, Histogram)> {
+    use zenoh::Wait;
+    let zerr = |e: zenoh::Error| anyhow::anyhow!("{e}");
+    let endpoint = "tcp/127.0.0.1:27864";
+    let server = zenoh::open(apdl_bridge::config::listening(endpoint).map_err(zerr)?).wait().map_err(zerr)?;
+    let client = zenoh::open(apdl_bridge::config::connecting(endpoint).map_err(zerr)?).wait().map_err(zerr)?;
+    let _q = server
+        .declare_queryable("bench/bare/q")
+        .callback(|q| {
+            let _ = q.reply(q.key_expr().clone(), vec![0u8; 64]).wait();
+        })
+        .wait()
+        .map_err(zerr)?;
+    let sub = client.declare_subscriber("bench/bare/t").wait().map_err(zerr)?;
+    let publisher = server.declare_publisher("bench/bare/t").wait().map_err(zerr)?;
+    // Until the two see each other.
+    while client.get("bench/bare/q").timeout(Duration::from_secs(1)).wait().map_err(zerr)?.recv().is_err() {}
+    let mut get = Histogram::new();
+    for _ in 0..gets {
+        let t0 = monotonic_ns();
+        let replies = client.get("bench/bare/q").timeout(Duration::from_secs(1)).wait().map_err(zerr)?;
+        if replies.recv().is_ok() {
+            get.record_ns(monotonic_ns() - t0);
+        }
+    }
+    // Received on its own thread, as the station's subscriber is, so no sample waits for a put.
+    let receiver = std::thread::spawn(move || {
+        let mut latency = Histogram::new();
+        while let Ok(Some(s)) = sub.recv_timeout(Duration::from_secs(2)) {
+            let bytes = s.payload().to_bytes();
+            let sent = u64::from_le_bytes(bytes[..8].try_into().unwrap_or_default());
+            latency.record_ns(monotonic_ns().saturating_sub(sent));
+        }
+        latency
+    });
+    let mut next = monotonic_ns();
+    for _ in 0..samples {
+        next += 1_000_000;
+        apdl_runtime::sleep_until_ns(next);
+        let mut payload = vec![0u8; 200];
+        payload[..8].copy_from_slice(&monotonic_ns().to_le_bytes());
+        publisher.put(payload).wait().map_err(zerr)?;
+    }
+    let latency = receiver.join().map_err(|_| anyhow::anyhow!("the bare subscriber panicked"))?;
+    Ok((get, latency))
 }
 
 /// `n` round trips of `tune get`.

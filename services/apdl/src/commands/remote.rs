@@ -315,9 +315,10 @@ pub fn mode(a: ModeArgs) -> anyhow::Result<()> {
         return show(&client.mode(m)?);
     }
     if !a.all {
+        let started = std::time::Instant::now();
         let (answer, attempts) = client.estop(a.within);
         if attempts > 1 {
-            eprintln!("(sent {attempts} times)");
+            eprintln!("(the ESTOP was sent {attempts} times in {:.1} s)", started.elapsed().as_secs_f64());
         }
         return show(&answer?);
     }

@@ -20,16 +20,24 @@ use zenoh::Wait;
 const CLIENTS: usize = 3;
 const COMMANDS_PER_S: f64 = 300.0;
 
-/// A bare loop sleeping to absolute 1 ms deadlines: wake-ups later than half a period.
-fn floor_loop(stop: Arc<AtomicBool>, late: Arc<AtomicU64>, wakes: Arc<AtomicU64>) -> std::thread::JoinHandle<()> {
+/// Wake-ups this late, periods, are what the drive's watchdog (5 periods) would see.
+const STALL_PERIODS: u64 = 5;
+
+/// A bare loop sleeping to absolute 1 ms deadlines: wake-ups later than half a period, and
+/// those [`STALL_PERIODS`] late.
+fn floor_loop(stop: Arc<AtomicBool>, late: Arc<AtomicU64>, wakes: Arc<AtomicU64>, stalls: Arc<AtomicU64>) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
         apdl_runtime::clock::set_timer_slack_ns(1);
         let period = 1_000_000;
         let mut deadline = monotonic_ns() + period;
         while !stop.load(Ordering::Relaxed) {
             sleep_until_ns(deadline);
-            if monotonic_ns().saturating_sub(deadline) > period / 2 {
+            let overshoot = monotonic_ns().saturating_sub(deadline);
+            if overshoot > period / 2 {
                 late.fetch_add(1, Ordering::Relaxed);
+            }
+            if overshoot >= STALL_PERIODS * period {
+                stalls.fetch_add(1, Ordering::Relaxed);
             }
             wakes.fetch_add(1, Ordering::Relaxed);
             deadline += period;
@@ -124,8 +132,10 @@ pub fn soak(duration: Duration, quiet: Duration) -> anyhow::Result<()> {
     let pid = std::process::id();
     let unit = format!("soak-{pid}");
     let endpoint = "tcp/127.0.0.1:27863".to_owned();
-    let mut up = Command::new(&exe).args(["up", "--unit", &unit, "--endpoint", &endpoint, "--telemetry-hz", "1000"]).spawn()?;
+    let summary = std::env::temp_dir().join(format!("apdl-soak-{pid}.json"));
+    let mut up = Command::new(&exe).args(["up", "--unit", &unit, "--endpoint", &endpoint, "--telemetry-hz", "1000", "--summary"]).arg(&summary).spawn()?;
     let up_pid = up.id();
+    let floor_stalls = Arc::new(AtomicU64::new(0));
     let result = (|| -> anyhow::Result<()> {
         let client = Client::open(apdl_bridge::config::connecting(&endpoint).map_err(|e| anyhow::anyhow!("{e}"))?, &unit)?;
         client.wait_for_station(Duration::from_secs(30))?;
@@ -144,7 +154,7 @@ pub fn soak(duration: Duration, quiet: Duration) -> anyhow::Result<()> {
         };
         let floor_stop = Arc::new(AtomicBool::new(false));
         let (late, wakes) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
-        let floor = floor_loop(Arc::clone(&floor_stop), Arc::clone(&late), Arc::clone(&wakes));
+        let floor = floor_loop(Arc::clone(&floor_stop), Arc::clone(&late), Arc::clone(&wakes), Arc::clone(&floor_stalls));
         let mut procs: Vec<(&str, u32)> = vec![("up", up_pid)];
         for role in ["plant", "controller", "bridge"] {
             procs.push((role, child_of(up_pid, role).with_context(|| format!("no {role} process"))?));
@@ -248,5 +258,22 @@ pub fn soak(duration: Duration, quiet: Duration) -> anyhow::Result<()> {
     })();
     apdl_runtime::process::terminate(up_pid);
     let _ = up.wait();
+    // The drive's own record over the whole run: how often it held the mechanism, and how
+    // often the brake engaged (0 unless a controller was really lost).
+    if result.is_ok()
+        && let Some(s) = std::fs::read(&summary).ok().and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+    {
+        let episodes = |name: &str| s["faults"].as_array().map_or(0, |f| f.iter().filter(|e| e["source"] == "plant" && e["fault"] == name).count());
+        println!(
+            "drive: {} brake engagements, {} torque-timeout episodes ({} periods held by its quick stop), {} plant stalls; restarts {}\n  floor: {} wake-ups of the bare sleep loop came {STALL_PERIODS} periods or more late (the timeout's own length)",
+            s["brake_engagements"],
+            episodes("torque-timeout"),
+            s["torque_timeout_periods"],
+            episodes("plant-stalled"),
+            s["restarts"],
+            floor_stalls.load(Ordering::Relaxed)
+        );
+    }
+    let _ = std::fs::remove_file(&summary);
     result
 }
