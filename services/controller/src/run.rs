@@ -220,6 +220,17 @@ pub fn run_observed(
             torque_tx.send(answer, wake)?;
             last = Some((state, answer));
             drive_disabled = true;
+            // What the drive reports (a timeout, its brake) still reaches status.
+            if state.faults != 0 {
+                note_faults(&mut summary, last_bits, state.faults, (monotonic_ns() - started_ns) as f64 * 1e-9);
+                last_bits = state.faults;
+                telemetry.seq = state.seq;
+                telemetry.t_s = state.plant_time_s;
+                telemetry.theta_rad = state.theta_rad;
+                telemetry.faults = state.faults;
+                telemetry.mode = sup.mode() as u32;
+                publish(&telemetry_tx, &mut telemetry);
+            }
             continue;
         }
         if drive_disabled {

@@ -417,6 +417,12 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
         s.compute.map_or(0.0, |c| c.p99_us),
         if s.faults.is_empty() { "none".into() } else { s.faults.join(",") }
     );
+    if s.commands_rejected > 0 || s.commands_expired > 0 {
+        println!(
+            "commands refused {} | expired unapplied {} (they waited past their deadline: the client was told they timed out)",
+            s.commands_rejected, s.commands_expired
+        );
+    }
     if let Some(e) = s.error.as_ref().filter(|_| !s.stale) {
         let (az, p) = (e.azimuth * 1e6, e.pitch * 1e6);
         if s.target_range_m > 0.0 {
