@@ -20,6 +20,33 @@ fn within_torque_limits(t: &v1::Telemetry) {
 /// gets the controller's answer (applied, or refused as busy or stopped: never lost), and
 /// the ESTOP always lands. Then 300 gain sets: the version the bridge reports is the
 /// controller's.
+/// Which process of a station started by hand a test signals.
+#[derive(Clone, Copy)]
+enum Role {
+    Plant,
+    Controller,
+}
+
+/// Plant, controller and bridge as separate `apdl` processes (no `apdl up`, so nothing
+/// restarts them) on `port`; the client, once the station answers, and the pid of `role`.
+fn by_hand(name: &str, port: u16, role: Role) -> (Procs, apdl_bridge::client::Client, String) {
+    let u = unit(name);
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let plant = apdl(&["plant", "--unit", &u]);
+    let controller = apdl(&["controller", "--unit", &u]);
+    let bridge = apdl(&["bridge", "--unit", &u, "--endpoint", &endpoint]);
+    let pid = match role {
+        Role::Plant => plant.id(),
+        Role::Controller => controller.id(),
+    };
+    let procs = Procs(vec![plant, controller, bridge]);
+    (procs, ready(&u, &endpoint), pid.to_string())
+}
+
+fn signal(pid: &str, sig: &str) {
+    assert!(Command::new("kill").args([sig, pid]).status().unwrap().success());
+}
+
 #[test]
 fn a_burst_loses_nothing_and_estop_always_lands() {
     let (_p, c, _) = up("burst", 27461);
@@ -304,19 +331,12 @@ fn a_second_station_on_a_unit_is_refused() {
 /// its data is stale, and the loop resumes without a kick.
 #[test]
 fn a_hung_controller_does_not_drop_the_pitch() {
-    let u = unit("hang");
-    let endpoint = "tcp/127.0.0.1:27468";
-    let plant = apdl(&["plant", "--unit", &u]);
-    let controller = apdl(&["controller", "--unit", &u]);
-    let bridge = apdl(&["bridge", "--unit", &u, "--endpoint", endpoint]);
-    let pid = controller.id().to_string();
-    let _procs = Procs(vec![plant, controller, bridge]);
-    let c = ready(&u, endpoint);
+    let (_procs, c, pid) = by_hand("hang", 27468, Role::Controller);
     let sub = telemetry(&c);
-    let status = c.session().declare_subscriber(keys::status(&u)).wait().unwrap();
+    let status = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
     let before = next(&sub);
     let pitch = pair(&before.theta)[1];
-    assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    signal(&pid, "-STOP");
     let hung = Instant::now();
     let mut saw_stale = false;
     while hung.elapsed() < Duration::from_secs(2) {
@@ -324,7 +344,7 @@ fn a_hung_controller_does_not_drop_the_pitch() {
             saw_stale |= v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap().stale;
         }
     }
-    assert!(Command::new("kill").args(["-CONT", &pid]).status().unwrap().success());
+    signal(&pid, "-CONT");
     assert!(saw_stale, "status never said its data is stale");
     // Telemetry resumes; the pitch stayed where it was, and the torque has no kick.
     while sub.try_recv().ok().flatten().is_some() {}
@@ -361,20 +381,13 @@ fn status_until(c: &apdl_bridge::client::Client, what: &str, mut pred: impl FnMu
 /// setpoint, not the ESTOP, not the RUN. The controller counts them.
 #[test]
 fn commands_to_a_hung_controller_are_never_applied_later() {
-    let u = unit("expire");
-    let endpoint = "tcp/127.0.0.1:27470";
-    let plant = apdl(&["plant", "--unit", &u]);
-    let controller = apdl(&["controller", "--unit", &u]);
-    let bridge = apdl(&["bridge", "--unit", &u, "--endpoint", endpoint]);
-    let pid = controller.id().to_string();
-    let _procs = Procs(vec![plant, controller, bridge]);
-    let c = ready(&u, endpoint);
+    let (_procs, c, pid) = by_hand("expire", 27470, Role::Controller);
     let sub = telemetry(&c);
     let before = next(&sub);
     assert_eq!(before.mode, v1::Mode::Run as i32);
-    assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    signal(&pid, "-STOP");
     let replies = [c.setpoint(&angles(0.4, 1.2)), c.mode(v1::Mode::Estop), c.mode(v1::Mode::Run)];
-    assert!(Command::new("kill").args(["-CONT", &pid]).status().unwrap().success());
+    signal(&pid, "-CONT");
     for r in &replies {
         let r = r.as_ref().unwrap();
         assert!(!r.accepted && r.error.starts_with("timed out") && r.error.contains("expired unapplied"), "{r:?}");
@@ -398,21 +411,14 @@ fn commands_to_a_hung_controller_are_never_applied_later() {
 /// plant being silent, and an ESTOP is taken without a rest time.
 #[test]
 fn a_silent_plant_gets_no_promise() {
-    let u = unit("silent-plant");
-    let endpoint = "tcp/127.0.0.1:27482";
-    let plant = apdl(&["plant", "--unit", &u]);
-    let controller = apdl(&["controller", "--unit", &u]);
-    let bridge = apdl(&["bridge", "--unit", &u, "--endpoint", endpoint]);
-    let pid = plant.id().to_string();
-    let _procs = Procs(vec![plant, controller, bridge]);
-    let c = ready(&u, endpoint);
+    let (_procs, c, pid) = by_hand("silent-plant", 27482, Role::Plant);
     let live = c.setpoint(&angles(0.1, 0.6)).unwrap();
     assert!(live.accepted && live.message.contains("arrives in about"), "{live:?}");
-    assert!(Command::new("kill").args(["-STOP", &pid]).status().unwrap().success());
+    signal(&pid, "-STOP");
     std::thread::sleep(Duration::from_millis(100));
     let r = c.setpoint(&angles(0.4, 1.2)).unwrap();
     let e = c.mode(v1::Mode::Estop).unwrap();
-    assert!(Command::new("kill").args(["-CONT", &pid]).status().unwrap().success());
+    signal(&pid, "-CONT");
     assert!(!r.accepted && r.error.contains("the plant has been silent"), "{r:?}");
     assert!(e.accepted && e.message.contains("the plant is silent") && !e.message.contains("at rest in"), "{e:?}");
 }
