@@ -84,6 +84,8 @@ struct ClientTally {
     accepted_valid: u64,
     refused_invalid: u64,
     unexpected: u64,
+    /// What the first unexpected answer said.
+    first_unexpected: Option<String>,
     rtt: Histogram,
 }
 
@@ -105,7 +107,11 @@ fn client_loop(endpoint: String, unit: String, stop: Arc<AtomicBool>, seed: u64)
                 match (valid, r.accepted) {
                     (true, true) => tally.accepted_valid += 1,
                     (false, false) if !r.error.is_empty() => tally.refused_invalid += 1,
-                    _ => tally.unexpected += 1,
+                    _ => {
+                        tally.unexpected += 1;
+                        let said = if r.accepted { format!("accepted: {}", r.message) } else { format!("refused: {}", r.error) };
+                        tally.first_unexpected.get_or_insert(format!("{} {said}", if valid { "valid" } else { "invalid" }));
+                    }
                 }
             }
             next += period_ns;
@@ -228,6 +234,9 @@ pub fn soak(duration: Duration, quiet: Duration) -> anyhow::Result<()> {
             ok_valid += t.accepted_valid;
             refused += t.refused_invalid;
             unexpected += t.unexpected;
+            if let Some(u) = &t.first_unexpected {
+                println!("unexpected answer: {u}");
+            }
             rtt.merge(&t.rtt);
         }
         let r = rtt.summary();
