@@ -206,23 +206,31 @@ fn a_moving_ship_is_tracked_within_1e_4_rad_through_a_real_drive() {
 fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
     let s = station("bad", 27453, &[]);
     let c = &s.client;
-    let refused = |r: v1::CommandReply, expected: &str| {
+    // What a client acts on is the code; the text is for the operator.
+    let refused = |r: v1::CommandReply, expected: &str, code: v1::Refusal| {
         assert!(!r.accepted, "accepted, expected `{expected}`");
         assert!(r.error.contains(expected), "expected `{expected}` in `{}`", r.error);
+        assert_eq!(r.refusal(), code, "{}", r.error);
     };
-    refused(c.raw_command(keys::setpoint(c.unit()), vec![0xff, 0xff, 0xff]).unwrap(), "malformed Setpoint");
-    refused(c.setpoint(&angles(f64::NAN, 0.5)).unwrap(), "azimuth_rad: must be a finite number");
-    refused(c.setpoint(&angles(0.0, f64::INFINITY)).unwrap(), "pitch_rad: must be a finite number");
-    refused(c.setpoint(&angles(0.0, 4.0)).unwrap(), "pitch 4 rad (229.183 deg) is outside the joint limits [-0.1, 3.2] rad");
-    refused(c.setpoint(&v1::Setpoint { kind: None }).unwrap(), "one of angles or target");
+    use v1::Refusal as R;
+    refused(c.raw_command(keys::setpoint(c.unit()), vec![0xff, 0xff, 0xff]).unwrap(), "malformed Setpoint", R::Malformed);
+    refused(c.setpoint(&angles(f64::NAN, 0.5)).unwrap(), "azimuth_rad: must be a finite number", R::NotFinite);
+    refused(c.setpoint(&angles(0.0, f64::INFINITY)).unwrap(), "pitch_rad: must be a finite number", R::NotFinite);
+    refused(c.setpoint(&angles(0.0, 4.0)).unwrap(), "pitch 4 rad (229.183 deg) is outside the joint limits [-0.1, 3.2] rad", R::OutOfLimits);
+    refused(c.setpoint(&v1::Setpoint { kind: None }).unwrap(), "one of angles or target", R::Malformed);
     let under = v1::Target { east_m: 50.0, north_m: 0.0, up_m: -400.0, ..v1::Target::default() };
-    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(under)) }).unwrap(), "under the station");
+    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(under)) }).unwrap(), "under the station", R::TargetOutsidePitch);
     let near = v1::Target { east_m: 3.0, ..v1::Target::default() };
-    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(near)) }).unwrap(), "nearer than");
+    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(near)) }).unwrap(), "nearer than", R::TargetTooNear);
+    let far = v1::Target { east_m: 90_000.0, ..v1::Target::default() };
+    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(far)) }).unwrap(), "beyond the", R::TargetTooFar);
     let nan = v1::Target { east_m: 2000.0, north_mps: f64::NAN, ..v1::Target::default() };
-    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(nan)) }).unwrap(), "north_mps: must be a finite number");
-    refused(c.raw_command(keys::mode(c.unit()), vec![0x08, 0x09]).unwrap(), "is not RUN, HOLD or ESTOP");
-    refused(c.raw_command(keys::gains(c.unit()), vec![0x0a, 0x05, 0xff]).unwrap(), "malformed Gains");
+    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(nan)) }).unwrap(), "north_mps: must be a finite number", R::NotFinite);
+    let geo = v1::GeoTarget { latitude_deg: 53.5, longitude_deg: 9.9, ..v1::GeoTarget::default() };
+    refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(geo)) }).unwrap(), "no surveyed position", R::NoStationPosition);
+    refused(c.raw_command(keys::mode(c.unit()), vec![0x08, 0x09]).unwrap(), "is not RUN, HOLD or ESTOP", R::InvalidMode);
+    refused(c.raw_command(keys::gains(c.unit()), vec![0x0a, 0x05, 0xff]).unwrap(), "malformed Gains", R::Malformed);
+    refused(c.raw_command(keys::setpoint(c.unit()), vec![0u8; 5000]).unwrap(), "over the limit", R::PayloadTooLarge);
 
     // Invalid gains: refused with the reason, the old set stays active.
     let before = c.gains().unwrap();
@@ -230,11 +238,12 @@ fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
     if let Some(v1::gains::Controller::Rnfttsm(f)) = bad.controller.as_mut() {
         f.q = 4;
     }
-    refused(c.set_gains(&bad).unwrap(), "q: must be a positive odd integer");
+    refused(c.set_gains(&bad).unwrap(), "q: must be a positive odd integer", R::InvalidGains);
     let ax = |v: f64| Some(v1::Axes { azimuth: v, pitch: v });
     let pd = v1::Gains { controller: Some(v1::gains::Controller::Pd(v1::PdGains { kp: ax(400.0), kd: ax(40.0) })), version: 0 };
-    refused(c.set_gains(&pd).unwrap(), "the station runs rnfttsm, not pd");
+    refused(c.set_gains(&pd).unwrap(), "the station runs rnfttsm, not pd", R::WrongController);
     assert_eq!(c.gains().unwrap(), before);
+
     // A valid set is swapped in.
     let mut good = before;
     if let Some(v1::gains::Controller::Rnfttsm(f)) = good.controller.as_mut() {
@@ -256,6 +265,20 @@ fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
         }
     };
     assert!(later.loop_seq > t.loop_seq);
+    // Refused by the controller itself: a stopped station takes no setpoint. Its fault
+    // reaches telemetry as a value too.
+    assert!(c.mode(v1::Mode::Estop).unwrap().accepted);
+    refused(c.setpoint(&angles(0.3, 0.6)).unwrap(), "stopped", R::Stopped);
+    let stopped = loop {
+        let u = next(&sub);
+        if u.mode == v1::Mode::Estop as i32 {
+            break u;
+        }
+    };
+    assert!(stopped.fault_codes.contains(&(v1::Fault::Estop as i32)), "{:?} {:?}", stopped.faults, stopped.fault_codes);
+    assert_eq!(stopped.fault_codes.len(), stopped.faults.len());
+    let r = c.mode(v1::Mode::Run).unwrap();
+    assert!(r.accepted && r.refusal() == R::Unspecified, "{r:?}");
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! A secured site for real: `apdl site init` writes certificates, passwords and access
 //! control; a real router (`apdl router`) enforces them; real stations and real Zenoh
-//! clients use the files as written. Ports 27491-27499.
+//! clients use the files as written. Ports 27490-27499 (27490 is only written, never listened on).
 
 mod station;
 
@@ -539,4 +539,21 @@ fn stations_are_reached_only_through_the_router() {
     let peers: Vec<_> = info.peers_zid().wait().collect();
     assert!(peers.is_empty(), "a station connected to the lure around the router: {peers:?}");
     assert_eq!(asked.load(std::sync::atomic::Ordering::SeqCst), 0, "the lure was asked a command");
+}
+
+/// A hand-edited `site.toml` that names no router host (or an empty one) is refused with
+/// the field named, and nothing is written (before: a panic on `router_hosts[0]`).
+#[test]
+fn an_edited_site_record_without_router_hosts_is_refused() {
+    let site = Site::init("no-hosts", 27490, &[], &[]);
+    let dir = site.dir.to_str().unwrap();
+    let record = site.file("site.toml");
+    let good = std::fs::read_to_string(&record).unwrap();
+    for bad in ["router_hosts = []", "router_hosts = [\"\"]"] {
+        let edited: String = good.lines().map(|l| if l.starts_with("router_hosts") { bad } else { l }).collect::<Vec<_>>().join("\n");
+        std::fs::write(&record, edited).unwrap();
+        let (ok, out) = cli(&["site", "add-user", dir, "carol", "--role", "observer"]);
+        assert!(!ok && out.contains("router_hosts") && !out.contains("panicked"), "{bad}: {out}");
+        assert!(!site.file("carol.json5").exists(), "{bad}: a user was added");
+    }
 }

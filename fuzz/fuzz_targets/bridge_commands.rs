@@ -27,6 +27,6 @@ fuzz_target!(|data: &[u8]| {
             Ok(_) => {}
             Err(e) => panic!("the edge passed a command the controller cannot decode: {e}"),
         },
-        Err(e) => assert!(!e.is_empty()),
+        Err(e) => assert!(!e.text.is_empty()),
     }
 });

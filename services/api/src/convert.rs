@@ -1,6 +1,8 @@
 //! Between protobuf messages and the core's types. Every refusal names the field.
 
 use apdl_core::config::{FixedTimeGains, Gains, PdGains, SofntsmGains};
+use apdl_core::faults;
+use apdl_core::refusal::RefusalCode;
 
 use crate::v1;
 
@@ -83,4 +85,61 @@ pub fn gains_to_proto(g: &Gains, version: u64) -> v1::Gains {
         Gains::Pd(p) => C::Pd(v1::PdGains { kp: axes(p.kp), kd: axes(p.kd) }),
     };
     v1::Gains { controller: Some(controller), version }
+}
+
+/// A refusal's code as the API carries it: the same value (the test below holds the two
+/// lists together, name for name).
+pub fn refusal_to_proto(c: RefusalCode) -> v1::Refusal {
+    v1::Refusal::try_from(c as i32).unwrap_or(v1::Refusal::Unspecified)
+}
+
+/// The [`faults`] bits set in `bits` as `v1::Fault` values: bit i is value i + 1.
+pub fn fault_codes(bits: u32) -> Vec<i32> {
+    (0..32).filter(|i| bits & (1 << i) != 0).map(|i| i + 1).collect()
+}
+
+/// The faults' names, in the order of [`fault_codes`].
+pub fn fault_names(bits: u32) -> Vec<String> {
+    faults::names(bits).map(str::to_owned).collect()
+}
+
+#[cfg(test)]
+mod codes {
+    use super::*;
+
+    fn screaming(camel: &str) -> String {
+        let mut out = String::new();
+        for (i, ch) in camel.chars().enumerate() {
+            if ch.is_uppercase() && i > 0 {
+                out.push('_');
+            }
+            out.push(ch.to_ascii_uppercase());
+        }
+        out
+    }
+
+    #[test]
+    fn every_refusal_has_its_proto_value_of_the_same_name() {
+        for c in RefusalCode::ALL {
+            let p = refusal_to_proto(c);
+            assert_eq!(p as i32, c as i32);
+            assert_eq!(p.as_str_name(), format!("REFUSAL_{}", screaming(&format!("{c:?}"))), "{c:?}");
+        }
+        assert!(v1::Refusal::try_from(RefusalCode::ALL.len() as i32).is_err(), "the proto has a refusal the core does not");
+    }
+
+    #[test]
+    fn every_fault_bit_has_its_proto_value_of_the_same_name() {
+        let mut named = 0;
+        for i in 0..32 {
+            let Some(name) = faults::names(1 << i).next() else { continue };
+            named += 1;
+            assert_eq!(fault_codes(1 << i), vec![i + 1]);
+            let p = v1::Fault::try_from(i + 1).unwrap_or_else(|_| panic!("no proto value for {name}"));
+            assert_eq!(p.as_str_name(), format!("FAULT_{}", name.to_uppercase().replace('-', "_")));
+        }
+        assert!(v1::Fault::try_from(named + 1).is_err(), "the proto has a fault the core does not");
+        let all = u32::MAX >> (32 - named);
+        assert_eq!(fault_codes(all).len(), fault_names(all).len());
+    }
 }

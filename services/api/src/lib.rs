@@ -11,7 +11,7 @@ pub mod v1 {
     include!(concat!(env!("OUT_DIR"), "/apdl.v1.rs"));
 }
 
-pub use prost::Message;
+pub use prost::{DecodeError, Message};
 
 /// The compiled `FileDescriptorSet` of `proto/apdl/v1`, for self-describing recordings (MCAP).
 pub const FILE_DESCRIPTOR_SET: &[u8] = include_bytes!(concat!(env!("OUT_DIR"), "/apdl_v1_descriptor.bin"));

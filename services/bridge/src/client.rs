@@ -7,10 +7,56 @@ use apdl_api::{Message, keys};
 use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 
-/// A request failed: no station, no reply, or a reply that does not decode.
+/// Why a session did not open or a request failed, as variants a caller decides on.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct ClientError(pub String);
+pub enum ClientError {
+    /// Nothing accepts a TCP connection at any endpoint the session connects to.
+    #[error("{} (nothing listens there: is the router or the station running?)", crate::zenoh_message(.source))]
+    NothingListening { source: zenoh::Error },
+    /// Something listens there but refused this session (its TLS, certificate or password).
+    #[error(
+        "{} ({endpoints} answers but refused this session: a wrong password, a certificate not from its CA, or no TLS; RUST_LOG=warn shows Zenoh's reason)",
+        crate::zenoh_message(.source)
+    )]
+    SessionRefused { endpoints: String, source: zenoh::Error },
+    /// The session did not open for another reason (its configuration, say).
+    #[error("opening the Zenoh session: {}", crate::zenoh_message(.source))]
+    Open { source: zenoh::Error },
+    /// The request could not be sent.
+    #[error("{key}: {}", crate::zenoh_message(.source))]
+    Request { key: String, source: zenoh::Error },
+    /// No reply within the timeout: the station is not there, or may not be asked.
+    #[error("{key}: no reply (is the station `{unit}` running and reachable? On a secured site only an operator may command it)")]
+    NoReply { key: String, unit: String },
+    /// The station answered with an error rather than a reply.
+    #[error("{key}: {text}")]
+    ErrorReply { key: String, text: String },
+    #[error("{key}: malformed reply: {source}")]
+    MalformedReply { key: String, source: apdl_api::DecodeError },
+    /// The station did not answer `tune get` in time.
+    #[error("the station did not answer within {within:?}: {last}")]
+    NotReady { within: Duration, last: Box<ClientError> },
+}
+
+/// The TCP endpoints `config` connects to that accept a connection now.
+fn listening(config: &zenoh::Config) -> (usize, Vec<String>) {
+    use std::net::ToSocketAddrs;
+    let endpoints: Vec<String> = config.get_json("connect/endpoints").ok().and_then(|j| serde_json::from_str(&j).ok()).unwrap_or_default();
+    let answering = endpoints
+        .iter()
+        .filter(|e| {
+            let Some((_, address)) = e.split_once('/') else { return false };
+            let address = address.split('#').next().unwrap_or(address);
+            address
+                .to_socket_addrs()
+                .ok()
+                .and_then(|mut a| a.next())
+                .is_some_and(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_secs(1)).is_ok())
+        })
+        .cloned()
+        .collect();
+    (endpoints.len(), answering)
+}
 
 #[derive(Debug)]
 pub struct Client {
@@ -20,8 +66,15 @@ pub struct Client {
 }
 
 impl Client {
+    /// Zenoh says only that it could not connect: a TCP probe of the endpoints tells a
+    /// router or station that is not there from one that refused this session.
     pub fn open(config: zenoh::Config, unit: &str) -> Result<Self, ClientError> {
-        let session = zenoh::open(config).wait().map_err(|e| ClientError(format!("opening the Zenoh session: {e}")))?;
+        let probe = config.clone();
+        let session = zenoh::open(config).wait().map_err(|source| match listening(&probe) {
+            (0, _) => ClientError::Open { source },
+            (_, answering) if answering.is_empty() => ClientError::NothingListening { source },
+            (_, answering) => ClientError::SessionRefused { endpoints: answering.join(", "), source },
+        })?;
         Ok(Self { session, unit: unit.to_owned(), timeout: Duration::from_secs(3) })
     }
 
@@ -48,13 +101,13 @@ impl Client {
         if let Some(p) = payload {
             get = get.payload(p);
         }
-        let replies = get.wait().map_err(|e| ClientError(format!("{key}: {e}")))?;
+        let replies = get.wait().map_err(|source| ClientError::Request { key: key.to_owned(), source })?;
         match replies.recv() {
             Ok(reply) => match reply.into_result() {
                 Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
-                Err(e) => Err(ClientError(format!("{key}: {}", String::from_utf8_lossy(&e.payload().to_bytes())))),
+                Err(e) => Err(ClientError::ErrorReply { key: key.to_owned(), text: String::from_utf8_lossy(&e.payload().to_bytes()).into_owned() }),
             },
-            Err(_) => Err(ClientError(format!("{key}: no reply (is the station `{}` running and reachable? On a secured site only an operator may command it)", self.unit))),
+            Err(_) => Err(ClientError::NoReply { key: key.to_owned(), unit: self.unit.clone() }),
         }
     }
 
@@ -64,7 +117,7 @@ impl Client {
 
     fn command_as(&self, key: String, payload: Vec<u8>, urgent: bool) -> Result<v1::CommandReply, ClientError> {
         let bytes = self.query_as(&key, Some(payload), urgent)?;
-        v1::CommandReply::decode(bytes.as_slice()).map_err(|e| ClientError(format!("{key}: malformed reply: {e}")))
+        v1::CommandReply::decode(bytes.as_slice()).map_err(|source| ClientError::MalformedReply { key, source })
     }
 
     pub fn setpoint(&self, sp: &v1::Setpoint) -> Result<v1::CommandReply, ClientError> {
@@ -78,7 +131,7 @@ impl Client {
     pub fn gains(&self) -> Result<v1::Gains, ClientError> {
         let key = keys::gains(&self.unit);
         let bytes = self.query(&key, None)?;
-        v1::Gains::decode(bytes.as_slice()).map_err(|e| ClientError(format!("{key}: malformed reply: {e}")))
+        v1::Gains::decode(bytes.as_slice()).map_err(|source| ClientError::MalformedReply { key, source })
     }
 
     /// Waits until the station answers `tune get` (its bridge is up and its controller has
@@ -88,7 +141,7 @@ impl Client {
         loop {
             match self.gains() {
                 Ok(_) => return Ok(()),
-                Err(e) if std::time::Instant::now() >= deadline => return Err(ClientError(format!("the station did not answer within {within:?}: {e}"))),
+                Err(e) if std::time::Instant::now() >= deadline => return Err(ClientError::NotReady { within, last: Box::new(e) }),
                 Err(_) => std::thread::sleep(Duration::from_millis(100)),
             }
         }
@@ -111,7 +164,7 @@ impl Client {
             attempts += 1;
             let answer = self.mode(v1::Mode::Estop);
             let again = match &answer {
-                Ok(r) => !r.accepted && (r.busy || r.error.starts_with("timed out")),
+                Ok(r) => !r.accepted && matches!(r.refusal(), v1::Refusal::Busy | v1::Refusal::TimedOut),
                 Err(_) => true,
             };
             if !again || std::time::Instant::now() >= until {
@@ -124,7 +177,8 @@ impl Client {
 
     /// The units of every live station (their bridges' liveliness tokens).
     pub fn live_units(&self, within: Duration) -> Result<Vec<String>, ClientError> {
-        let alive = self.session.liveliness().get(keys::alive("*")).timeout(within).wait().map_err(|e| ClientError(format!("liveliness: {e}")))?;
+        let key = keys::alive("*");
+        let alive = self.session.liveliness().get(&key).timeout(within).wait().map_err(|source| ClientError::Request { key, source })?;
         let mut units: Vec<String> = Vec::new();
         while let Ok(reply) = alive.recv() {
             if let Ok(sample) = reply.result()
@@ -158,16 +212,23 @@ pub struct PendingReply {
 
 impl PendingReply {
     pub fn wait(self) -> Result<v1::CommandReply, ClientError> {
-        let reply = self.replies.recv().map_err(|_| ClientError(format!("{}: no reply", self.key)))?;
-        let sample = reply.into_result().map_err(|e| ClientError(format!("{}: {}", self.key, String::from_utf8_lossy(&e.payload().to_bytes()))))?;
-        v1::CommandReply::decode(sample.payload().to_bytes().as_ref()).map_err(|e| ClientError(format!("{}: malformed reply: {e}", self.key)))
+        let key = self.key;
+        let Ok(reply) = self.replies.recv() else { return Err(ClientError::NoReply { key, unit: String::new() }) };
+        let sample = match reply.into_result() {
+            Ok(s) => s,
+            Err(e) => return Err(ClientError::ErrorReply { key, text: String::from_utf8_lossy(&e.payload().to_bytes()).into_owned() }),
+        };
+        v1::CommandReply::decode(sample.payload().to_bytes().as_ref()).map_err(|source| ClientError::MalformedReply { key, source })
     }
 }
 
 impl Client {
     /// Sends a command and returns at once (for bursts).
     pub fn start(&self, key: String, payload: Vec<u8>) -> Result<PendingReply, ClientError> {
-        let replies = self.session.get(&key).payload(payload).timeout(Duration::from_secs(10)).wait().map_err(|e| ClientError(format!("{key}: {e}")))?;
+        let replies = match self.session.get(&key).payload(payload).timeout(Duration::from_secs(10)).wait() {
+            Ok(r) => r,
+            Err(source) => return Err(ClientError::Request { key, source }),
+        };
         Ok(PendingReply { key, replies })
     }
 }

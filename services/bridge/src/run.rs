@@ -10,9 +10,11 @@ use std::time::{Duration, Instant};
 use apdl_api::v1;
 use apdl_api::{Message, convert, keys};
 use apdl_core::config::ControllerKind;
+use apdl_core::refusal::RefusalCode;
 use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, Mode, controller_of_code};
 use apdl_link::controller_to_bridge::{ActiveGains, CommandReply, Telemetry};
 use apdl_link::services::MAX_PENDING;
+use apdl_link::{LinkOpenError, LinkReceiveError, LinkWaitError};
 use apdl_link::{faults, services};
 use apdl_runtime::{Shutdown, monotonic_ns};
 use zenoh::Wait;
@@ -23,11 +25,21 @@ use crate::checks;
 
 /// The bridge could not start or lost a port.
 #[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct BridgeError(pub String);
+pub enum BridgeError {
+    #[error("iceoryx2: {0}")]
+    Open(#[from] LinkOpenError),
+    #[error("iceoryx2: {0}")]
+    Receive(#[from] LinkReceiveError),
+    #[error("iceoryx2: {0}")]
+    Wait(#[from] LinkWaitError),
+    #[error("{what}: {}", crate::zenoh_message(.source))]
+    Zenoh { what: String, source: zenoh::Error },
+    #[error("creating the loop's wake-up: {0}")]
+    Wakeup(#[source] std::io::Error),
+}
 
-fn err(what: &str, e: impl std::fmt::Display) -> BridgeError {
-    BridgeError(format!("{what}: {}", crate::zenoh_message(&e)))
+fn zenoh_error(what: &str) -> impl FnOnce(zenoh::Error) -> BridgeError + '_ {
+    move |source| BridgeError::Zenoh { what: what.to_owned(), source }
 }
 
 /// How long a command may wait for the controller: its deadline, after which the
@@ -56,8 +68,34 @@ fn ax(v: [f64; 2]) -> Option<v1::Axes> {
     Some(v1::Axes { azimuth: v[0], pitch: v[1] })
 }
 
-fn fault_names(bits: u32) -> Vec<String> {
-    faults::names(bits).map(str::to_owned).collect()
+/// Picks the samples published at `telemetry_hz` out of the loop's, by plant time.
+struct Decimator {
+    period_s: f64,
+    next_t: Option<f64>,
+    run: u64,
+}
+
+impl Decimator {
+    fn new(telemetry_hz: f64) -> Self {
+        Self { period_s: 1.0 / telemetry_hz, next_t: None, run: 0 }
+    }
+
+    /// Whether the sample at plant time `t_s` of plant run `run` is published.
+    fn admit(&mut self, run: u64, t_s: f64) -> bool {
+        // A restarted plant (a new run) counts time from 0 again. Before, a restart was
+        // inferred from time stepping back more than 1 s, and a plant killed at 1.05 s
+        // published nothing until its successor reached 1.05 s.
+        if run != self.run {
+            self.next_t = None;
+            self.run = run;
+        }
+        if self.next_t.is_some_and(|n| t_s < n - 1e-9) {
+            return false;
+        }
+        let n = self.next_t.map_or(t_s, |n| n) + self.period_s;
+        self.next_t = Some(if n < t_s { t_s + self.period_s } else { n });
+        true
+    }
 }
 
 /// The published form of one telemetry sample.
@@ -79,7 +117,8 @@ pub fn telemetry_to_proto(t: &Telemetry, seq: u64) -> v1::Telemetry {
         disturbance_estimate: ax(t.d_hat_rad_s2),
         mode: mode_to_proto(t.mode),
         gains_version: t.gains_version,
-        faults: fault_names(t.faults),
+        faults: convert::fault_names(t.faults),
+        fault_codes: convert::fault_codes(t.faults),
         loop_time_ns: t.published_ns,
         target_range_m: t.target_range_m,
     }
@@ -118,7 +157,8 @@ impl RecentFaults {
 fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaults) -> v1::Status {
     v1::Status {
         mode: mode_to_proto(t.mode),
-        faults: fault_names(t.faults),
+        faults: convert::fault_names(t.faults),
+        fault_codes: convert::fault_codes(t.faults),
         controller: controller.to_owned(),
         gains_version: t.gains_version,
         cycles: t.cycles,
@@ -127,6 +167,7 @@ fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaul
         compute: Some(v1::Percentiles { p50_us: t.compute.p50_us, p99_us: t.compute.p99_us, p999_us: t.compute.p999_us, max_us: t.compute.max_us }),
         commands_rejected: t.commands_rejected,
         commands_expired: t.commands_expired,
+        send_failures: u64::from(t.send_failures),
         t_s: t.t_s,
         data_age_s: age.as_secs_f64(),
         stale: age > STALE_AFTER,
@@ -136,14 +177,19 @@ fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaul
     }
 }
 
-fn refused(error: impl Into<String>) -> v1::CommandReply {
-    v1::CommandReply { accepted: false, error: error.into(), ..Default::default() }
+fn refused(code: RefusalCode, error: impl Into<String>) -> v1::CommandReply {
+    v1::CommandReply { accepted: false, error: error.into(), refusal: convert::refusal_to_proto(code) as i32, ..Default::default() }
+}
+
+fn refused_at_edge(r: checks::Refused) -> v1::CommandReply {
+    refused(r.code, r.text)
 }
 
 fn busy(what: &str) -> v1::CommandReply {
     v1::CommandReply {
         accepted: false,
         busy: true,
+        refusal: v1::Refusal::Busy as i32,
         error: format!("busy: {MAX_PENDING} {what} are waiting for the controller; nothing was applied, try again"),
         ..Default::default()
     }
@@ -194,13 +240,13 @@ impl Edge {
             Ok(()) => self.wakeup.notify(),
             Err(mpsc::SendError(f)) => {
                 counter.fetch_sub(1, Ordering::SeqCst);
-                Self::reply(&f.query, &refused("the bridge is shutting down"));
+                Self::reply(&f.query, &refused(RefusalCode::Unavailable, "the bridge is shutting down"));
             }
         }
     }
 
     /// The payload of `q`, copied only when it is within the size limit.
-    fn payload(q: &Query, what: &str) -> Result<Option<Vec<u8>>, String> {
+    fn payload(q: &Query, what: &str) -> Result<Option<Vec<u8>>, checks::Refused> {
         q.payload()
             .map(|p| {
                 checks::within_limit(what, p.len())?;
@@ -212,7 +258,7 @@ impl Edge {
     fn setpoint(&self, q: Query) {
         match Self::payload(&q, "setpoint").and_then(|bytes| self.checks.setpoint(bytes.as_deref())) {
             Ok(c) => self.forward(q, c, Path::Command),
-            Err(e) => Self::reply(&q, &refused(e)),
+            Err(e) => Self::reply(&q, &refused_at_edge(e)),
         }
     }
 
@@ -224,7 +270,7 @@ impl Edge {
     fn gains(&self, q: Query) {
         let payload = match Self::payload(&q, "gains") {
             Ok(p) => p,
-            Err(e) => return Self::reply(&q, &refused(e)),
+            Err(e) => return Self::reply(&q, &refused_at_edge(e)),
         };
         let Some(payload) = payload else {
             // `tune get`: the controller's own report.
@@ -242,7 +288,7 @@ impl Edge {
         let checked = checks::Edge::gains(&payload, running);
         match checked {
             Ok(c) => self.forward(q, c, Path::Command),
-            Err(e) => Self::reply(&q, &refused(e)),
+            Err(e) => Self::reply(&q, &refused_at_edge(e)),
         }
     }
 
@@ -253,7 +299,7 @@ impl Edge {
                 self.wakeup.notify();
             }
             Ok(c) => self.forward(q, c, Path::Mode),
-            Err(e) => Self::reply(&q, &refused(e)),
+            Err(e) => Self::reply(&q, &refused_at_edge(e)),
         }
     }
 }
@@ -269,29 +315,30 @@ fn reply_of(r: &CommandReply) -> v1::CommandReply {
         gains_version: r.gains_version,
         mode: mode_to_proto(r.mode),
         busy: false,
+        refusal: r.refusal().map_or(v1::Refusal::Unspecified, convert::refusal_to_proto) as i32,
     }
 }
 
 /// Runs until a signal.
 pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError> {
     let unit = config.unit.as_str();
-    let node = services::node(&format!("apdl-bridge-{unit}")).map_err(|e| err("iceoryx2", e))?;
-    let telemetry_rx = services::telemetry_receiver(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
-    let command_tx = services::command_sender(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
-    let mode_tx = services::mode_sender(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
-    let reply_rx = services::reply_receiver(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
-    let gains_rx = services::gains_receiver(&node, &config.unit).map_err(|e| err("iceoryx2", e))?;
+    let node = services::node(&format!("apdl-bridge-{unit}"))?;
+    let telemetry_rx = services::telemetry_receiver(&node, &config.unit)?;
+    let command_tx = services::command_sender(&node, &config.unit)?;
+    let mode_tx = services::mode_sender(&node, &config.unit)?;
+    let reply_rx = services::reply_receiver(&node, &config.unit)?;
+    let gains_rx = services::gains_receiver(&node, &config.unit)?;
 
     let mut zenoh_config = config.zenoh.clone();
     // Zenoh drops larger messages while reassembling them, before any copy reaches us.
     zenoh_config
         .insert_json5("transport/link/rx/max_message_size", &crate::config::MAX_MESSAGE_BYTES.to_string())
-        .map_err(|e| err("configuring Zenoh", e))?;
+        .map_err(zenoh_error("configuring Zenoh"))?;
     // A station comes up even when its router is not there yet (after a power cut, say),
     // and keeps trying to reach it, as it does when the router goes away later. (This
     // takes peer mode: a Zenoh client cannot open a session without its router.)
-    zenoh_config.insert_json5("connect/exit_on_failure", "false").map_err(|e| err("configuring Zenoh", e))?;
-    let session = zenoh::open(zenoh_config).wait().map_err(|e| err("opening the Zenoh session", e))?;
+    zenoh_config.insert_json5("connect/exit_on_failure", "false").map_err(zenoh_error("configuring Zenoh"))?;
+    let session = zenoh::open(zenoh_config).wait().map_err(zenoh_error("opening the Zenoh session"))?;
     let (tx, rx) = mpsc::channel::<Forward>();
     let edge = Arc::new(Edge {
         checks: checks::Edge { limits: config.limits, geometry: config.geometry, station: config.station },
@@ -299,21 +346,20 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         pending: [AtomicUsize::new(0), AtomicUsize::new(0)],
         tx: std::sync::Mutex::new(tx),
         estops: std::sync::Mutex::new(Vec::new()),
-        wakeup: apdl_runtime::Wakeup::new().map_err(|e| err("creating the loop's wake-up", e))?,
+        wakeup: apdl_runtime::Wakeup::new().map_err(BridgeError::Wakeup)?,
     });
     let declare = |key: String, handle: fn(&Edge, Query)| {
         let edge = Arc::clone(&edge);
-        session.declare_queryable(key.clone()).callback(move |q| handle(&edge, q)).wait().map_err(|e| err(&format!("declaring {key}"), e))
+        session.declare_queryable(key.clone()).callback(move |q| handle(&edge, q)).wait().map_err(|source| BridgeError::Zenoh { what: format!("declaring {key}"), source })
     };
     let _setpoint = declare(keys::setpoint(unit), Edge::setpoint)?;
     let _gains = declare(keys::gains(unit), Edge::gains)?;
     let _mode = declare(keys::mode(unit), Edge::mode)?;
-    let telemetry_pub = session.declare_publisher(keys::telemetry(unit)).wait().map_err(|e| err("declaring telemetry", e))?;
-    let status_pub = session.declare_publisher(keys::status(unit)).wait().map_err(|e| err("declaring status", e))?;
-    let _alive = session.liveliness().declare_token(keys::alive(unit)).wait().map_err(|e| err("declaring the liveliness token", e))?;
+    let telemetry_pub = session.declare_publisher(keys::telemetry(unit)).wait().map_err(zenoh_error("declaring telemetry"))?;
+    let status_pub = session.declare_publisher(keys::status(unit)).wait().map_err(zenoh_error("declaring status"))?;
+    let _alive = session.liveliness().declare_token(keys::alive(unit)).wait().map_err(zenoh_error("declaring the liveliness token"))?;
 
-    let period = 1.0 / config.telemetry_hz;
-    let mut next_t: Option<f64> = None;
+    let mut decimator = Decimator::new(config.telemetry_hz);
     let mut published = 0u64;
     let mut next_id = 0u64;
     // Forwarded commands waiting for their reply: the query, the command's deadline (ns), its path.
@@ -328,7 +374,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let mut estop_groups: Vec<(u64, Vec<Query>, Instant, u64)> = Vec::with_capacity(MAX_ESTOP_GROUPS);
     let estop = ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Estop as u32, ..ControllerCommand::default() };
     while !shutdown.requested() {
-        while let Some(a) = gains_rx.try_next().map_err(|e| err("reading the active gains", e))? {
+        while let Some(a) = gains_rx.try_next()? {
             *edge.active.lock().expect("active gains") = Some(a);
         }
         while let Ok(mut f) = rx.try_recv() {
@@ -344,7 +390,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
                 }
                 Err(e) => {
                     edge.pending[f.path as usize].fetch_sub(1, Ordering::SeqCst);
-                    Edge::reply(&f.query, &refused(format!("could not forward the command to the controller: {e}")));
+                    Edge::reply(&f.query, &refused(RefusalCode::Unavailable, format!("could not forward the command to the controller: {e}")));
                 }
             }
         }
@@ -358,13 +404,13 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
                 let command = ControllerCommand { id: next_id, deadline_ns: deadline(), ..estop };
                 match mode_tx.send(command, true) {
                     Ok(()) => estop_groups.push((next_id, queries, Instant::now(), command.deadline_ns)),
-                    Err(e) => queries.iter().for_each(|q| Edge::reply(q, &refused(format!("could not forward the ESTOP to the controller: {e}")))),
+                    Err(e) => queries.iter().for_each(|q| Edge::reply(q, &refused(RefusalCode::Unavailable, format!("could not forward the ESTOP to the controller: {e}")))),
                 }
             }
         }
-        while let Some(r) = reply_rx.try_next().map_err(|e| err("reading replies", e))? {
+        while let Some(r) = reply_rx.try_next()? {
             // The controller published the active set before this reply.
-            while let Some(a) = gains_rx.try_next().map_err(|e| err("reading the active gains", e))? {
+            while let Some(a) = gains_rx.try_next()? {
                 *edge.active.lock().expect("active gains") = Some(a);
             }
             if let Some((q, _, path)) = waiting.remove(&r.id) {
@@ -381,32 +427,26 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         let now = monotonic_ns();
         while estop_groups.first().is_some_and(|(_, _, _, d)| now >= answer_by(*d)) {
             let (_, queries, _, _) = estop_groups.remove(0);
-            let why = refused(format!("timed out: no answer from the controller within {} s (is it running?); the ESTOP expired unapplied", REPLY_TIMEOUT.as_secs()));
+            let why = refused(RefusalCode::TimedOut, format!("timed out: no answer from the controller within {} s (is it running?); the ESTOP expired unapplied", REPLY_TIMEOUT.as_secs()));
             queries.iter().for_each(|q| Edge::reply(q, &why));
         }
         let expired: Vec<u64> = waiting.iter().filter(|(_, (_, d, _))| now >= answer_by(*d)).map(|(id, _)| *id).collect();
         for id in expired {
             if let Some((q, _, path)) = waiting.remove(&id) {
                 edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
-                Edge::reply(&q, &refused(format!("timed out: no answer from the controller within {} s (is it running?); the command expired unapplied", REPLY_TIMEOUT.as_secs())));
+                Edge::reply(&q, &refused(RefusalCode::TimedOut, format!("timed out: no answer from the controller within {} s (is it running?); the command expired unapplied", REPLY_TIMEOUT.as_secs())));
             }
         }
-        while let Some(t) = telemetry_rx.try_next().map_err(|e| err("reading telemetry", e))? {
+        while let Some(t) = telemetry_rx.try_next()? {
             let now = Instant::now();
             recent.observe(t.faults, t.t_s, now);
-            if t.faults & faults::STALE_STATE != 0 && latest.is_some_and(|(l, _)| l.seq == t.seq) {
+            if t.repeats_last != 0 && latest.is_some() {
                 latest = latest.map(|(l, _)| (Telemetry { faults: t.faults, mode: t.mode, ..l }, now));
                 continue;
             }
-            // A restarted plant counts time from 0 again.
-            if next_t.is_some_and(|n| t.t_s + 1.0 < n) {
-                next_t = None;
-            }
-            if next_t.is_none_or(|n| t.t_s >= n - 1e-9) {
+            if decimator.admit(t.plant_run, t.t_s) {
                 published += 1;
                 let _ = telemetry_pub.put(telemetry_to_proto(&t, published).encode_to_vec()).wait();
-                let n = next_t.map_or(t.t_s, |n| n) + period;
-                next_t = Some(if n < t.t_s { t.t_s + period } else { n });
             }
             latest = Some((t, now));
         }
@@ -427,13 +467,42 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         // by a command Zenoh's callbacks queued (it goes to the controller at once), or
         // after a millisecond for the ESTOP resends and timeouts.
         edge.wakeup.wait_with(telemetry_rx.raw_fd(), Duration::from_millis(1));
-        telemetry_rx.wait(Duration::ZERO).map_err(|e| err("waiting for telemetry", e))?;
+        telemetry_rx.wait(Duration::ZERO)?;
     }
-    let closing = refused("the bridge is shutting down; the command may or may not have been applied");
+    let closing = refused(RefusalCode::Unavailable, "the bridge is shutting down; the command may or may not have been applied");
     for (_, (q, _, _)) in waiting.drain() {
         Edge::reply(&q, &closing);
     }
     let estops = estop_groups.into_iter().flat_map(|(_, q, _, _)| q).chain(std::mem::take(&mut *edge.estops.lock().expect("estops")));
     estops.for_each(|q| Edge::reply(&q, &closing));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Decimator;
+
+    fn admitted(d: &mut Decimator, run: u64, from_s: f64, to_s: f64) -> Vec<f64> {
+        let n = ((to_s - from_s) * 1000.0).round() as usize;
+        (0..=n).map(|i| from_s + i as f64 * 1e-3).filter(|&t| d.admit(run, t)).collect()
+    }
+
+    #[test]
+    fn publishes_at_the_telemetry_rate() {
+        let mut d = Decimator::new(100.0);
+        let out = admitted(&mut d, 7, 0.0, 0.999);
+        assert_eq!(out.len(), 100, "{out:?}");
+        assert!(out.windows(2).all(|w| (w[1] - w[0] - 0.01).abs() < 1.5e-3));
+    }
+
+    /// The CI failure of 2026-12-16: a plant killed at 1.05 s, its successor's first
+    /// sample at 0.07 s (a slow enable) was not taken for a restart.
+    #[test]
+    fn a_restarted_plant_is_published_from_its_first_sample() {
+        let mut d = Decimator::new(100.0);
+        admitted(&mut d, 7, 0.0, 1.05);
+        let out = admitted(&mut d, 8, 0.07, 0.6);
+        assert!((out[0] - 0.07).abs() < 1e-9, "{out:?}");
+        assert!(out.len() >= 50, "{out:?}");
+    }
 }

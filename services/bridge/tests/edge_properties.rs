@@ -5,6 +5,7 @@
 
 use apdl_api::{Message, convert, v1};
 use apdl_bridge::checks::{Edge, MAX_PAYLOAD_BYTES};
+use apdl_core::refusal::RefusalCode;
 use apdl_core::config::{ControllerKind, ControllerOptions, SCANNER_TORQUE_LIMIT_NM};
 use apdl_core::geodesy::Geodetic;
 use apdl_core::plant::kinematics::Geometry;
@@ -151,7 +152,7 @@ proptest! {
         for result in [edge().setpoint(Some(&bytes)), Edge::gains(&bytes, Some(ControllerKind::Rnfttsm)), Edge::mode(Some(&bytes))] {
             match result {
                 Ok(c) => apply(&c)?,
-                Err(e) => prop_assert!(!e.is_empty()),
+                Err(e) => prop_assert!(!e.text.is_empty() && e.code != RefusalCode::Unspecified, "{:?}", e),
             }
         }
     }
@@ -160,7 +161,7 @@ proptest! {
     fn oversized_payloads_are_refused_before_decoding(extra in 1usize..4096) {
         let bytes = vec![0u8; MAX_PAYLOAD_BYTES + extra];
         let e = edge().setpoint(Some(&bytes)).unwrap_err();
-        prop_assert!(e.contains("over the limit"), "{}", e);
+        prop_assert_eq!(e.code, RefusalCode::PayloadTooLarge, "{}", e);
     }
 
     #[test]
@@ -181,7 +182,7 @@ proptest! {
                     plant.advance_to(&q, (k + 1) as f64 * T);
                 }
             }
-            Err(e) => prop_assert!(!e.is_empty()),
+            Err(e) => prop_assert!(!e.text.is_empty() && e.code != RefusalCode::Unspecified, "{:?}", e),
         }
     }
 
@@ -189,7 +190,7 @@ proptest! {
     fn random_gain_sets_are_refused_or_run_within_the_limits(g in gains()) {
         match Edge::gains(&g.encode_to_vec(), Some(ControllerKind::Rnfttsm)) {
             Ok(c) => apply(&c)?,
-            Err(e) => prop_assert!(!e.is_empty()),
+            Err(e) => prop_assert!(!e.text.is_empty() && e.code != RefusalCode::Unspecified, "{:?}", e),
         }
     }
 

@@ -4,4 +4,4 @@
 
 pub mod run;
 
-pub use run::{ControllerLoopConfig, ControllerSummary, run, run_observed};
+pub use run::{ControllerError, ControllerLoopConfig, ControllerSummary, run, run_observed};

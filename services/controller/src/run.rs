@@ -5,14 +5,16 @@ use std::time::Duration;
 use apdl_core::config::Gains;
 use apdl_core::control::ControlOutput;
 use apdl_core::reference::Reference;
+use apdl_core::refusal::RefusalCode;
 use apdl_core::supervisor::{Supervisor, SupervisorConfig};
 use apdl_link::bridge_to_controller::{ControllerCommand, GainsPayload, controller_code};
 use apdl_link::controller_to_bridge::{ActiveGains, CommandReply, Percentiles, Telemetry};
 use apdl_link::controller_to_plant::TorqueCommand;
 use apdl_link::faults;
 use apdl_link::plant_to_controller::PlantState;
-use apdl_link::services::{self, LinkError, Sender, Unit};
-use apdl_runtime::{Histogram, PercentileSummary, Shutdown, WaitMode, monotonic_ns};
+use apdl_core::config::ConfigError;
+use apdl_link::services::{self, LinkError, LinkSendError, Sender, Unit};
+use apdl_runtime::{EpisodeLog, Histogram, PercentileSummary, Shutdown, WaitMode, monotonic_ns};
 use serde::Serialize;
 
 #[derive(Debug, Clone)]
@@ -39,8 +41,21 @@ pub struct ControllerSummary {
     /// Dropped unapplied: past their deadline.
     pub commands_expired: u64,
     pub gains_version: u64,
-    /// Fault episodes, in order: (name, monotonic seconds since start).
-    pub faults: Vec<(String, f64)>,
+    /// Replies, gains reports and telemetry samples that failed to send.
+    pub send_failures: u64,
+    /// Fault episodes, in order: (name, monotonic seconds since start), the newest kept.
+    pub faults: EpisodeLog,
+    /// Fault episodes in all, kept or not.
+    pub fault_episodes: u64,
+}
+
+impl ControllerSummary {
+    /// A send that is not the torque: a failure is counted, never the loop's end.
+    fn counted(&mut self, sent: Result<(), LinkSendError>) {
+        if sent.is_err() {
+            self.send_failures += 1;
+        }
+    }
 }
 
 /// How often the active gains are published again, ns.
@@ -60,28 +75,45 @@ fn apply(sup: &mut Supervisor, cmd: &ControllerCommand) -> CommandReply {
         Ok(c) => {
             let r = sup.command(&c);
             match &r.outcome {
-                Ok(a) => CommandReply::new(cmd.id, true, r.mode as u32, r.gains_version, format_args!("{a}")),
-                Err(e) => CommandReply::new(cmd.id, false, r.mode as u32, r.gains_version, format_args!("{e}")),
+                Ok(a) => CommandReply::new(cmd.id, None, r.mode as u32, r.gains_version, format_args!("{a}")),
+                Err(e) => CommandReply::new(cmd.id, Some(e.code()), r.mode as u32, r.gains_version, format_args!("{e}")),
             }
         }
-        Err(e) => CommandReply::new(cmd.id, false, sup.mode() as u32, sup.gains_version(), format_args!("malformed command: {e}")),
+        Err(e) => CommandReply::new(cmd.id, Some(RefusalCode::Malformed), sup.mode() as u32, sup.gains_version(), format_args!("malformed command: {e}")),
     }
 }
 
+/// Why the controller loop did not start, or ended before it was asked to.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    /// Its gains or supervision do not hold (checked before any port opens).
+    #[error("supervisor: {0}")]
+    Config(#[from] ConfigError),
+    /// A port did not open, or the state, torque or command link broke.
+    #[error(transparent)]
+    Link(#[from] LinkError),
+}
+
+macro_rules! link_errors {
+    ($($e:ty),*) => {$(
+        impl From<$e> for ControllerError {
+            fn from(e: $e) -> Self {
+                Self::Link(e.into())
+            }
+        }
+    )*};
+}
+link_errors!(apdl_link::LinkOpenError, apdl_link::LinkReceiveError, apdl_link::LinkWaitError, LinkSendError);
+
 /// Runs until a signal, `cycles`, or a link error.
-pub fn run(config: &ControllerLoopConfig, shutdown: &Shutdown) -> Result<ControllerSummary, LinkError> {
+pub fn run(config: &ControllerLoopConfig, shutdown: &Shutdown) -> Result<ControllerSummary, ControllerError> {
     run_observed(config, shutdown, |_| {})
 }
 
-/// Records fault episodes (a bit rising) for the summary; allocates only then.
+/// Records fault episodes (a bit rising) for the summary, in fixed memory.
 fn note_faults(summary: &mut ControllerSummary, before: u32, now: u32, since_start_s: f64) {
-    let rising = now & !before;
-    if rising != 0 {
-        for n in faults::names(rising) {
-            if n != "torque-limited" {
-                summary.faults.push((n.to_owned(), since_start_s));
-            }
-        }
+    for n in faults::names(now & !before & !faults::TORQUE_LIMITED) {
+        summary.faults.push(n, since_start_s);
     }
 }
 
@@ -90,8 +122,8 @@ pub fn run_observed(
     config: &ControllerLoopConfig,
     shutdown: &Shutdown,
     mut after_cycle: impl FnMut(u64),
-) -> Result<ControllerSummary, LinkError> {
-    let mut sup = Supervisor::new(&config.gains, config.supervision).map_err(|e| LinkError { what: "supervisor".into(), detail: e.to_string() })?;
+) -> Result<ControllerSummary, ControllerError> {
+    let mut sup = Supervisor::new(&config.gains, config.supervision)?;
     sup.continue_versions_from(config.first_gains_version);
     let node = services::node(&format!("apdl-controller-{}", config.unit.as_str()))?;
     let state_rx = services::state_receiver(&node, &config.unit)?;
@@ -107,7 +139,7 @@ pub fn run_observed(
     let mut next_gains_ns = 0u64;
 
     let mut compute = Histogram::new();
-    let mut summary = ControllerSummary { cycles: 0, compute_us: PercentileSummary::default(), stale_periods: 0, commands_rejected: 0, commands_expired: 0, gains_version: 1, faults: Vec::new() };
+    let mut summary = ControllerSummary { cycles: 0, compute_us: PercentileSummary::default(), stale_periods: 0, commands_rejected: 0, commands_expired: 0, gains_version: 1, send_failures: 0, faults: EpisodeLog::new(), fault_episodes: 0 };
     let mut last: Option<(PlantState, TorqueCommand)> = None;
     let mut next_silent_ns = u64::MAX;
     // Silence counts only while a plant is there: before its first state, or after it
@@ -131,7 +163,7 @@ pub fn run_observed(
                     summary.commands_expired += 1;
                     telemetry.commands_expired = summary.commands_expired;
                     let why = format_args!("expired: the command waited past its deadline and was not applied");
-                    reply_tx.send(CommandReply::new(cmd.id, false, sup.mode() as u32, sup.gains_version(), why), false)?;
+                    summary.counted(reply_tx.send(CommandReply::new(cmd.id, Some(RefusalCode::TimedOut), sup.mode() as u32, sup.gains_version(), why), false));
                     continue;
                 }
                 let before = (sup.gains_version(), sup.mode());
@@ -142,9 +174,9 @@ pub fn run_observed(
                 telemetry.last_command_id = cmd.id;
                 // The new active set before its reply: whoever reads the reply finds it.
                 if before != (sup.gains_version(), sup.mode()) {
-                    gains_tx.send(active(sup), false)?;
+                    summary.counted(gains_tx.send(active(sup), false));
                 }
-                reply_tx.send(reply, false)?;
+                summary.counted(reply_tx.send(reply, false));
             }
         }
         if replied {
@@ -175,7 +207,7 @@ pub fn run_observed(
         // Again twice a second: iceoryx2 hands its history only to subscribers it has
         // seen, so a bridge that starts (or restarts) later learns the gains from this.
         if now >= next_gains_ns {
-            gains_tx.send(active(&sup), false)?;
+            summary.counted(gains_tx.send(active(&sup), false));
             next_gains_ns = now + GAINS_REPEAT_NS;
         }
         let Some(state) = state else {
@@ -189,7 +221,8 @@ pub fn run_observed(
                     telemetry.faults = bits;
                     telemetry.mode = sup.mode() as u32;
                     telemetry.stale_periods = summary.stale_periods;
-                    publish(&telemetry_tx, &mut telemetry);
+                    telemetry.repeats_last = 1;
+                    publish(&telemetry_tx, &mut telemetry, &mut summary);
                 }
             } else if config.wait == WaitMode::Spin {
                 std::hint::spin_loop();
@@ -203,15 +236,17 @@ pub fn run_observed(
         }
         // The same state again (lockstep re-send): answer again, compute nothing.
         if let Some((prev, answer)) = last
-            && prev.seq == state.seq
+            && (prev.run, prev.seq) == (state.run, state.seq)
         {
             torque_tx.send(answer, wake)?;
             continue;
         }
-        // A plant that restarted counts from 0 again: forget the old history.
-        if last.is_some_and(|(prev, _)| state.seq < prev.seq) {
+        // A plant that restarted (a new run): forget the old history.
+        if last.is_some_and(|(prev, _)| state.run != prev.run) {
             sup.restart();
         }
+        telemetry.plant_run = state.run;
+        telemetry.repeats_last = 0;
         // A disabled drive (its brake holds) waits for answers every period before it
         // enables: answer, compute nothing. Once enabled, start afresh from where the
         // mechanism is.
@@ -229,7 +264,7 @@ pub fn run_observed(
                 telemetry.theta_rad = state.theta_rad;
                 telemetry.faults = state.faults;
                 telemetry.mode = sup.mode() as u32;
-                publish(&telemetry_tx, &mut telemetry);
+                publish(&telemetry_tx, &mut telemetry, &mut summary);
             }
             continue;
         }
@@ -268,19 +303,21 @@ pub fn run_observed(
         if summary.cycles % 256 == 1 {
             telemetry.compute = percentiles(compute.summary());
         }
-        publish(&telemetry_tx, &mut telemetry);
+        publish(&telemetry_tx, &mut telemetry, &mut summary);
         after_cycle(summary.cycles);
     }
     summary.compute_us = compute.summary();
     summary.gains_version = sup.gains_version();
+    summary.fault_episodes = summary.faults.total();
     Ok(summary)
 }
 
-/// Telemetry is best effort: a failed send is dropped, never the loop's end. It wakes the
+/// Telemetry is best effort: a failed send is counted, never the loop's end. It wakes the
 /// bridge (a non-blocking notification), so the sample leaves without a polling delay.
-fn publish(tx: &Sender<Telemetry>, t: &mut Telemetry) {
+fn publish(tx: &Sender<Telemetry>, t: &mut Telemetry, summary: &mut ControllerSummary) {
     t.published_ns = monotonic_ns();
-    let _ = tx.send(*t, true);
+    t.send_failures = summary.send_failures.min(u64::from(u32::MAX)) as u32;
+    summary.counted(tx.send(*t, true));
 }
 
 fn fill_telemetry(t: &mut Telemetry, s: &PlantState, r: &Reference, o: &ControlOutput) {

@@ -13,11 +13,11 @@ use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPaylo
 use apdl_link::controller_to_bridge::CommandReply;
 use apdl_link::services;
 use apdl_core::supervisor::{Idle, SupervisorConfig};
-use apdl_core::State4;
+use apdl_core::{Axes, State4, faults};
 use apdl_core::config::{ControllerKind, ControllerOptions};
-use apdl_core::plant::{PlantConfig, RigidBodyModel};
+use apdl_core::plant::{Measurement, PlantConfig, RigidBodyModel};
 use apdl_link::Unit;
-use apdl_plant::{PlantLoopConfig, SimulatedDriver};
+use apdl_plant::{PlantDriver, PlantLoopConfig, SimulatedDriver};
 use apdl_runtime::{Shutdown, WaitMode};
 
 struct Counting;
@@ -61,15 +61,55 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// The simulator with a drive fault that flaps: every other state reports a deadline miss,
+/// so the controller logs a fault episode every other cycle.
+struct Flapping {
+    inner: SimulatedDriver,
+    reads: Cell<u64>,
+}
+
+impl PlantDriver for Flapping {
+    fn read(&mut self) -> Measurement {
+        self.inner.read()
+    }
+    fn write(&mut self, torque_nm: &Axes, until_s: f64) {
+        self.inner.write(torque_nm, until_s);
+    }
+    fn quick_stop(&mut self) -> Axes {
+        self.inner.quick_stop()
+    }
+    fn at_rest(&self) -> bool {
+        self.inner.at_rest()
+    }
+    fn engage_brake(&mut self) {
+        self.inner.engage_brake();
+    }
+    fn release(&mut self) {
+        self.inner.release();
+    }
+    fn faults(&self) -> u32 {
+        self.reads.set(self.reads.get() + 1);
+        self.inner.faults() | if self.reads.get().is_multiple_of(2) { faults::DEADLINE_MISS } else { 0 }
+    }
+    fn has_acceleration(&self) -> bool {
+        self.inner.has_acceleration()
+    }
+    fn has_velocity(&self) -> bool {
+        self.inner.has_velocity()
+    }
+}
+
 fn plant_thread(unit: Unit, cycles: u64, stop: Shutdown) -> std::thread::JoinHandle<apdl_plant::PlantSummary> {
     std::thread::spawn(move || {
         let cfg = PlantLoopConfig { unit, lockstep: true, cycles: Some(cycles), ..PlantLoopConfig::default() };
-        let mut driver = SimulatedDriver::new(&PlantConfig::paper(), State4::new(0.2, 2.1, 0.0, -0.1));
+        let inner = SimulatedDriver::new(&PlantConfig::paper(), State4::new(0.2, 2.1, 0.0, -0.1));
+        let mut driver = Flapping { inner, reads: Cell::new(0) };
         apdl_plant::run(&cfg, &mut driver, &stop).unwrap()
     })
 }
 
-const CYCLES: u64 = 3000;
+/// Enough for a fault to flap 10 000 times in the armed cycles.
+const CYCLES: u64 = 20_400;
 const WARM_UP: u64 = 200;
 /// Commands start after the warm-up, one every this many cycles.
 const COMMAND_EVERY: u64 = 150;
@@ -135,7 +175,7 @@ fn feeder(unit: Unit, cycle: Arc<AtomicU64>, stop: Shutdown) -> std::thread::Joi
     })
 }
 
-/// Allocations of the controller loop over its steady state (cycles 200 to 3000).
+/// Allocations of the controller loop over its steady state (from cycle 200 on).
 fn controller_loop_allocations() -> usize {
     let unit = Unit::new(&format!("alloc-c-{}", std::process::id())).unwrap();
     let shutdown = Shutdown::manual();
@@ -162,6 +202,7 @@ fn controller_loop_allocations() -> usize {
     shutdown.request();
     assert_eq!(plant.join().unwrap().cycles, CYCLES);
     assert_eq!(summary.cycles, CYCLES);
+    assert!(summary.fault_episodes >= 10_000, "the fault flapped only {} times", summary.fault_episodes);
     // Every command was applied or refused as it should have been.
     let verdicts = feed.join().unwrap();
     let expected: Vec<(u64, bool)> = commands().into_iter().map(|(c, ok)| (c.id, ok)).collect();
@@ -203,7 +244,7 @@ fn bare_relay_allocations() -> usize {
                 if c.id % 2 == 1 {
                     gains.send(Default::default(), false).unwrap();
                 }
-                replies.send(CommandReply::new(c.id, true, 0, 1, format_args!("relayed")), false).unwrap();
+                replies.send(CommandReply::new(c.id, None, 0, 1, format_args!("relayed")), false).unwrap();
             }
         }
         let Some(s) = state.newest().unwrap() else {
@@ -238,6 +279,6 @@ fn the_controller_loop_adds_no_allocation_to_iceoryx2s_own() {
     // re-send (a state re-published after 20 ms without answer), one more twice-a-second
     // gains report when the run is slower; on a loaded machine a few (5641 against 5638
     // seen while the whole suite ran). One allocation per command would be 13 more, one
-    // per cycle 2800.
+    // per cycle 20 200, one per fault episode 10 000.
     assert!(ours <= relay + 6, "the controller loop allocates beyond iceoryx2: {ours} vs {relay}");
 }

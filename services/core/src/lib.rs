@@ -25,6 +25,7 @@ pub mod plant;
 pub mod pointing;
 pub mod record;
 pub mod reference;
+pub mod refusal;
 pub mod station;
 pub mod supervisor;
 

@@ -1,5 +1,6 @@
 //! Controller -> bridge: one telemetry sample per cycle.
 
+use apdl_core::refusal::RefusalCode;
 use iceoryx2::prelude::*;
 
 /// Percentiles of one loop statistic, microseconds.
@@ -14,7 +15,7 @@ pub struct Percentiles {
 
 /// Everything the controller step returned for one cycle, plus loop statistics.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.Telemetry.v2")]
+#[type_name("apdl.Telemetry.v3")]
 #[repr(C)]
 pub struct Telemetry {
     /// The state's `seq`.
@@ -40,7 +41,9 @@ pub struct Telemetry {
     pub mode: u32,
     /// 1 rnfttsm, 2 nfttsm, 3 sofntsm, 4 pd (as in `GainsPayload`).
     pub controller: u32,
-    pub _pad: u32,
+    /// Replies, gains reports and telemetry the controller could not send (counted, never
+    /// the loop's end).
+    pub send_failures: u32,
     /// Increments with every accepted gain set.
     pub gains_version: u64,
     /// Id of the last command applied.
@@ -63,6 +66,12 @@ pub struct Telemetry {
     pub published_ns: u64,
     /// Range of the tracked target, m; 0 when not tracking one.
     pub target_range_m: f64,
+    /// The plant run (`PlantState::run`) this sample comes from: a change is a restart.
+    pub plant_run: u64,
+    /// 1 when no new state came: this sample repeats the last one, only to carry the
+    /// faults (`stale-state`) and the mode.
+    pub repeats_last: u32,
+    pub _pad: u32,
 }
 
 /// Longest reply text, bytes.
@@ -70,7 +79,7 @@ pub const REPLY_TEXT: usize = 384;
 
 /// The controller's answer to one command: what it did, not what was queued.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("apdl.CommandReply.v1")]
+#[type_name("apdl.CommandReply.v2")]
 #[repr(C)]
 pub struct CommandReply {
     /// The command's id.
@@ -80,14 +89,15 @@ pub struct CommandReply {
     pub mode: u32,
     pub gains_version: u64,
     pub len: u32,
-    pub _pad: u32,
+    /// [`RefusalCode`] as u32 (0 when accepted).
+    pub refusal: u32,
     /// UTF-8: what happened, or why nothing did.
     pub text: [u8; REPLY_TEXT],
 }
 
 impl Default for CommandReply {
     fn default() -> Self {
-        Self { id: 0, accepted: 0, mode: 0, gains_version: 0, len: 0, _pad: 0, text: [0; REPLY_TEXT] }
+        Self { id: 0, accepted: 0, mode: 0, gains_version: 0, len: 0, refusal: 0, text: [0; REPLY_TEXT] }
     }
 }
 
@@ -111,12 +121,18 @@ impl std::fmt::Write for Fixed<'_> {
 }
 
 impl CommandReply {
-    pub fn new(id: u64, accepted: bool, mode: u32, gains_version: u64, text: std::fmt::Arguments<'_>) -> Self {
-        let mut r = Self { id, accepted: u32::from(accepted), mode, gains_version, ..Self::default() };
+    /// Accepted when `refused` is None.
+    pub fn new(id: u64, refused: Option<RefusalCode>, mode: u32, gains_version: u64, text: std::fmt::Arguments<'_>) -> Self {
+        let refusal = refused.map_or(0, |c| c as u32);
+        let mut r = Self { id, accepted: u32::from(refused.is_none()), mode, gains_version, refusal, ..Self::default() };
         let mut w = Fixed { buf: &mut r.text, len: 0 };
         let _ = std::fmt::write(&mut w, text);
         r.len = w.len as u32;
         r
+    }
+
+    pub fn refusal(&self) -> Option<RefusalCode> {
+        (self.accepted == 0).then(|| RefusalCode::from_u32(self.refusal))
     }
 
     pub fn text(&self) -> &str {

@@ -10,7 +10,7 @@ pub mod controller_to_plant;
 pub mod plant_to_controller;
 pub mod services;
 
-pub use services::{LinkError, Unit};
+pub use services::{LinkError, LinkOpenError, LinkReceiveError, LinkSendError, LinkWaitError, Unit, UnitNameError};
 
 /// Fault bits shared by the state, the torque command and telemetry.
 pub use apdl_core::faults;

@@ -5,7 +5,7 @@ use iceoryx2::prelude::*;
 
 /// One sample of the sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.PlantState.v3")]
+#[type_name("apdl.PlantState.v4")]
 #[repr(C)]
 pub struct PlantState {
     /// Period number k, from 0.
@@ -34,6 +34,9 @@ pub struct PlantState {
     pub last_latency_ns: u64,
     /// Deadline misses so far.
     pub deadline_misses: u64,
+    /// This plant process's run: a new value each time one starts (its start on the
+    /// monotonic clock, ns). A change is a restart, told, not inferred from `seq`.
+    pub run: u64,
 }
 
 impl PlantState {

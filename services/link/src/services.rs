@@ -4,9 +4,10 @@
 use std::fmt::Debug;
 
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
-use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::notifier::{Notifier, NotifierNotifyError};
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::prelude::*;
 
 use crate::bridge_to_controller::ControllerCommand;
@@ -17,16 +18,72 @@ use crate::plant_to_controller::PlantState;
 /// The iceoryx2 service flavour: inter-process, single-threaded ports.
 pub type Ipc = ipc::Service;
 
-/// A shared-memory operation failed; the message says which service and why.
-#[derive(Debug, thiserror::Error)]
-#[error("{what}: {detail}")]
-pub struct LinkError {
-    pub what: String,
-    pub detail: String,
+/// What opening failed at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OpenStep {
+    NodeName,
+    Node,
+    ServiceName,
+    Service,
+    Event,
+    Publisher,
+    Subscriber,
+    Notifier,
+    Listener,
 }
 
-fn err(what: impl Into<String>, detail: impl Debug) -> LinkError {
-    LinkError { what: what.into(), detail: format!("{detail:?}") }
+/// A node, service or port did not open (iceoryx2's error kept as the source).
+#[derive(Debug, thiserror::Error)]
+#[error("{step:?} {name}: {source}")]
+pub struct LinkOpenError {
+    pub step: OpenStep,
+    pub name: String,
+    pub source: Box<dyn std::error::Error + Send + Sync>,
+}
+
+fn open_error(step: OpenStep, name: &str, source: impl std::error::Error + Send + Sync + 'static) -> LinkOpenError {
+    LinkOpenError { step, name: name.to_owned(), source: Box::new(source) }
+}
+
+/// A sample was not sent. Made without the heap: the loops may meet it every period.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkSendError {
+    #[error("loan: {0}")]
+    Loan(#[source] LoanError),
+    #[error("send: {0}")]
+    Send(#[source] SendError),
+    #[error("notify: {0}")]
+    Notify(#[source] NotifierNotifyError),
+}
+
+/// A sample could not be received.
+#[derive(Debug, thiserror::Error)]
+#[error("receive: {0}")]
+pub struct LinkReceiveError(#[source] pub ReceiveError);
+
+/// Waiting for a notification failed (other than by a signal).
+#[derive(Debug, thiserror::Error)]
+#[error("wait: {0}")]
+pub struct LinkWaitError(#[source] pub ListenerWaitError);
+
+/// A unit name that breaks its rule.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unit: `{0}` must be 1-48 of a-z 0-9 - _")]
+pub struct UnitNameError(pub String);
+
+/// Any of the link's errors, for a loop that ends on the first.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    #[error(transparent)]
+    Open(#[from] LinkOpenError),
+    #[error(transparent)]
+    Send(#[from] LinkSendError),
+    #[error(transparent)]
+    Receive(#[from] LinkReceiveError),
+    #[error(transparent)]
+    Wait(#[from] LinkWaitError),
+    #[error(transparent)]
+    Unit(#[from] UnitNameError),
 }
 
 /// One station's name; every service lives under `apdl/<unit>/`.
@@ -35,11 +92,11 @@ pub struct Unit(String);
 
 impl Unit {
     /// 1 to 48 characters of `a-z`, `0-9`, `-` and `_`.
-    pub fn new(name: &str) -> Result<Self, LinkError> {
+    pub fn new(name: &str) -> Result<Self, UnitNameError> {
         let ok = !name.is_empty()
             && name.len() <= 48
             && name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_');
-        if ok { Ok(Self(name.to_owned())) } else { Err(LinkError { what: "unit".into(), detail: format!("`{name}` must be 1-48 of a-z 0-9 - _") }) }
+        if ok { Ok(Self(name.to_owned())) } else { Err(UnitNameError(name.to_owned())) }
     }
 
     pub fn as_str(&self) -> &str {
@@ -75,16 +132,16 @@ pub fn clean_dead_nodes() -> usize {
 
 /// A node for one process, after cleaning up dead nodes. Signals are the process's own
 /// business (iceoryx2's handler is disabled).
-pub fn node(name: &str) -> Result<Node<Ipc>, LinkError> {
+pub fn node(name: &str) -> Result<Node<Ipc>, LinkOpenError> {
     // iceoryx2 warns that it runs without a config file; that is intended.
     set_log_level(LogLevel::Error);
     clean_dead_nodes();
-    let node_name = NodeName::new(name).map_err(|e| err(format!("node name {name}"), e))?;
+    let node_name = NodeName::new(name).map_err(|e| open_error(OpenStep::NodeName, name, e))?;
     NodeBuilder::new()
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Ipc>()
-        .map_err(|e| err(format!("node {name}"), e))
+        .map_err(|e| open_error(OpenStep::Node, name, e))
 }
 
 /// Quality of service of one publish-subscribe service.
@@ -98,8 +155,8 @@ fn open<T: Debug + ZeroCopySend + 'static>(
     node: &Node<Ipc>,
     name: &str,
     qos: Qos,
-) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, LinkError> {
-    let service_name = ServiceName::new(name).map_err(|e| err(format!("service name {name}"), e))?;
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, LinkOpenError> {
+    let service_name = ServiceName::new(name).map_err(|e| open_error(OpenStep::ServiceName, name, e))?;
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
         .max_publishers(4)
@@ -109,18 +166,18 @@ fn open<T: Debug + ZeroCopySend + 'static>(
         .subscriber_max_buffer_size(qos.buffer)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| err(format!("service {name}"), e))
+        .map_err(|e| open_error(OpenStep::Service, name, e))
 }
 
-fn event(node: &Node<Ipc>, name: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, LinkError> {
-    let service_name = ServiceName::new(name).map_err(|e| err(format!("service name {name}"), e))?;
+fn event(node: &Node<Ipc>, name: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>, LinkOpenError> {
+    let service_name = ServiceName::new(name).map_err(|e| open_error(OpenStep::ServiceName, name, e))?;
     node.service_builder(&service_name)
         .event()
         .max_notifiers(8)
         .max_listeners(8)
         .max_nodes(16)
         .open_or_create()
-        .map_err(|e| err(format!("event {name}"), e))
+        .map_err(|e| open_error(OpenStep::Event, name, e))
 }
 
 /// A publisher with its wake-up notifier.
@@ -150,11 +207,11 @@ impl<T: Debug + ZeroCopySend + 'static> Debug for Receiver<T> {
 impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
     /// Publishes `value` (loan, write, send) and, if `wake`, notifies listeners.
     #[inline]
-    pub fn send(&self, value: T, wake: bool) -> Result<(), LinkError> {
-        let sample = self.publisher.loan_uninit().map_err(|e| err("loan", e))?;
-        sample.write_payload(value).send().map_err(|e| err("send", e))?;
+    pub fn send(&self, value: T, wake: bool) -> Result<(), LinkSendError> {
+        let sample = self.publisher.loan_uninit().map_err(LinkSendError::Loan)?;
+        sample.write_payload(value).send().map_err(LinkSendError::Send)?;
         if wake {
-            self.notifier.notify().map_err(|e| err("notify", e))?;
+            self.notifier.notify().map_err(LinkSendError::Notify)?;
         }
         Ok(())
     }
@@ -163,13 +220,13 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Sender<T> {
 impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
     /// The next sample, if any.
     #[inline]
-    pub fn try_next(&self) -> Result<Option<T>, LinkError> {
-        Ok(self.subscriber.receive().map_err(|e| err("receive", e))?.map(|s| *s))
+    pub fn try_next(&self) -> Result<Option<T>, LinkReceiveError> {
+        Ok(self.subscriber.receive().map_err(LinkReceiveError)?.map(|s| *s))
     }
 
     /// The newest of all waiting samples, if any (older ones are dropped).
     #[inline]
-    pub fn newest(&self) -> Result<Option<T>, LinkError> {
+    pub fn newest(&self) -> Result<Option<T>, LinkReceiveError> {
         let mut last = None;
         while let Some(v) = self.try_next()? {
             last = Some(v);
@@ -188,35 +245,35 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Receiver<T> {
 
     /// Blocks until a notification, a signal or `timeout`, then drains the notifications.
     #[inline]
-    pub fn wait(&self, timeout: std::time::Duration) -> Result<(), LinkError> {
+    pub fn wait(&self, timeout: std::time::Duration) -> Result<(), LinkWaitError> {
         // A zero socket timeout would mean "forever": below 10 µs, poll instead.
         if timeout < std::time::Duration::from_micros(10) {
-            return self.listener.try_wait(|_| {}).map(|_| ()).map_err(|e| err("wait", e));
+            return self.listener.try_wait(|_| {}).map(|_| ()).map_err(LinkWaitError);
         }
         match self.listener.timed_wait(|_| {}, timeout) {
             Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
-            Err(e) => Err(err("wait", e)),
+            Err(e) => Err(LinkWaitError(e)),
         }
     }
 }
 
-fn sender<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, leaf: &str, buffer: usize) -> Result<Sender<T>, LinkError> {
+fn sender<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, leaf: &str, buffer: usize) -> Result<Sender<T>, LinkOpenError> {
     let topic = unit.service(leaf);
     let ps = open::<T>(node, &topic, Qos { buffer, history: history_of(leaf) })?;
     let ev = event(node, &format!("{topic}/ready"))?;
     Ok(Sender {
-        publisher: ps.publisher_builder().create().map_err(|e| err(format!("publisher {topic}"), e))?,
-        notifier: ev.notifier_builder().create().map_err(|e| err(format!("notifier {topic}"), e))?,
+        publisher: ps.publisher_builder().create().map_err(|e| open_error(OpenStep::Publisher, &topic, e))?,
+        notifier: ev.notifier_builder().create().map_err(|e| open_error(OpenStep::Notifier, &topic, e))?,
     })
 }
 
-fn receiver<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, leaf: &str, buffer: usize) -> Result<Receiver<T>, LinkError> {
+fn receiver<T: Debug + ZeroCopySend + 'static>(node: &Node<Ipc>, unit: &Unit, leaf: &str, buffer: usize) -> Result<Receiver<T>, LinkOpenError> {
     let topic = unit.service(leaf);
     let ps = open::<T>(node, &topic, Qos { buffer, history: history_of(leaf) })?;
     let ev = event(node, &format!("{topic}/ready"))?;
     Ok(Receiver {
-        subscriber: ps.subscriber_builder().create().map_err(|e| err(format!("subscriber {topic}"), e))?,
-        listener: ev.listener_builder().create().map_err(|e| err(format!("listener {topic}"), e))?,
+        subscriber: ps.subscriber_builder().create().map_err(|e| open_error(OpenStep::Subscriber, &topic, e))?,
+        listener: ev.listener_builder().create().map_err(|e| open_error(OpenStep::Listener, &topic, e))?,
     })
 }
 
@@ -242,45 +299,45 @@ const GAINS_BUFFER: usize = 4;
 pub const MAX_PENDING: usize = 48;
 const TELEMETRY_BUFFER: usize = 1024;
 
-pub fn state_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<PlantState>, LinkError> {
+pub fn state_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<PlantState>, LinkOpenError> {
     sender(node, unit, "state", STATE_BUFFER)
 }
-pub fn state_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<PlantState>, LinkError> {
+pub fn state_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<PlantState>, LinkOpenError> {
     receiver(node, unit, "state", STATE_BUFFER)
 }
-pub fn torque_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<TorqueCommand>, LinkError> {
+pub fn torque_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<TorqueCommand>, LinkOpenError> {
     sender(node, unit, "torque", TORQUE_BUFFER)
 }
-pub fn torque_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<TorqueCommand>, LinkError> {
+pub fn torque_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<TorqueCommand>, LinkOpenError> {
     receiver(node, unit, "torque", TORQUE_BUFFER)
 }
-pub fn command_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<ControllerCommand>, LinkError> {
+pub fn command_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<ControllerCommand>, LinkOpenError> {
     sender(node, unit, "command", COMMAND_BUFFER)
 }
-pub fn command_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<ControllerCommand>, LinkError> {
+pub fn command_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<ControllerCommand>, LinkOpenError> {
     receiver(node, unit, "command", COMMAND_BUFFER)
 }
-pub fn telemetry_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<Telemetry>, LinkError> {
+pub fn telemetry_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<Telemetry>, LinkOpenError> {
     sender(node, unit, "telemetry", TELEMETRY_BUFFER)
 }
-pub fn telemetry_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<Telemetry>, LinkError> {
+pub fn telemetry_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<Telemetry>, LinkOpenError> {
     receiver(node, unit, "telemetry", TELEMETRY_BUFFER)
 }
-pub fn mode_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<ControllerCommand>, LinkError> {
+pub fn mode_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<ControllerCommand>, LinkOpenError> {
     sender(node, unit, "mode", MODE_BUFFER)
 }
-pub fn mode_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<ControllerCommand>, LinkError> {
+pub fn mode_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<ControllerCommand>, LinkOpenError> {
     receiver(node, unit, "mode", MODE_BUFFER)
 }
-pub fn reply_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<CommandReply>, LinkError> {
+pub fn reply_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<CommandReply>, LinkOpenError> {
     sender(node, unit, "reply", REPLY_BUFFER)
 }
-pub fn reply_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<CommandReply>, LinkError> {
+pub fn reply_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<CommandReply>, LinkOpenError> {
     receiver(node, unit, "reply", REPLY_BUFFER)
 }
-pub fn gains_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<ActiveGains>, LinkError> {
+pub fn gains_sender(node: &Node<Ipc>, unit: &Unit) -> Result<Sender<ActiveGains>, LinkOpenError> {
     sender(node, unit, "gains", GAINS_BUFFER)
 }
-pub fn gains_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<ActiveGains>, LinkError> {
+pub fn gains_receiver(node: &Node<Ipc>, unit: &Unit) -> Result<Receiver<ActiveGains>, LinkOpenError> {
     receiver(node, unit, "gains", GAINS_BUFFER)
 }

@@ -7,7 +7,7 @@ use apdl_link::controller_to_plant::TorqueCommand;
 use apdl_link::plant_to_controller::PlantState;
 use apdl_link::services::{self, LinkError, Receiver, Sender, Unit};
 use apdl_link::faults;
-use apdl_runtime::{Histogram, PercentileSummary, Shutdown, WaitMode, monotonic_ns, sleep_until_ns};
+use apdl_runtime::{EpisodeLog, Histogram, PercentileSummary, Shutdown, WaitMode, monotonic_ns, sleep_until_ns};
 use serde::Serialize;
 
 use crate::PlantDriver;
@@ -68,8 +68,10 @@ pub struct PlantSummary {
     /// Periods that passed while this process did not run (stalled, or woke more than a
     /// period late): the drive kept its last command, or its quick stop, meanwhile.
     pub skipped_periods: u64,
-    /// Fault episodes, in order: ("torque-timeout" or "brake", plant time s).
-    pub faults: Vec<(String, f64)>,
+    /// Fault episodes, in order: ("torque-timeout", "brake" or "plant-stalled", plant time s), the newest kept.
+    pub faults: EpisodeLog,
+    /// Fault episodes in all, kept or not.
+    pub fault_episodes: u64,
 }
 
 struct Ports {
@@ -99,13 +101,15 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         torque_timeout_periods: 0,
         brake_engagements: 0,
         skipped_periods: 0,
-        faults: Vec::new(),
+        faults: EpisodeLog::new(),
+        fault_episodes: 0,
     };
     let mut command = Axes::zeros();
     let mut drive = Drive::new(config);
     let mut last_latency_ns = 0u64;
     // First deadline a little ahead, so the controller's first wake is not a miss.
     let start_ns = monotonic_ns() + 2 * period_ns;
+    let run = monotonic_ns();
     let mut k: u64 = 0;
     while config.cycles.is_none_or(|n| k < n) && !shutdown.requested() {
         let deadline_ns = start_ns + k * period_ns;
@@ -130,7 +134,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
                 // A wake-up a few periods late is the machine's noise; a stall long
                 // enough for the watchdog is an episode.
                 if drive.enabled && present - k >= config.torque_timeout_periods {
-                    summary.faults.push(("plant-stalled".into(), driver.read().t_s));
+                    summary.faults.push("plant-stalled", driver.read().t_s);
                 }
                 while k < present {
                     let torque = drive.torque(driver, &mut summary, false, k, command);
@@ -158,6 +162,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             period_s,
             last_latency_ns,
             deadline_misses: summary.deadline_misses,
+            run,
         };
         state.published_ns = monotonic_ns();
         ports.state.send(state, wake)?;
@@ -191,10 +196,12 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         published_ns: monotonic_ns(),
         faults: drive.bits(driver) | faults::PLANT_STOPPED,
         period_s,
+        run,
         ..PlantState::default()
     };
     ports.state.send(goodbye, wake)?;
     summary.cycles = k;
+    summary.fault_episodes = summary.faults.total();
     summary.latency_us = latency.summary();
     summary.jitter_us = jitter.summary();
     Ok(summary)
@@ -280,7 +287,7 @@ impl Drive {
             return command;
         }
         if !self.timed_out {
-            summary.faults.push(("torque-timeout".into(), driver.read().t_s));
+            summary.faults.push("torque-timeout", driver.read().t_s);
             self.timed_out = true;
         }
         summary.torque_timeout_periods += 1;
@@ -290,7 +297,7 @@ impl Drive {
             driver.engage_brake();
             self.enabled = false;
             summary.brake_engagements += 1;
-            summary.faults.push(("brake".into(), driver.read().t_s));
+            summary.faults.push("brake", driver.read().t_s);
             return Axes::zeros();
         }
         tau

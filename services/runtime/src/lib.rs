@@ -1,6 +1,7 @@
 //! Real-time plumbing shared by the loop processes. Nothing here allocates after setup.
 
 pub mod clock;
+pub mod episodes;
 pub mod histogram;
 pub mod ownership;
 pub mod process;
@@ -9,6 +10,7 @@ pub mod wait;
 pub mod wakeup;
 
 pub use clock::{monotonic_ns, sleep_until_ns};
+pub use episodes::EpisodeLog;
 pub use histogram::{Histogram, PercentileSummary};
 pub use shutdown::Shutdown;
 pub use wait::WaitMode;

@@ -1,9 +1,15 @@
 //! Signals to child processes.
 
-/// Sends SIGTERM to `pid`. Returns false if the process is gone.
+/// `pid` as one process's id: kill(2) takes 0 for this process group and a negative one
+/// (`u32::MAX` cast) for every process of the user.
+fn one_process(pid: u32) -> Option<libc::pid_t> {
+    libc::pid_t::try_from(pid).ok().filter(|&p| p > 0)
+}
+
+/// Sends SIGTERM to `pid`. Returns false if the process is gone, or `pid` names none.
 pub fn terminate(pid: u32) -> bool {
-    // SAFETY: kill(2) with a plain pid and signal number has no memory effects.
-    unsafe { libc::kill(pid as libc::pid_t, libc::SIGTERM) == 0 }
+    // SAFETY: kill(2) with one positive pid and a signal number has no memory effects.
+    one_process(pid).is_some_and(|p| unsafe { libc::kill(p, libc::SIGTERM) == 0 })
 }
 
 /// Restores SIGPIPE's default (Rust ignores it), so a printing command piped into
@@ -16,7 +22,7 @@ pub fn default_sigpipe() {
 /// Sends SIGKILL to `pid` (tests of crash recovery).
 pub fn kill(pid: u32) -> bool {
     // SAFETY: as above.
-    unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) == 0 }
+    one_process(pid).is_some_and(|p| unsafe { libc::kill(p, libc::SIGKILL) == 0 })
 }
 
 /// Whether `fd` is a terminal and this process is in its foreground process group (so a
@@ -47,5 +53,17 @@ pub fn die_with_parent(command: &mut std::process::Command) {
             }
             Ok(())
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn signals_only_one_process() {
+        // 0 is this process group, u32::MAX (-1) every process of the user: neither is sent.
+        assert!(!terminate(0) && !terminate(u32::MAX) && !kill(0) && !kill(u32::MAX));
+        assert!(!terminate(i32::MAX as u32), "no such process");
     }
 }

@@ -26,17 +26,82 @@ const FAILED_TO_START: Duration = Duration::from_secs(2);
 pub const MAX_RESTARTS: usize = 5;
 const RESTART_WINDOW: Duration = Duration::from_secs(60);
 
+/// When a child that exited is started again, decided from times alone (no clock read,
+/// nothing printed), so that it is tested with the times it will meet.
+#[derive(Debug, Clone)]
+pub struct Restarts {
+    policy: Policy,
+    started: Instant,
+    backoff: Duration,
+    /// Restarts within the last [`RESTART_WINDOW`].
+    recent: VecDeque<Instant>,
+    due: Option<Instant>,
+    pub count: u64,
+}
+
+/// What an exit means.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Verdict {
+    /// Start it again after this pause.
+    RestartIn(Duration),
+    /// A clean exit under [`Policy::OnFailure`].
+    Finished,
+    /// The first run failed at once (a port taken, a bad option): never half a station.
+    FailedToStart,
+    /// Too many restarts within [`RESTART_WINDOW`].
+    GaveUp,
+}
+
+impl Restarts {
+    pub fn new(policy: Policy, started: Instant) -> Self {
+        Self { policy, started, backoff: FIRST_BACKOFF, recent: VecDeque::new(), due: None, count: 0 }
+    }
+
+    /// The child exited at `now`: `success` with status 0, `error_exit` with another
+    /// code (not a signal).
+    pub fn exited(&mut self, now: Instant, success: bool, error_exit: bool) -> Verdict {
+        if self.policy == Policy::OnFailure && success {
+            return Verdict::Finished;
+        }
+        let ran = now.duration_since(self.started);
+        if self.count == 0 && error_exit && ran < FAILED_TO_START {
+            return Verdict::FailedToStart;
+        }
+        if ran >= HEALTHY_AFTER {
+            self.backoff = FIRST_BACKOFF;
+        }
+        while self.recent.front().is_some_and(|t| now.duration_since(*t) > RESTART_WINDOW) {
+            self.recent.pop_front();
+        }
+        if self.recent.len() >= MAX_RESTARTS {
+            return Verdict::GaveUp;
+        }
+        let pause = self.backoff;
+        self.due = Some(now + pause);
+        self.backoff = (self.backoff * 2).min(MAX_BACKOFF);
+        Verdict::RestartIn(pause)
+    }
+
+    /// Whether a restart is due at `now`.
+    pub fn is_due(&self, now: Instant) -> bool {
+        self.due.is_some_and(|at| now >= at)
+    }
+
+    /// It was started again at `now`.
+    pub fn restarted(&mut self, now: Instant) {
+        self.due = None;
+        self.recent.push_back(now);
+        self.count += 1;
+        self.started = now;
+    }
+}
+
 /// One supervised process.
 #[derive(Debug)]
 pub struct Supervised {
     pub name: &'static str,
-    policy: Policy,
     process: Option<Child>,
-    started: Instant,
-    restart_at: Option<Instant>,
-    backoff: Duration,
-    restarts: VecDeque<Instant>,
-    pub restart_count: u64,
+    pub restarts: Restarts,
 }
 
 /// What [`Supervised::poll`] saw.
@@ -61,7 +126,11 @@ impl Supervised {
     pub fn start(name: &'static str, policy: Policy, mut command: Command) -> anyhow::Result<Self> {
         apdl_runtime::process::die_with_parent(&mut command);
         let process = command.spawn().map_err(|e| anyhow::anyhow!("starting the {name}: {e}"))?;
-        Ok(Self { name, policy, process: Some(process), started: Instant::now(), restart_at: None, backoff: FIRST_BACKOFF, restarts: VecDeque::new(), restart_count: 0 })
+        Ok(Self { name, process: Some(process), restarts: Restarts::new(policy, Instant::now()) })
+    }
+
+    pub fn restart_count(&self) -> u64 {
+        self.restarts.count
     }
 
     /// Reaps an exit (so no zombie stays), reports it on stderr, and says what is next.
@@ -73,50 +142,36 @@ impl Supervised {
             if shutting_down {
                 return Ok(Event::Finished(status));
             }
-            if self.policy == Policy::OnFailure && status.success() {
-                eprintln!("\n{} {} finished ({status})", timestamp(), self.name);
-                return Ok(Event::Finished(status));
-            }
-            let now = Instant::now();
-            // Never half a station: a child that fails as the station starts (a port
-            // taken, a bad option) stops it at once, with the reason.
             let error_exit = status.code().is_some_and(|c| c != 0);
-            if self.restart_count == 0 && error_exit && now.duration_since(self.started) < FAILED_TO_START {
-                let why = format!("the {} failed to start ({status})", self.name);
-                eprintln!("\n{} {why}", timestamp());
-                return Ok(Event::GaveUp(why));
+            match self.restarts.exited(Instant::now(), status.success(), error_exit) {
+                Verdict::Finished => {
+                    eprintln!("\n{} {} finished ({status})", timestamp(), self.name);
+                    return Ok(Event::Finished(status));
+                }
+                Verdict::FailedToStart => {
+                    let why = format!("the {} failed to start ({status})", self.name);
+                    eprintln!("\n{} {why}", timestamp());
+                    return Ok(Event::GaveUp(why));
+                }
+                Verdict::GaveUp => {
+                    let why = format!("the {} exited ({status}) {} times within {} s", self.name, MAX_RESTARTS + 1, RESTART_WINDOW.as_secs());
+                    eprintln!("\n{} {why}; giving up", timestamp());
+                    return Ok(Event::GaveUp(why));
+                }
+                Verdict::RestartIn(pause) => {
+                    eprintln!("\n{} {} exited ({status}); restarting in {:.1} s", timestamp(), self.name, pause.as_secs_f64());
+                }
             }
-            if now.duration_since(self.started) >= HEALTHY_AFTER {
-                self.backoff = FIRST_BACKOFF;
-            }
-            while self.restarts.front().is_some_and(|t| now.duration_since(*t) > RESTART_WINDOW) {
-                self.restarts.pop_front();
-            }
-            if self.restarts.len() >= MAX_RESTARTS {
-                let why = format!("the {} exited ({status}) {} times within {} s", self.name, MAX_RESTARTS + 1, RESTART_WINDOW.as_secs());
-                eprintln!("\n{} {why}; giving up", timestamp());
-                return Ok(Event::GaveUp(why));
-            }
-            eprintln!("\n{} {} exited ({status}); restarting in {:.1} s", timestamp(), self.name, self.backoff.as_secs_f64());
-            self.restart_at = Some(now + self.backoff);
-            self.backoff = (self.backoff * 2).min(MAX_BACKOFF);
         }
-        Ok(match self.restart_at {
-            Some(at) if Instant::now() >= at && !shutting_down => Event::Restart,
-            _ => Event::Running,
-        })
+        Ok(if self.restarts.is_due(Instant::now()) && !shutting_down { Event::Restart } else { Event::Running })
     }
 
     /// Starts the child again with `command` (after [`Event::Restart`]).
     pub fn restart(&mut self, mut command: Command) -> anyhow::Result<()> {
-        let now = Instant::now();
-        self.restart_at = None;
-        self.restarts.push_back(now);
-        self.restart_count += 1;
-        self.started = now;
+        self.restarts.restarted(Instant::now());
         apdl_runtime::process::die_with_parent(&mut command);
         let p = command.spawn().map_err(|e| anyhow::anyhow!("restarting the {}: {e}", self.name))?;
-        eprintln!("{} {} restarted (pid {}, restart {})", timestamp(), self.name, p.id(), self.restart_count);
+        eprintln!("{} {} restarted (pid {}, restart {})", timestamp(), self.name, p.id(), self.restarts.count);
         self.process = Some(p);
         Ok(())
     }
@@ -126,12 +181,12 @@ impl Supervised {
         self.process.is_some()
     }
 
-    /// A child that made no progress for `for_s`: SIGKILL (a stopped process takes no
-    /// SIGTERM); [`Self::poll`] then sees the exit and restarts it.
+    /// A child that made no progress for `for_s`: SIGKILL through its handle (a stopped
+    /// process takes no SIGTERM); [`Self::poll`] then sees the exit and restarts it.
     pub fn kill_hung(&mut self, for_s: f64) {
-        if let Some(p) = self.process.as_ref() {
+        if let Some(p) = self.process.as_mut() {
             eprintln!("\n{} {} made no progress for {for_s:.1} s (hung); killing it", timestamp(), self.name);
-            apdl_runtime::process::kill(p.id());
+            let _ = p.kill();
         }
     }
 
@@ -187,6 +242,59 @@ impl Progress {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const S: fn(u64) -> Duration = Duration::from_secs;
+    const MS: fn(u64) -> Duration = Duration::from_millis;
+
+    #[test]
+    fn back_off_doubles_to_its_cap_and_starts_over_once_healthy() {
+        let t0 = Instant::now();
+        let mut r = Restarts::new(Policy::Always, t0);
+        let mut now = t0 + S(5);
+        let mut pauses = Vec::new();
+        // 29 s of running between exits: never healthy, never 5 restarts in a minute.
+        for _ in 0..8 {
+            let Verdict::RestartIn(p) = r.exited(now, false, true) else { panic!("no restart") };
+            pauses.push(p.as_millis());
+            assert!(!r.is_due(now + p - MS(1)) && r.is_due(now + p));
+            r.restarted(now + p);
+            now += p + S(29);
+        }
+        assert_eq!(pauses, [200, 400, 800, 1600, 3200, 6400, 10_000, 10_000]);
+        // A run of 30 s is healthy: the next pause is the first again.
+        assert_eq!(r.exited(now + S(1), false, true), Verdict::RestartIn(MS(200)));
+    }
+
+    #[test]
+    fn more_than_five_restarts_in_a_minute_gives_up() {
+        let t0 = Instant::now();
+        let mut r = Restarts::new(Policy::Always, t0);
+        let mut now = t0 + S(3);
+        for _ in 0..MAX_RESTARTS {
+            let Verdict::RestartIn(p) = r.exited(now, false, false) else { panic!("gave up early") };
+            now += p;
+            r.restarted(now);
+            now += S(1);
+        }
+        assert_eq!(r.exited(now, false, false), Verdict::GaveUp);
+        assert_eq!(r.count, MAX_RESTARTS as u64);
+    }
+
+    #[test]
+    fn a_first_run_that_fails_at_once_never_started() {
+        let t0 = Instant::now();
+        assert_eq!(Restarts::new(Policy::Always, t0).exited(t0 + MS(300), false, true), Verdict::FailedToStart);
+        // Killed by a signal (no exit code), or failing later: restarted.
+        assert_eq!(Restarts::new(Policy::Always, t0).exited(t0 + MS(300), false, false), Verdict::RestartIn(MS(200)));
+        assert_eq!(Restarts::new(Policy::Always, t0).exited(t0 + S(3), false, true), Verdict::RestartIn(MS(200)));
+    }
+
+    #[test]
+    fn a_clean_exit_ends_an_on_failure_child_and_restarts_an_always_one() {
+        let t0 = Instant::now();
+        assert_eq!(Restarts::new(Policy::OnFailure, t0).exited(t0 + S(10), true, false), Verdict::Finished);
+        assert_eq!(Restarts::new(Policy::Always, t0).exited(t0 + S(10), true, false), Verdict::RestartIn(MS(200)));
+    }
 
     #[test]
     fn progress_is_hung_only_when_armed_and_silent_long_enough() {

@@ -47,41 +47,7 @@ impl Remote {
             let file = self.zenoh_config.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
             anyhow::bail!("{file} is a router's configuration; a client takes a user's (a site's operator.json5 or observer.json5)");
         }
-        let endpoints: Vec<String> = config.get_json("connect/endpoints").ok().and_then(|j| serde_json::from_str(&j).ok()).unwrap_or_default();
-        Client::open(config, &self.unit).map_err(|e| {
-            let text = apdl_bridge::zenoh_message(&e);
-            if !text.contains("Unable to connect") {
-                return anyhow::anyhow!("{text}");
-            }
-            anyhow::anyhow!("{text} ({})", why_not_connected(&endpoints))
-        })
-    }
-}
-
-/// Zenoh says only that it could not connect: a TCP probe tells a router or station that
-/// is not there from one that refused this session (its certificate, password or TLS).
-fn why_not_connected(endpoints: &[String]) -> String {
-    use std::net::ToSocketAddrs;
-    let mut listening = Vec::new();
-    for e in endpoints {
-        let Some((_, address)) = e.split_once('/') else { continue };
-        let address = address.split('#').next().unwrap_or(address);
-        let reachable = address
-            .to_socket_addrs()
-            .ok()
-            .and_then(|mut a| a.next())
-            .is_some_and(|a| std::net::TcpStream::connect_timeout(&a, Duration::from_secs(1)).is_ok());
-        if reachable {
-            listening.push(e.as_str());
-        }
-    }
-    if listening.is_empty() {
-        "nothing listens there: is the router or the station running?".into()
-    } else {
-        format!(
-            "{} answers but refused this session: a wrong password, a certificate not from its CA, or no TLS; RUST_LOG=warn shows Zenoh's reason",
-            listening.join(", ")
-        )
+        Ok(Client::open(config, &self.unit)?)
     }
 }
 
@@ -327,7 +293,7 @@ pub fn mode(a: ModeArgs) -> anyhow::Result<()> {
     // All at once: one station's silence delays no other's stop.
     let answers: Vec<_> = std::thread::scope(|s| {
         let runs: Vec<_> = units.iter().map(|u| (u, s.spawn(|| client.for_unit(u).estop(a.within)))).collect();
-        runs.into_iter().map(|(u, h)| (u, h.join().map_or_else(|_| (Err(apdl_bridge::client::ClientError("panicked".into())), 0), |r| r))).collect()
+        runs.into_iter().map(|(u, h)| (u, h.join().expect("an ESTOP thread panicked"))).collect()
     });
     let mut failed = 0;
     for (u, (answer, _)) in &answers {
@@ -422,6 +388,9 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
             "commands refused {} | expired unapplied {} (they waited past their deadline: the client was told they timed out)",
             s.commands_rejected, s.commands_expired
         );
+    }
+    if s.send_failures > 0 {
+        println!("controller send failures {} (replies, gains or telemetry it could not hand to the bridge)", s.send_failures);
     }
     if let Some(e) = s.error.as_ref().filter(|_| !s.stale) {
         let (az, p) = (e.azimuth * 1e6, e.pitch * 1e6);

@@ -108,17 +108,9 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     // One station per unit, before anything of it starts.
     let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "station").map_err(|e| anyhow::anyhow!(e))?;
     let shutdown = Shutdown::on_signals()?;
-    // A new folder only this user can enter (the children read the station file from it).
-    let scratch = {
-        use rand::TryRngCore;
-        use std::os::unix::fs::DirBuilderExt;
-        let tag = rand::rngs::OsRng.try_next_u64().unwrap_or_default();
-        let p = std::env::temp_dir().join(format!("apdl-up-{}-{tag:016x}", std::process::id()));
-        std::fs::DirBuilder::new().mode(0o700).create(&p).with_context(|| format!("creating {}", p.display()))?;
-        p
-    };
     // Removed however the station ends (a failed child, a signal, an error).
-    let _scratch = Scratch(scratch.clone());
+    let _scratch = Scratch::new()?;
+    let scratch = _scratch.0.clone();
     // Every child reads the same station file.
     let station_path = scratch.join("station.toml");
     station_file::write(&station, &station_path)?;
@@ -128,14 +120,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     // Subscribe before anything runs, so the recording misses nothing.
     let node = services::node(&format!("apdl-up-{}-{}", a.common.unit.as_str(), std::process::id()))?;
     let telemetry = services::telemetry_receiver(&node, &a.common.unit)?;
-    let mut recorder = match &a.record {
-        Some(p) => {
-            let mut w = std::io::BufWriter::new(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?);
-            writeln!(w, "{}", record::CSV_HEADER)?;
-            Some(w)
-        }
-        None => None,
-    };
+    let mut recorder = a.record.as_deref().map(open_recorder).transpose()?;
 
     let exe = std::env::current_exe()?;
     let spin_controller = matches!(a.spin, Spin::Controller | Spin::Both);
@@ -179,11 +164,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     let mut last_active: Option<ActiveGains> = None;
     let mut plant_exit = None;
     let mut failed: Option<String> = None;
-    // A hung child: the controller publishes telemetry every period while a plant is there
-    // (stale while the plant is silent); the plant's progress is the state's seq moving.
-    let hang_after = station.supervision.hang_after_s;
-    let mut controller_progress = Progress::new(Duration::from_secs_f64(hang_after));
-    let mut plant_progress = Progress::new(Duration::from_secs_f64(hang_after));
+    let mut watchdog = Watchdog::new(station.supervision.hang_after_s);
     while !shutdown.requested() {
         std::thread::sleep(Duration::from_millis(1));
         let seq_before = last.seq;
@@ -191,19 +172,9 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         seen_since += n;
         let now = Instant::now();
         if n > 0 {
-            controller_progress.seen(now);
-            if last.seq != seq_before && last.faults & faults::STALE_STATE == 0 {
-                plant_progress.seen(now);
-            }
+            watchdog.telemetry(now, last.seq != seq_before && last.repeats_last == 0);
         }
-        if controller.is_running() && plant.is_running() && controller_progress.hung(now) {
-            controller.kill_hung(hang_after);
-            controller_progress.disarm();
-            plant_progress.disarm();
-        } else if plant.is_running() && controller_progress.is_armed() && !controller_progress.hung(now) && plant_progress.hung(now) {
-            plant.kill_hung(hang_after);
-            plant_progress.disarm();
-        }
+        watchdog.check(now, &mut controller, &mut plant);
         while let Some(g) = active_gains.try_next()? {
             last_active = Some(g);
         }
@@ -222,7 +193,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
                 break;
             }
             Event::Restart => {
-                plant_progress.disarm();
+                watchdog.plant.disarm();
                 plant.restart(plant_cmd())?
             }
             Event::GaveUp(why) => {
@@ -233,7 +204,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         }
         match controller.poll(false)? {
             Event::Restart => {
-                controller_progress.disarm();
+                watchdog.controller.disarm();
                 let resume = last_active.and_then(|g| Some((g.gains.decode().ok()?, g.version)));
                 match resume {
                     Some((g, version)) => {
@@ -289,27 +260,8 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     }
 
     let read = |p: &PathBuf| -> Value { std::fs::read(p).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or(Value::Null) };
-    let (p, c) = (read(&plant_summary), read(&controller_summary));
-    let mut fault_list = Vec::new();
-    for (source, s) in [("plant", &p), ("controller", &c)] {
-        for f in s["faults"].as_array().into_iter().flatten() {
-            fault_list.push(json!({ "source": source, "fault": f[0], "at_s": f[1] }));
-        }
-    }
-    let merged = json!({
-        "rate_hz": a.common.rate,
-        "cycles": p["cycles"],
-        "deadline_misses": p["deadline_misses"],
-        "latency_us": p["latency_us"],
-        "jitter_us": p["jitter_us"],
-        "compute_us": c["compute_us"],
-        "torque_timeout_periods": p["torque_timeout_periods"],
-        "brake_engagements": p["brake_engagements"],
-        "skipped_periods": p["skipped_periods"],
-        "stale_periods": c["stale_periods"],
-        "faults": fault_list,
-        "restarts": { "plant": plant.restart_count, "controller": controller.restart_count, "bridge": bridge.as_ref().map_or(0, |b| b.restart_count) },
-    });
+    let restarts = json!({ "plant": plant.restart_count(), "controller": controller.restart_count(), "bridge": bridge.as_ref().map_or(0, |b| b.restart_count()) });
+    let merged = merged_summary(a.common.rate, &read(&plant_summary), &read(&controller_summary), restarts);
     eprintln!(
         "cycles {} | deadline misses {} | latency p50/p99 {}/{} us | jitter p99 {} us | compute p99 {} us",
         merged["cycles"], merged["deadline_misses"], merged["latency_us"]["p50"], merged["latency_us"]["p99"], merged["jitter_us"]["p99"], merged["compute_us"]["p99"]
@@ -320,8 +272,88 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The summary of `apdl up`: the plant's and the controller's, with the restarts.
+fn merged_summary(rate_hz: f64, p: &Value, c: &Value, restarts: Value) -> Value {
+    let mut fault_list = Vec::new();
+    for (source, s) in [("plant", p), ("controller", c)] {
+        for f in s["faults"].as_array().into_iter().flatten() {
+            fault_list.push(json!({ "source": source, "fault": f[0], "at_s": f[1] }));
+        }
+    }
+    json!({
+        "rate_hz": rate_hz,
+        "cycles": p["cycles"],
+        "deadline_misses": p["deadline_misses"],
+        "latency_us": p["latency_us"],
+        "jitter_us": p["jitter_us"],
+        "compute_us": c["compute_us"],
+        "torque_timeout_periods": p["torque_timeout_periods"],
+        "brake_engagements": p["brake_engagements"],
+        "skipped_periods": p["skipped_periods"],
+        "stale_periods": c["stale_periods"],
+        "faults": fault_list,
+        "fault_episodes": p["fault_episodes"].as_u64().unwrap_or(0) + c["fault_episodes"].as_u64().unwrap_or(0),
+        "send_failures": c["send_failures"],
+        "restarts": restarts,
+    })
+}
+
+/// A CSV recording with its header.
+fn open_recorder(path: &std::path::Path) -> anyhow::Result<std::io::BufWriter<std::fs::File>> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?);
+    writeln!(w, "{}", record::CSV_HEADER)?;
+    Ok(w)
+}
+
+/// Kills a hung child. The controller publishes telemetry every period while a plant is
+/// there (stale while the plant is silent): its silence is its hang. The plant's progress
+/// is a new state reaching telemetry; it is hung only while the controller is not.
+struct Watchdog {
+    after_s: f64,
+    controller: Progress,
+    plant: Progress,
+}
+
+impl Watchdog {
+    fn new(after_s: f64) -> Self {
+        let after = Duration::from_secs_f64(after_s);
+        Self { after_s, controller: Progress::new(after), plant: Progress::new(after) }
+    }
+
+    /// Telemetry came at `now`; `new_state`: from a state the plant had not sent before.
+    fn telemetry(&mut self, now: Instant, new_state: bool) {
+        self.controller.seen(now);
+        if new_state {
+            self.plant.seen(now);
+        }
+    }
+
+    fn check(&mut self, now: Instant, controller: &mut Supervised, plant: &mut Supervised) {
+        if controller.is_running() && plant.is_running() && self.controller.hung(now) {
+            controller.kill_hung(self.after_s);
+            self.controller.disarm();
+            self.plant.disarm();
+        } else if plant.is_running() && self.controller.is_armed() && !self.controller.hung(now) && self.plant.hung(now) {
+            plant.kill_hung(self.after_s);
+            self.plant.disarm();
+        }
+    }
+}
+
 /// The station's working folder, removed on drop.
 struct Scratch(PathBuf);
+
+impl Scratch {
+    /// A new folder only this user can enter (the children read the station file from it).
+    fn new() -> anyhow::Result<Self> {
+        use rand::TryRngCore;
+        use std::os::unix::fs::DirBuilderExt;
+        let tag = rand::rngs::OsRng.try_next_u64().unwrap_or_default();
+        let p = std::env::temp_dir().join(format!("apdl-up-{}-{tag:016x}", std::process::id()));
+        std::fs::DirBuilder::new().mode(0o700).create(&p).with_context(|| format!("creating {}", p.display()))?;
+        Ok(Self(p))
+    }
+}
 
 impl Drop for Scratch {
     fn drop(&mut self) {
@@ -341,7 +373,7 @@ fn drain(
     while let Some(t) = rx.try_next()? {
         n += 1;
         if let Some(w) = recorder.as_mut()
-            && t.faults & faults::STALE_STATE == 0
+            && t.repeats_last == 0
         {
             line.clear();
             record::csv_line(line, t.t_s, &sample_of(&t));

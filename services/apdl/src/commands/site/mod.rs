@@ -200,6 +200,12 @@ fn open(dir: &Path) -> anyhow::Result<(PathBuf, Site)> {
     let dir = std::fs::canonicalize(dir)?;
     let site: Site = super::read_toml(&dir.join("site.toml"))?;
     // An edited record is held to the rules its commands keep: names become rules' keys.
+    anyhow::ensure!(
+        site.router_hosts.iter().any(|h| !h.trim().is_empty()) && site.router_hosts.iter().all(|h| !h.trim().is_empty()),
+        "in {}: router_hosts must name the router's hosts (as `--router-host` did), and names none or an empty one",
+        record.display()
+    );
+    anyhow::ensure!(site.port != 0, "in {}: port 0 is no port the router can listen on", record.display());
     for unit in &site.stations {
         apdl_link::Unit::new(unit).with_context(|| format!("in {}", record.display()))?;
     }
