@@ -337,3 +337,60 @@ fn commands_are_taken_between_cycles_and_invalid_gains_change_nothing() {
     assert!(controller.sigterm().success());
     assert!(plant.sigterm().success());
 }
+
+/// What systemd sees of a unit with `Type=notify` and `WatchdogSec=`: the plant and the
+/// controller, started as the units start them, each say READY=1 and then feed the
+/// watchdog from their loops; a controller that hangs stops feeding it (so systemd would
+/// kill it), and feeds it again once it runs.
+#[test]
+fn systemd_sees_ready_and_a_watchdog_fed_by_the_loop() {
+    use std::os::unix::net::UnixDatagram;
+    let u = unit("systemd");
+    let dir = std::env::temp_dir().join(format!("apdl-notify-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let socket = |name: &str| {
+        let path = dir.join(name);
+        let s = UnixDatagram::bind(&path).unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+        (s, path)
+    };
+    let start = |role: &str, path: &PathBuf| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_apdl"));
+        // A 400 ms watchdog: a ping every 200 ms.
+        c.args([role, "--rate", "200", "--unit", &u]).env("NOTIFY_SOCKET", path).env("WATCHDOG_USEC", "400000");
+        Proc(c.spawn().unwrap())
+    };
+    // What arrived on `s` within `d`.
+    let heard = |s: &UnixDatagram, d: Duration| {
+        let until = Instant::now() + d;
+        let mut got = Vec::new();
+        let mut buf = [0u8; 64];
+        while Instant::now() < until {
+            if let Ok(n) = s.recv(&mut buf) {
+                got.push(String::from_utf8_lossy(&buf[..n]).into_owned());
+            }
+        }
+        got
+    };
+    let (plant_socket, plant_path) = socket("plant");
+    let (controller_socket, controller_path) = socket("controller");
+    let plant = start("plant", &plant_path);
+    let controller = start("controller", &controller_path);
+    let first = heard(&controller_socket, Duration::from_secs(3));
+    assert_eq!(first.first().map(String::as_str), Some("READY=1"), "{first:?}");
+    let pings = first.iter().filter(|m| *m == "WATCHDOG=1").count();
+    assert!(pings >= 5, "{pings} watchdog pings from the controller in 3 s: {first:?}");
+    let from_plant = heard(&plant_socket, Duration::from_secs(1));
+    assert!(from_plant.iter().any(|m| m == "WATCHDOG=1"), "the plant: {from_plant:?}");
+    controller.signal("-STOP");
+    let _ = heard(&controller_socket, Duration::from_millis(100));
+    let hung = heard(&controller_socket, Duration::from_secs(1));
+    assert!(hung.is_empty(), "a stopped controller fed the watchdog: {hung:?}");
+    controller.signal("-CONT");
+    let back = heard(&controller_socket, Duration::from_secs(2));
+    assert!(back.iter().any(|m| m == "WATCHDOG=1"), "no pings after it ran again: {back:?}");
+    assert!(controller.sigterm().success());
+    assert!(plant.sigterm().success());
+    let _ = std::fs::remove_dir_all(&dir);
+}

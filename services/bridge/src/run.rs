@@ -373,7 +373,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     // The ESTOP sent for a group of queries: its id, the queries, when it went out.
     let mut estop_groups: Vec<(u64, Vec<Query>, Instant, u64)> = Vec::with_capacity(MAX_ESTOP_GROUPS);
     let estop = ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Estop as u32, ..ControllerCommand::default() };
+    // Under systemd: ready once it serves, and the watchdog fed by this loop.
+    let mut systemd = apdl_runtime::notify::Notifier::from_env();
+    systemd.as_ref().inspect(|n| n.ready());
     while !shutdown.requested() {
+        apdl_runtime::notify::alive(&mut systemd, monotonic_ns());
         while let Some(a) = gains_rx.try_next()? {
             *edge.active.lock().expect("active gains") = Some(a);
         }

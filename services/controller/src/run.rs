@@ -186,7 +186,11 @@ pub fn run_observed(
     };
 
     let listeners = [state_rx.raw_fd(), command_rx.raw_fd(), mode_rx.raw_fd()];
+    // Under systemd: ready once the ports are open, and the watchdog fed by this loop.
+    let mut systemd = apdl_runtime::notify::Notifier::from_env();
+    systemd.as_ref().inspect(|n| n.ready());
     while !shutdown.requested() && config.cycles.is_none_or(|n| summary.cycles < n) {
+        apdl_runtime::notify::alive(&mut systemd, monotonic_ns());
         // Between cycles: commands that woke the loop, or came with no plant there.
         take_commands(&mut sup, &mut summary, &mut telemetry)?;
         let mut state = state_rx.newest()?;

@@ -191,6 +191,27 @@ fn controller_loop_allocations() -> usize {
         cycles: Some(CYCLES),
         first_gains_version: 1,
     };
+    // Under a systemd watchdog of 2 ms: the loop pings every millisecond, and that must
+    // allocate nothing either.
+    let notify_path = std::env::temp_dir().join(format!("apdl-alloc-notify-{}", std::process::id()));
+    let _ = std::fs::remove_file(&notify_path);
+    let systemd = std::os::unix::net::UnixDatagram::bind(&notify_path).unwrap();
+    systemd.set_read_timeout(Some(std::time::Duration::from_millis(200))).unwrap();
+    // Read as they come (the socket's queue holds about ten).
+    let pinged = std::thread::spawn(move || {
+        let (mut pings, mut buf) = (0usize, [0u8; 32]);
+        while let Ok(n) = systemd.recv(&mut buf) {
+            pings += usize::from(&buf[..n] == b"WATCHDOG=1");
+        }
+        pings
+    });
+    // SAFETY: set before the loop's threads read the environment; no other thread of this
+    // test reads or writes it.
+    #[allow(unsafe_code)]
+    unsafe {
+        std::env::set_var("NOTIFY_SOCKET", &notify_path);
+        std::env::set_var("WATCHDOG_USEC", "2000");
+    }
     COUNT.with(|c| c.set(0));
     // Armed from cycle 200 to the last cycle: start-up and tear-down are not the loop.
     let summary = run_observed(&config, &shutdown, |n| {
@@ -203,6 +224,11 @@ fn controller_loop_allocations() -> usize {
     assert_eq!(plant.join().unwrap().cycles, CYCLES);
     assert_eq!(summary.cycles, CYCLES);
     assert!(summary.fault_episodes >= 10_000, "the fault flapped only {} times", summary.fault_episodes);
+    let pings = pinged.join().unwrap();
+    let _ = std::fs::remove_file(&notify_path);
+    // One a millisecond over the run; a full queue drops some (the loop never waits).
+    eprintln!("watchdog pings during the run: {pings}");
+    assert!(pings >= 500, "{pings} watchdog pings");
     // Every command was applied or refused as it should have been.
     let verdicts = feed.join().unwrap();
     let expected: Vec<(u64, bool)> = commands().into_iter().map(|(c, ok)| (c.id, ok)).collect();

@@ -111,7 +111,11 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
     let start_ns = monotonic_ns() + 2 * period_ns;
     let run = monotonic_ns();
     let mut k: u64 = 0;
+    // Under systemd: ready once the ports are open, and the watchdog fed by this loop.
+    let mut systemd = apdl_runtime::notify::Notifier::from_env();
+    systemd.as_ref().inspect(|n| n.ready());
     while config.cycles.is_none_or(|n| k < n) && !shutdown.requested() {
+        apdl_runtime::notify::alive(&mut systemd, monotonic_ns());
         let deadline_ns = start_ns + k * period_ns;
         if !config.lockstep {
             match config.wait {

@@ -3,6 +3,7 @@
 pub mod clock;
 pub mod episodes;
 pub mod histogram;
+pub mod notify;
 pub mod ownership;
 pub mod process;
 pub mod shutdown;

@@ -54,7 +54,13 @@ pub fn router(a: RouterArgs) -> anyhow::Result<()> {
         None => listen(&a).join(", "),
     };
     eprintln!("Zenoh router {} listening on {listening}; Ctrl-C stops it", session.zid());
+    // Under systemd: ready once it listens. Its watchdog vouches only for a process that is
+    // not frozen: Zenoh's own threads serve the sessions, and no self-check of admission
+    // gates it yet.
+    let mut systemd = apdl_runtime::notify::Notifier::from_env();
+    systemd.as_ref().inspect(|n| n.ready());
     while !shutdown.requested() {
+        apdl_runtime::notify::alive(&mut systemd, apdl_runtime::monotonic_ns());
         std::thread::sleep(Duration::from_millis(100));
     }
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
