@@ -281,6 +281,45 @@ fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
     assert!(r.accepted && r.refusal() == R::Unspecified, "{r:?}");
 }
 
+/// Every command the station answers is journaled, in order, with who sent it (the
+/// client's declared session) and the answer's code; the journal file has the same.
+#[test]
+fn the_journal_tells_who_asked_what_and_what_the_station_said() {
+    let file = std::env::temp_dir().join(format!("apdl-journal-{}.jsonl", std::process::id()));
+    let _ = std::fs::remove_file(&file);
+    let s = station("journal", 27486, &["--journal", file.to_str().unwrap()]);
+    let c = &s.client;
+    assert!(c.setpoint(&angles(0.3, 0.6)).unwrap().accepted);
+    assert!(!c.setpoint(&angles(0.3, 9.0)).unwrap().accepted);
+    assert!(!c.raw_command(keys::mode(c.unit()), vec![0xff, 0x01]).unwrap().accepted);
+    assert!(c.mode(v1::Mode::Estop).unwrap().accepted);
+    assert!(!c.setpoint(&angles(0.3, 0.6)).unwrap().accepted);
+    assert!(c.mode(v1::Mode::Run).unwrap().accepted);
+    let j = c.journal(0).unwrap();
+    let seen: Vec<(&str, bool, i32)> = j.entries.iter().map(|e| (e.command.as_str(), e.accepted, e.refusal)).collect();
+    use v1::Refusal as R;
+    let expected = vec![
+        ("angles azimuth 0.300000 rad, pitch 0.600000 rad", true, R::Unspecified as i32),
+        ("angles azimuth 0.300000 rad, pitch 9.000000 rad", false, R::OutOfLimits as i32),
+        ("(malformed, 2 bytes)", false, R::Malformed as i32),
+        ("mode ESTOP", true, R::Unspecified as i32),
+        ("angles azimuth 0.300000 rad, pitch 0.600000 rad", false, R::Stopped as i32),
+        ("mode RUN", true, R::Unspecified as i32),
+    ];
+    assert_eq!(seen, expected);
+    let zid = c.session().zid().to_string();
+    assert!(j.entries.iter().all(|e| e.session == zid && e.key.starts_with(&format!("apdl/{}/cmd/", c.unit()))), "{:?}", j.entries);
+    assert!(j.entries.windows(2).all(|w| w[1].seq == w[0].seq + 1 && w[1].time >= w[0].time), "{:?}", j.entries);
+    let last_two = c.journal(2).unwrap();
+    assert_eq!(last_two.entries, j.entries[4..].to_vec());
+    // The file: one JSON line per answer, the same ones.
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&file).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let _ = std::fs::remove_file(&file);
+    assert_eq!(lines.len(), expected.len());
+    assert_eq!(lines[1]["refusal"], "REFUSAL_OUT_OF_LIMITS");
+    assert_eq!(lines[3]["command"], "mode ESTOP");
+}
+
 #[test]
 fn telemetry_at_100_hz_for_30_s_has_no_gaps() {
     let s = station("gaps", 27454, &["--telemetry-hz", "100"]);

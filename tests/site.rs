@@ -168,6 +168,17 @@ fn operators_command_observers_watch_and_stations_never_cross_talk() {
     for u in [&a, &b] {
         assert!(ok && out.lines().any(|l| l.starts_with(u.as_str()) && l.contains("Estop")), "{u}: {out}");
     }
+    // Station a's journal, read by the observer: the operator's setpoint and gains, and
+    // the site's ESTOP, each with who sent it. The observer's refused commands never
+    // reached the station, so they are not there.
+    let j = observer.journal(0).unwrap();
+    let by_operator: Vec<_> = j.entries.iter().filter(|e| e.user == "operator").map(|e| e.command.as_str()).collect();
+    assert!(by_operator.iter().any(|c| c.starts_with("angles")), "{:?}", j.entries);
+    assert!(by_operator.iter().any(|c| c.starts_with("gains")), "{:?}", j.entries);
+    assert!(by_operator.iter().any(|c| *c == "mode ESTOP"), "{:?}", j.entries);
+    assert!(j.entries.iter().all(|e| e.user != "observer"), "{:?}", j.entries);
+    let (ok, out) = cli(&["journal", "--unit", &a, "--zenoh-config", observer_file.to_str().unwrap()]);
+    assert!(ok && out.contains("operator (session") && out.contains("mode ESTOP"), "{out}");
 }
 
 /// Each of these cannot connect: a wrong password, no password, no TLS, no client

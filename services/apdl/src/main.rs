@@ -37,6 +37,8 @@ enum Command {
     Status(commands::remote::StatusArgs),
     /// Print telemetry as it arrives.
     Watch(commands::remote::WatchArgs),
+    /// Print the commands the station answered: when, who, what, and its answer.
+    Journal(commands::remote::JournalArgs),
     /// Record telemetry into an MCAP file (protobuf schema included; opens in Foxglove).
     Record(commands::recording::RecordArgs),
     /// PNG plots of an MCAP recording.
@@ -106,6 +108,7 @@ fn main() -> std::process::ExitCode {
         Command::Mode(a) => commands::remote::mode(a),
         Command::Status(a) => commands::remote::status(a),
         Command::Watch(a) => commands::remote::watch(a),
+        Command::Journal(a) => commands::remote::journal(a),
         Command::Record(a) => commands::recording::record(a),
         Command::Plot(a) => commands::recording::plot(a),
         Command::View(a) => commands::view::view(a),

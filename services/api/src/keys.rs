@@ -18,6 +18,9 @@ pub fn status(unit: &str) -> String {
 pub fn alive(unit: &str) -> String {
     format!("apdl/{unit}/alive")
 }
+pub fn journal(unit: &str) -> String {
+    format!("apdl/{unit}/journal")
+}
 
 /// The unit of a key under `apdl/<unit>/`.
 pub fn unit_of(key: &str) -> Option<&str> {

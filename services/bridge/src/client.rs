@@ -4,6 +4,8 @@ use std::time::Duration;
 
 use apdl_api::v1;
 use apdl_api::{Message, keys};
+
+use crate::ZenohError;
 use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 
@@ -11,31 +13,28 @@ use zenoh::qos::{CongestionControl, Priority};
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
     /// Nothing accepts a TCP connection at any endpoint the session connects to.
-    #[error("{} (nothing listens there: is the router or the station running?)", crate::zenoh_message(.source))]
-    NothingListening { source: zenoh::Error },
+    #[error("nothing listens there (is the router or the station running?)")]
+    NothingListening { source: ZenohError },
     /// Something listens there but refused this session (its TLS, certificate or password).
-    #[error(
-        "{} ({endpoints} answers but refused this session: a wrong password, a certificate not from its CA, or no TLS; RUST_LOG=warn shows Zenoh's reason)",
-        crate::zenoh_message(.source)
-    )]
-    SessionRefused { endpoints: String, source: zenoh::Error },
+    #[error("{endpoints} answers but refused this session: a wrong password, a certificate not from its CA, or no TLS; RUST_LOG=warn shows Zenoh's reason")]
+    SessionRefused { endpoints: String, source: ZenohError },
     /// The session did not open for another reason (its configuration, say).
-    #[error("opening the Zenoh session: {}", crate::zenoh_message(.source))]
-    Open { source: zenoh::Error },
+    #[error("opening the Zenoh session")]
+    Open { source: ZenohError },
     /// The request could not be sent.
-    #[error("{key}: {}", crate::zenoh_message(.source))]
-    Request { key: String, source: zenoh::Error },
+    #[error("{key}")]
+    Request { key: String, source: ZenohError },
     /// No reply within the timeout: the station is not there, or may not be asked.
     #[error("{key}: no reply (is the station `{unit}` running and reachable? On a secured site only an operator may command it)")]
     NoReply { key: String, unit: String },
     /// The station answered with an error rather than a reply.
     #[error("{key}: {text}")]
     ErrorReply { key: String, text: String },
-    #[error("{key}: malformed reply: {source}")]
+    #[error("{key}: malformed reply")]
     MalformedReply { key: String, source: apdl_api::DecodeError },
     /// The station did not answer `tune get` in time.
-    #[error("the station did not answer within {within:?}: {last}")]
-    NotReady { within: Duration, last: Box<ClientError> },
+    #[error("the station did not answer within {within:?}")]
+    NotReady { within: Duration, source: Box<ClientError> },
 }
 
 /// The TCP endpoints `config` connects to that accept a connection now.
@@ -63,6 +62,8 @@ pub struct Client {
     session: zenoh::Session,
     unit: String,
     timeout: Duration,
+    /// Who this client says it is, attached to every request (the station journals it).
+    origin: Vec<u8>,
 }
 
 impl Client {
@@ -70,12 +71,14 @@ impl Client {
     /// router or station that is not there from one that refused this session.
     pub fn open(config: zenoh::Config, unit: &str) -> Result<Self, ClientError> {
         let probe = config.clone();
+        let user = config.get_json("transport/auth/usrpwd/user").ok().and_then(|j| serde_json::from_str::<String>(&j).ok()).unwrap_or_default();
         let session = zenoh::open(config).wait().map_err(|source| match listening(&probe) {
-            (0, _) => ClientError::Open { source },
-            (_, answering) if answering.is_empty() => ClientError::NothingListening { source },
-            (_, answering) => ClientError::SessionRefused { endpoints: answering.join(", "), source },
+            (0, _) => ClientError::Open { source: ZenohError(source) },
+            (_, answering) if answering.is_empty() => ClientError::NothingListening { source: ZenohError(source) },
+            (_, answering) => ClientError::SessionRefused { endpoints: answering.join(", "), source: ZenohError(source) },
         })?;
-        Ok(Self { session, unit: unit.to_owned(), timeout: Duration::from_secs(3) })
+        let origin = v1::Origin { user, session: session.zid().to_string() }.encode_to_vec();
+        Ok(Self { session, unit: unit.to_owned(), timeout: Duration::from_secs(3), origin })
     }
 
     pub fn session(&self) -> &zenoh::Session {
@@ -94,14 +97,14 @@ impl Client {
     /// [`Self::query`]; `urgent`: at Zenoh's highest priority, not batched, and blocking
     /// rather than dropped under congestion (its reply travels the same way).
     fn query_as(&self, key: &str, payload: Option<Vec<u8>>, urgent: bool) -> Result<Vec<u8>, ClientError> {
-        let mut get = self.session.get(key).timeout(self.timeout);
+        let mut get = self.session.get(key).timeout(self.timeout).attachment(self.origin.clone());
         if urgent {
             get = get.priority(Priority::RealTime).express(true).congestion_control(CongestionControl::Block);
         }
         if let Some(p) = payload {
             get = get.payload(p);
         }
-        let replies = get.wait().map_err(|source| ClientError::Request { key: key.to_owned(), source })?;
+        let replies = get.wait().map_err(|source| ClientError::Request { key: key.to_owned(), source: ZenohError(source) })?;
         match replies.recv() {
             Ok(reply) => match reply.into_result() {
                 Ok(sample) => Ok(sample.payload().to_bytes().into_owned()),
@@ -134,6 +137,13 @@ impl Client {
         v1::Gains::decode(bytes.as_slice()).map_err(|source| ClientError::MalformedReply { key, source })
     }
 
+    /// The station's journal: its newest `last` answered commands (0: all it keeps).
+    pub fn journal(&self, last: u32) -> Result<v1::Journal, ClientError> {
+        let key = keys::journal(&self.unit);
+        let bytes = self.query(&key, Some(v1::JournalRequest { last }.encode_to_vec()))?;
+        v1::Journal::decode(bytes.as_slice()).map_err(|source| ClientError::MalformedReply { key, source })
+    }
+
     /// Waits until the station answers `tune get` (its bridge is up and its controller has
     /// reported its gains), or `within` has passed.
     pub fn wait_for_station(&self, within: Duration) -> Result<(), ClientError> {
@@ -141,7 +151,7 @@ impl Client {
         loop {
             match self.gains() {
                 Ok(_) => return Ok(()),
-                Err(e) if std::time::Instant::now() >= deadline => return Err(ClientError::NotReady { within, last: Box::new(e) }),
+                Err(e) if std::time::Instant::now() >= deadline => return Err(ClientError::NotReady { within, source: Box::new(e) }),
                 Err(_) => std::thread::sleep(Duration::from_millis(100)),
             }
         }
@@ -178,7 +188,7 @@ impl Client {
     /// The units of every live station (their bridges' liveliness tokens).
     pub fn live_units(&self, within: Duration) -> Result<Vec<String>, ClientError> {
         let key = keys::alive("*");
-        let alive = self.session.liveliness().get(&key).timeout(within).wait().map_err(|source| ClientError::Request { key, source })?;
+        let alive = self.session.liveliness().get(&key).timeout(within).wait().map_err(|source| ClientError::Request { key, source: ZenohError(source) })?;
         let mut units: Vec<String> = Vec::new();
         while let Ok(reply) = alive.recv() {
             if let Ok(sample) = reply.result()
@@ -194,7 +204,7 @@ impl Client {
 
     /// The same session for another station.
     pub fn for_unit(&self, unit: &str) -> Self {
-        Self { session: self.session.clone(), unit: unit.to_owned(), timeout: self.timeout }
+        Self { session: self.session.clone(), unit: unit.to_owned(), timeout: self.timeout, origin: self.origin.clone() }
     }
 
     /// Raw bytes to a command key (for tests of malformed input).
@@ -225,9 +235,9 @@ impl PendingReply {
 impl Client {
     /// Sends a command and returns at once (for bursts).
     pub fn start(&self, key: String, payload: Vec<u8>) -> Result<PendingReply, ClientError> {
-        let replies = match self.session.get(&key).payload(payload).timeout(Duration::from_secs(10)).wait() {
+        let replies = match self.session.get(&key).payload(payload).attachment(self.origin.clone()).timeout(Duration::from_secs(10)).wait() {
             Ok(r) => r,
-            Err(source) => return Err(ClientError::Request { key, source }),
+            Err(source) => return Err(ClientError::Request { key, source: ZenohError(source) }),
         };
         Ok(PendingReply { key, replies })
     }

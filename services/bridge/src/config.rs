@@ -20,6 +20,31 @@ pub struct BridgeConfig {
     pub geometry: Geometry,
     /// The station's surveyed WGS84 position (needed for geodetic targets).
     pub station: Option<apdl_core::geodesy::Geodetic>,
+    /// The command journal's file (JSON lines, appended); None: in memory only.
+    pub journal: Option<std::path::PathBuf>,
+}
+
+/// A TCP port that something else already listens on.
+#[derive(Debug, thiserror::Error)]
+#[error("{endpoint}: the port is taken (another station, router or program listens there); give this one another, e.g. --endpoint tcp/127.0.0.1:7450, or stop the other")]
+pub struct PortTaken {
+    pub endpoint: String,
+}
+
+/// Refuses a configuration that listens on a TCP or TLS port already taken, before Zenoh
+/// tries (whose error names only its own source file).
+pub fn check_listen_ports(config: &zenoh::Config) -> Result<(), PortTaken> {
+    use std::net::ToSocketAddrs;
+    let endpoints: Vec<String> = config.get_json("listen/endpoints").ok().and_then(|j| serde_json::from_str(&j).ok()).unwrap_or_default();
+    for e in endpoints {
+        let Some(("tcp" | "tls", address)) = e.split_once('/') else { continue };
+        let address = address.split('#').next().unwrap_or(address);
+        let Some(a) = address.to_socket_addrs().ok().and_then(|mut a| a.next()) else { continue };
+        if std::net::TcpListener::bind(a).is_err_and(|err| err.kind() == std::io::ErrorKind::AddrInUse) {
+            return Err(PortTaken { endpoint: e });
+        }
+    }
+    Ok(())
 }
 
 /// Peer mode listening on `endpoint`, multicast scouting off.

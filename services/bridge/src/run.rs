@@ -22,24 +22,29 @@ use zenoh::query::Query;
 
 use crate::BridgeConfig;
 use crate::checks;
+use crate::journal::{self, Journal};
 
 /// The bridge could not start or lost a port.
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
-    #[error("iceoryx2: {0}")]
+    #[error("iceoryx2")]
     Open(#[from] LinkOpenError),
-    #[error("iceoryx2: {0}")]
+    #[error("iceoryx2")]
     Receive(#[from] LinkReceiveError),
-    #[error("iceoryx2: {0}")]
+    #[error("iceoryx2")]
     Wait(#[from] LinkWaitError),
-    #[error("{what}: {}", crate::zenoh_message(.source))]
-    Zenoh { what: String, source: zenoh::Error },
-    #[error("creating the loop's wake-up: {0}")]
+    #[error("{what}")]
+    Zenoh { what: String, source: crate::ZenohError },
+    #[error("creating the loop's wake-up")]
     Wakeup(#[source] std::io::Error),
+    #[error("opening the journal file")]
+    Journal(#[source] std::io::Error),
+    #[error(transparent)]
+    PortTaken(#[from] crate::config::PortTaken),
 }
 
 fn zenoh_error(what: &str) -> impl FnOnce(zenoh::Error) -> BridgeError + '_ {
-    move |source| BridgeError::Zenoh { what: what.to_owned(), source }
+    move |source| BridgeError::Zenoh { what: what.to_owned(), source: crate::ZenohError(source) }
 }
 
 /// How long a command may wait for the controller: its deadline, after which the
@@ -221,11 +226,38 @@ struct Edge {
     estops: std::sync::Mutex<Vec<Query>>,
     /// Wakes the loop when a command is queued, so it leaves at once.
     wakeup: apdl_runtime::Wakeup,
+    journal: std::sync::Mutex<Journal>,
 }
 
 impl Edge {
-    fn reply(q: &Query, r: &v1::CommandReply) {
+    /// Answers a command (None: refused before it was decoded) and journals the answer.
+    fn answer(&self, q: &Query, command: Option<&ControllerCommand>, r: &v1::CommandReply) {
         let _ = q.reply(q.key_expr().clone(), r.encode_to_vec()).wait();
+        let origin = journal::origin_of(q.attachment().map(|a| a.to_bytes()).as_deref());
+        let key = q.key_expr().as_str();
+        let what = match command {
+            Some(c) => journal::describe(c),
+            None => journal::describe_payload(key, q.payload().map(|p| p.to_bytes()).as_deref()),
+        };
+        self.journal.lock().expect("journal").record(key, what, &origin, r);
+    }
+
+    /// `get(JournalRequest)`: the newest entries.
+    fn journal(&self, q: Query) {
+        let request = match Self::payload(&q, "journal").map(|p| p.map(|b| v1::JournalRequest::decode(b.as_slice()))) {
+            Ok(None) => v1::JournalRequest::default(),
+            Ok(Some(Ok(r))) => r,
+            Ok(Some(Err(e))) => {
+                let _ = q.reply_err(format!("malformed JournalRequest: {e}")).wait();
+                return;
+            }
+            Err(e) => {
+                let _ = q.reply_err(e.text).wait();
+                return;
+            }
+        };
+        let entries = self.journal.lock().expect("journal").last(request.last as usize);
+        let _ = q.reply(q.key_expr().clone(), entries.encode_to_vec()).wait();
     }
 
     /// Queues `command` unless its path is full; answers `q` at once otherwise.
@@ -233,14 +265,14 @@ impl Edge {
         let counter = &self.pending[path as usize];
         if counter.fetch_add(1, Ordering::SeqCst) >= MAX_PENDING {
             counter.fetch_sub(1, Ordering::SeqCst);
-            return Self::reply(&q, &busy(if path == Path::Mode { "mode requests" } else { "commands" }));
+            return self.answer(&q, Some(&command), &busy(if path == Path::Mode { "mode requests" } else { "commands" }));
         }
         let sent = self.tx.lock().expect("bridge queue").send(Forward { query: q, command, path });
         match sent {
             Ok(()) => self.wakeup.notify(),
             Err(mpsc::SendError(f)) => {
                 counter.fetch_sub(1, Ordering::SeqCst);
-                Self::reply(&f.query, &refused(RefusalCode::Unavailable, "the bridge is shutting down"));
+                self.answer(&f.query, Some(&f.command), &refused(RefusalCode::Unavailable, "the bridge is shutting down"));
             }
         }
     }
@@ -258,7 +290,7 @@ impl Edge {
     fn setpoint(&self, q: Query) {
         match Self::payload(&q, "setpoint").and_then(|bytes| self.checks.setpoint(bytes.as_deref())) {
             Ok(c) => self.forward(q, c, Path::Command),
-            Err(e) => Self::reply(&q, &refused_at_edge(e)),
+            Err(e) => self.answer(&q, None, &refused_at_edge(e)),
         }
     }
 
@@ -270,7 +302,7 @@ impl Edge {
     fn gains(&self, q: Query) {
         let payload = match Self::payload(&q, "gains") {
             Ok(p) => p,
-            Err(e) => return Self::reply(&q, &refused_at_edge(e)),
+            Err(e) => return self.answer(&q, None, &refused_at_edge(e)),
         };
         let Some(payload) = payload else {
             // `tune get`: the controller's own report.
@@ -288,7 +320,7 @@ impl Edge {
         let checked = checks::Edge::gains(&payload, running);
         match checked {
             Ok(c) => self.forward(q, c, Path::Command),
-            Err(e) => Self::reply(&q, &refused_at_edge(e)),
+            Err(e) => self.answer(&q, None, &refused_at_edge(e)),
         }
     }
 
@@ -299,7 +331,7 @@ impl Edge {
                 self.wakeup.notify();
             }
             Ok(c) => self.forward(q, c, Path::Mode),
-            Err(e) => Self::reply(&q, &refused_at_edge(e)),
+            Err(e) => self.answer(&q, None, &refused_at_edge(e)),
         }
     }
 }
@@ -317,6 +349,63 @@ fn reply_of(r: &CommandReply) -> v1::CommandReply {
         busy: false,
         refusal: r.refusal().map_or(v1::Refusal::Unspecified, convert::refusal_to_proto) as i32,
     }
+}
+
+/// When a command past `deadline_ns` is answered `timed out`: by then no reply of the
+/// controller can still be on its way (it checks the deadline, then applies and replies).
+fn answer_by(deadline_ns: u64) -> u64 {
+    deadline_ns + REPLY_GRACE.as_nanos() as u64
+}
+
+/// An ESTOP, as the loop sends it for a group of queries (its id and deadline set then).
+fn estop_command() -> ControllerCommand {
+    ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Estop as u32, ..ControllerCommand::default() }
+}
+
+/// Commands with the controller, by id: the query, its deadline, its path, the command.
+type Waiting = HashMap<u64, (Query, u64, Path, ControllerCommand)>;
+/// The ESTOP sent for a group of queries: its id, the queries, when it went out, its deadline.
+type EstopGroups = Vec<(u64, Vec<Query>, Instant, u64)>;
+
+/// Answers what the controller replied, and what can no longer be applied: past its
+/// deadline the controller drops a command unapplied, so "timed out" is the whole truth.
+fn settle(
+    edge: &Edge,
+    reply_rx: &services::Receiver<CommandReply>,
+    gains_rx: &services::Receiver<ActiveGains>,
+    waiting: &mut Waiting,
+    estop_groups: &mut EstopGroups,
+) -> Result<(), BridgeError> {
+    let estop = estop_command();
+    while let Some(r) = reply_rx.try_next()? {
+        // The controller published the active set before this reply.
+        while let Some(a) = gains_rx.try_next()? {
+            *edge.active.lock().expect("active gains") = Some(a);
+        }
+        if let Some((q, _, path, command)) = waiting.remove(&r.id) {
+            edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
+            edge.answer(&q, Some(&command), &reply_of(&r));
+        } else if let Some(k) = estop_groups.iter().position(|(id, _, _, _)| *id == r.id) {
+            let (_, queries, _, _) = estop_groups.remove(k);
+            let reply = reply_of(&r);
+            queries.iter().for_each(|q| edge.answer(q, Some(&estop), &reply));
+        }
+    }
+    let now = monotonic_ns();
+    while estop_groups.first().is_some_and(|(_, _, _, d)| now >= answer_by(*d)) {
+        let (_, queries, _, _) = estop_groups.remove(0);
+        let why = refused(RefusalCode::TimedOut, format!("timed out: no answer from the controller within {} s (is it running?); the ESTOP expired unapplied", REPLY_TIMEOUT.as_secs()));
+        queries.iter().for_each(|q| edge.answer(q, Some(&estop), &why));
+    }
+    let expired: Vec<u64> = waiting.iter().filter(|(_, (_, d, _, _))| now >= answer_by(*d)).map(|(id, _)| *id).collect();
+    for id in expired {
+        if let Some((q, _, path, command)) = waiting.remove(&id) {
+            edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
+            let why = format!("timed out: no answer from the controller within {} s (is it running?); the command expired unapplied", REPLY_TIMEOUT.as_secs());
+            edge.answer(&q, Some(&command), &refused(RefusalCode::TimedOut, why));
+        }
+    }
+    Ok(())
 }
 
 /// Runs until a signal.
@@ -338,6 +427,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     // and keeps trying to reach it, as it does when the router goes away later. (This
     // takes peer mode: a Zenoh client cannot open a session without its router.)
     zenoh_config.insert_json5("connect/exit_on_failure", "false").map_err(zenoh_error("configuring Zenoh"))?;
+    crate::config::check_listen_ports(&zenoh_config)?;
     let session = zenoh::open(zenoh_config).wait().map_err(zenoh_error("opening the Zenoh session"))?;
     let (tx, rx) = mpsc::channel::<Forward>();
     let edge = Arc::new(Edge {
@@ -347,14 +437,16 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         tx: std::sync::Mutex::new(tx),
         estops: std::sync::Mutex::new(Vec::new()),
         wakeup: apdl_runtime::Wakeup::new().map_err(BridgeError::Wakeup)?,
+        journal: std::sync::Mutex::new(Journal::open(config.journal.as_deref()).map_err(BridgeError::Journal)?),
     });
     let declare = |key: String, handle: fn(&Edge, Query)| {
         let edge = Arc::clone(&edge);
-        session.declare_queryable(key.clone()).callback(move |q| handle(&edge, q)).wait().map_err(|source| BridgeError::Zenoh { what: format!("declaring {key}"), source })
+        session.declare_queryable(key.clone()).callback(move |q| handle(&edge, q)).wait().map_err(|source| BridgeError::Zenoh { what: format!("declaring {key}"), source: crate::ZenohError(source) })
     };
     let _setpoint = declare(keys::setpoint(unit), Edge::setpoint)?;
     let _gains = declare(keys::gains(unit), Edge::gains)?;
     let _mode = declare(keys::mode(unit), Edge::mode)?;
+    let _journal = declare(keys::journal(unit), Edge::journal)?;
     let telemetry_pub = session.declare_publisher(keys::telemetry(unit)).wait().map_err(zenoh_error("declaring telemetry"))?;
     let status_pub = session.declare_publisher(keys::status(unit)).wait().map_err(zenoh_error("declaring status"))?;
     let _alive = session.liveliness().declare_token(keys::alive(unit)).wait().map_err(zenoh_error("declaring the liveliness token"))?;
@@ -363,16 +455,14 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let mut published = 0u64;
     let mut next_id = 0u64;
     // Forwarded commands waiting for their reply: the query, the command's deadline (ns), its path.
-    let mut waiting: HashMap<u64, (Query, u64, Path)> = HashMap::new();
+    let mut waiting: Waiting = HashMap::new();
     let deadline = || monotonic_ns() + REPLY_TIMEOUT.as_nanos() as u64;
-    let answer_by = |deadline_ns: u64| deadline_ns + REPLY_GRACE.as_nanos() as u64;
     let mut last_status = Instant::now() - Duration::from_secs(2);
     let mut last_key = (u32::MAX, u32::MAX, 0u64, false);
     let mut latest: Option<(Telemetry, Instant)> = None;
     let mut recent = RecentFaults::default();
-    // The ESTOP sent for a group of queries: its id, the queries, when it went out.
-    let mut estop_groups: Vec<(u64, Vec<Query>, Instant, u64)> = Vec::with_capacity(MAX_ESTOP_GROUPS);
-    let estop = ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Estop as u32, ..ControllerCommand::default() };
+    let mut estop_groups: EstopGroups = Vec::with_capacity(MAX_ESTOP_GROUPS);
+    let estop = estop_command();
     // Under systemd: ready once it serves, and the watchdog fed by this loop.
     let mut systemd = apdl_runtime::notify::Notifier::from_env();
     systemd.as_ref().inspect(|n| n.ready());
@@ -390,11 +480,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             // broken. It wakes the controller: the command waits for no cycle.
             match port.send(f.command, true) {
                 Ok(()) => {
-                    waiting.insert(next_id, (f.query, f.command.deadline_ns, f.path));
+                    waiting.insert(next_id, (f.query, f.command.deadline_ns, f.path, f.command));
                 }
                 Err(e) => {
                     edge.pending[f.path as usize].fetch_sub(1, Ordering::SeqCst);
-                    Edge::reply(&f.query, &refused(RefusalCode::Unavailable, format!("could not forward the command to the controller: {e}")));
+                    edge.answer(&f.query, Some(&f.command), &refused(RefusalCode::Unavailable, format!("could not forward the command to the controller: {}", crate::error_chain(&e))));
                 }
             }
         }
@@ -408,39 +498,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
                 let command = ControllerCommand { id: next_id, deadline_ns: deadline(), ..estop };
                 match mode_tx.send(command, true) {
                     Ok(()) => estop_groups.push((next_id, queries, Instant::now(), command.deadline_ns)),
-                    Err(e) => queries.iter().for_each(|q| Edge::reply(q, &refused(RefusalCode::Unavailable, format!("could not forward the ESTOP to the controller: {e}")))),
+                    Err(e) => queries.iter().for_each(|q| edge.answer(q, Some(&estop), &refused(RefusalCode::Unavailable, format!("could not forward the ESTOP to the controller: {}", crate::error_chain(&e))))),
                 }
             }
         }
-        while let Some(r) = reply_rx.try_next()? {
-            // The controller published the active set before this reply.
-            while let Some(a) = gains_rx.try_next()? {
-                *edge.active.lock().expect("active gains") = Some(a);
-            }
-            if let Some((q, _, path)) = waiting.remove(&r.id) {
-                edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
-                Edge::reply(&q, &reply_of(&r));
-            } else if let Some(k) = estop_groups.iter().position(|(id, _, _, _)| *id == r.id) {
-                let (_, queries, _, _) = estop_groups.remove(k);
-                let reply = reply_of(&r);
-                queries.iter().for_each(|q| Edge::reply(q, &reply));
-            }
-        }
-        // Past its deadline the controller drops a command unapplied, so "timed out" is
-        // the whole truth.
-        let now = monotonic_ns();
-        while estop_groups.first().is_some_and(|(_, _, _, d)| now >= answer_by(*d)) {
-            let (_, queries, _, _) = estop_groups.remove(0);
-            let why = refused(RefusalCode::TimedOut, format!("timed out: no answer from the controller within {} s (is it running?); the ESTOP expired unapplied", REPLY_TIMEOUT.as_secs()));
-            queries.iter().for_each(|q| Edge::reply(q, &why));
-        }
-        let expired: Vec<u64> = waiting.iter().filter(|(_, (_, d, _))| now >= answer_by(*d)).map(|(id, _)| *id).collect();
-        for id in expired {
-            if let Some((q, _, path)) = waiting.remove(&id) {
-                edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
-                Edge::reply(&q, &refused(RefusalCode::TimedOut, format!("timed out: no answer from the controller within {} s (is it running?); the command expired unapplied", REPLY_TIMEOUT.as_secs())));
-            }
-        }
+        settle(&edge, &reply_rx, &gains_rx, &mut waiting, &mut estop_groups)?;
         while let Some(t) = telemetry_rx.try_next()? {
             let now = Instant::now();
             recent.observe(t.faults, t.t_s, now);
@@ -473,12 +535,20 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
         edge.wakeup.wait_with(telemetry_rx.raw_fd(), Duration::from_millis(1));
         telemetry_rx.wait(Duration::ZERO)?;
     }
-    let closing = refused(RefusalCode::Unavailable, "the bridge is shutting down; the command may or may not have been applied");
-    for (_, (q, _, _)) in waiting.drain() {
-        Edge::reply(&q, &closing);
+    // Shutting down: a command already with the controller gets its real answer, or
+    // `timed out ... expired unapplied` once it can no longer be applied (within
+    // REPLY_TIMEOUT + REPLY_GRACE). None is told it was refused while it may still apply.
+    while !(waiting.is_empty() && estop_groups.is_empty()) {
+        settle(&edge, &reply_rx, &gains_rx, &mut waiting, &mut estop_groups)?;
+        std::thread::sleep(Duration::from_millis(1));
     }
-    let estops = estop_groups.into_iter().flat_map(|(_, q, _, _)| q).chain(std::mem::take(&mut *edge.estops.lock().expect("estops")));
-    estops.for_each(|q| Edge::reply(&q, &closing));
+    // Never forwarded, so never applied.
+    let closing = refused(RefusalCode::Unavailable, "the bridge is shutting down; the command was not forwarded and will not be applied");
+    while let Ok(f) = rx.try_recv() {
+        edge.answer(&f.query, Some(&f.command), &closing);
+    }
+    let estop = estop_command();
+    std::mem::take(&mut *edge.estops.lock().expect("estops")).iter().for_each(|q| edge.answer(q, Some(&estop), &closing));
     Ok(())
 }
 

@@ -87,7 +87,7 @@ fn apply(sup: &mut Supervisor, cmd: &ControllerCommand) -> CommandReply {
 #[derive(Debug, thiserror::Error)]
 pub enum ControllerError {
     /// Its gains or supervision do not hold (checked before any port opens).
-    #[error("supervisor: {0}")]
+    #[error("supervisor")]
     Config(#[from] ConfigError),
     /// A port did not open, or the state, torque or command link broke.
     #[error(transparent)]

@@ -140,11 +140,15 @@ pub struct Network {
     pub endpoint: String,
     /// Telemetry publication rate, Hz (at most the control rate).
     pub telemetry_hz: f64,
+    /// The command journal's file (JSON lines, appended); without it the bridge keeps the
+    /// newest commands in memory only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub journal: Option<std::path::PathBuf>,
 }
 
 impl Default for Network {
     fn default() -> Self {
-        Self { zenoh_config: None, endpoint: "tcp/127.0.0.1:7447".into(), telemetry_hz: 100.0 }
+        Self { zenoh_config: None, endpoint: "tcp/127.0.0.1:7447".into(), telemetry_hz: 100.0, journal: None }
     }
 }
 

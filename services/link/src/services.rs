@@ -34,7 +34,7 @@ pub enum OpenStep {
 
 /// A node, service or port did not open (iceoryx2's error kept as the source).
 #[derive(Debug, thiserror::Error)]
-#[error("{step:?} {name}: {source}")]
+#[error("opening {step:?} `{name}`")]
 pub struct LinkOpenError {
     pub step: OpenStep,
     pub name: String,
@@ -48,22 +48,22 @@ fn open_error(step: OpenStep, name: &str, source: impl std::error::Error + Send 
 /// A sample was not sent. Made without the heap: the loops may meet it every period.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkSendError {
-    #[error("loan: {0}")]
+    #[error("loan")]
     Loan(#[source] LoanError),
-    #[error("send: {0}")]
+    #[error("send")]
     Send(#[source] SendError),
-    #[error("notify: {0}")]
+    #[error("notify")]
     Notify(#[source] NotifierNotifyError),
 }
 
 /// A sample could not be received.
 #[derive(Debug, thiserror::Error)]
-#[error("receive: {0}")]
+#[error("receive")]
 pub struct LinkReceiveError(#[source] pub ReceiveError);
 
 /// Waiting for a notification failed (other than by a signal).
 #[derive(Debug, thiserror::Error)]
-#[error("wait: {0}")]
+#[error("wait")]
 pub struct LinkWaitError(#[source] pub ListenerWaitError);
 
 /// A unit name that breaks its rule.

@@ -62,6 +62,9 @@ pub struct BridgeArgs {
     /// ellipsoid): needed to track ships by their AIS position (`target --geo`).
     #[arg(long, value_parser = parse_position, allow_hyphen_values = true)]
     pub station_position: Option<Geodetic>,
+    /// Append every command answered to this file (JSON lines).
+    #[arg(long)]
+    pub journal: Option<PathBuf>,
     /// The station file (TOML): unit, limits, geometry, position and network, instead of their options.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -82,7 +85,7 @@ pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
         None => {
             anyhow::ensure!(a.telemetry_hz.is_finite() && a.telemetry_hz > 0.0, "--telemetry-hz must be > 0");
             let mut s = apdl_core::station::StationConfig::named(&a.remote.unit);
-            super::station_file::bridge_options(&mut s, &a.remote.endpoint, a.remote.zenoh_config.as_deref(), a.telemetry_hz, a.station_position)?;
+            super::station_file::bridge_options(&mut s, &a.remote.endpoint, a.remote.zenoh_config.as_deref(), a.telemetry_hz, a.station_position, a.journal.as_deref())?;
             super::station_file::check(&s)?;
             s
         }
@@ -98,6 +101,7 @@ pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
         limits: station.joint_limits(),
         geometry: station.geometry,
         station: station.position,
+        journal: n.journal.clone(),
     };
     let shutdown = Shutdown::on_signals()?;
     apdl_bridge::run(&config, &shutdown)?;
@@ -501,6 +505,51 @@ pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
             t.faults.join(",")
         );
         n += 1;
+    }
+    Ok(())
+}
+
+#[derive(Debug, clap::Args)]
+pub struct JournalArgs {
+    #[command(flatten)]
+    pub remote: Remote,
+    /// The newest N commands (0: all the bridge keeps, its newest 1000).
+    #[arg(long, default_value_t = 20)]
+    pub last: u32,
+    /// One JSON object per line, for scripts.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `apdl journal`: the commands the station answered, oldest first: when, who (as the
+/// client declared itself), what, and the answer.
+pub fn journal(a: JournalArgs) -> anyhow::Result<()> {
+    let client = a.remote.client()?;
+    let j = client.journal(a.last)?;
+    for e in &j.entries {
+        let refusal = v1::Refusal::try_from(e.refusal).map_or("REFUSAL_UNSPECIFIED", |r| r.as_str_name());
+        if a.json {
+            let line = serde_json::json!({
+                "seq": e.seq, "time": e.time, "key": e.key, "command": e.command, "user": e.user, "session": e.session,
+                "accepted": e.accepted, "refusal": refusal, "reply": e.reply,
+            });
+            println!("{line}");
+            continue;
+        }
+        let who = match (e.user.as_str(), e.session.as_str()) {
+            ("", "") => "(undeclared)".to_owned(),
+            ("", s) => format!("session {s}"),
+            (u, s) => format!("{u} (session {s})"),
+        };
+        let answer = if e.accepted { format!("accepted: {}", e.reply) } else { format!("REFUSED {}: {}", refusal.trim_start_matches("REFUSAL_"), e.reply) };
+        println!("{} #{} {who} | {} | {answer}", e.time, e.seq, e.command);
+    }
+    if !a.json {
+        if j.entries.is_empty() {
+            println!("no command answered yet by `{}`", client.unit());
+        } else if j.dropped > 0 {
+            println!("({} older entries are no longer kept in memory; the station's journal file, if set, has them all)", j.dropped);
+        }
     }
     Ok(())
 }

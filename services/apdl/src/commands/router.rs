@@ -48,6 +48,7 @@ fn listen(a: &RouterArgs) -> Vec<String> {
 pub fn router(a: RouterArgs) -> anyhow::Result<()> {
     let config = config_of(&a)?;
     let shutdown = Shutdown::on_signals()?;
+    apdl_bridge::config::check_listen_ports(&config)?;
     let session = zenoh::open(config.clone()).wait().map_err(|e| anyhow::anyhow!("starting the Zenoh router: {}", apdl_bridge::zenoh_message(&e)))?;
     let listening = match &a.zenoh_config {
         Some(p) => format!("{} (from {})", config.get_json("listen/endpoints").unwrap_or_default(), p.display()),

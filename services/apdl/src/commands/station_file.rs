@@ -26,6 +26,7 @@ pub const STATION_OPTIONS: &[(&str, &str, &str)] = &[
     ("endpoint", "--endpoint", "network.endpoint"),
     ("zenoh_config", "--zenoh-config", "network.zenoh_config"),
     ("telemetry_hz", "--telemetry-hz", "network.telemetry_hz"),
+    ("journal", "--journal", "network.journal"),
     ("station_position", "--station-position", "position"),
     ("plant_config", "--plant-config", "simulation.plant_config"),
 ];
@@ -35,7 +36,7 @@ pub const STATION_OPTIONS: &[(&str, &str, &str)] = &[
 pub fn load(path: &Path) -> anyhow::Result<StationConfig> {
     let mut s: StationConfig = super::read_toml(path)?;
     let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    for p in [&mut s.network.zenoh_config, &mut s.simulation.plant_config].into_iter().flatten() {
+    for p in [&mut s.network.zenoh_config, &mut s.network.journal, &mut s.simulation.plant_config].into_iter().flatten() {
         *p = absolute(&folder.join(&*p))?;
     }
     check(&s).with_context(|| format!("invalid station file {}", path.display()))?;
@@ -59,6 +60,11 @@ pub fn check(s: &StationConfig) -> anyhow::Result<()> {
         if let Some(p) = p {
             anyhow::ensure!(p.is_file(), "{field}: {} is not a file", p.display());
         }
+    }
+    if let Some(p) = &s.network.journal {
+        let folder = p.parent().filter(|f| !f.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        anyhow::ensure!(folder.is_dir(), "network.journal: {} is not a folder to write the journal in", folder.display());
+        anyhow::ensure!(!p.is_dir(), "network.journal: {} is a folder, not a file", p.display());
     }
     if let Some(p) = &s.network.zenoh_config {
         let config = zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("network.zenoh_config: {}: {}", p.display(), apdl_bridge::zenoh_message(&e)))?;
@@ -94,9 +100,11 @@ pub fn bridge_options(
     zenoh_config: Option<&Path>,
     telemetry_hz: f64,
     position: Option<apdl_core::geodesy::Geodetic>,
+    journal: Option<&Path>,
 ) -> anyhow::Result<()> {
     s.network.endpoint = endpoint.to_owned();
     s.network.zenoh_config = zenoh_config.map(absolute).transpose()?;
+    s.network.journal = journal.map(absolute).transpose()?;
     s.network.telemetry_hz = telemetry_hz;
     s.position = position;
     Ok(())
@@ -114,6 +122,9 @@ pub fn to_text(s: &StationConfig) -> anyhow::Result<String> {
     }
     if s.network.zenoh_config.is_none() {
         unset.push("network.zenoh_config = \"/etc/apdl/site/station-UNIT.json5\"   # a site's station file; replaces network.endpoint");
+    }
+    if s.network.journal.is_none() {
+        unset.push("network.journal = \"/var/lib/apdl/UNIT-journal.jsonl\"   # every command answered, appended as JSON lines");
     }
     if s.simulation.plant_config.is_none() {
         unset.push("simulation.plant_config = \"plant.toml\"   # a full simulated plant instead of Section 5's");

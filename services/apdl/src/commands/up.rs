@@ -56,6 +56,10 @@ pub struct Args {
     /// `target --geo`).
     #[arg(long, value_parser = super::remote::parse_position, allow_hyphen_values = true)]
     pub station_position: Option<apdl_core::geodesy::Geodetic>,
+    /// Append every command the station answers to this file (JSON lines), beside the
+    /// newest 1000 the bridge keeps for `apdl journal`.
+    #[arg(long)]
+    pub journal: Option<PathBuf>,
     /// Draw the live status line even when not in a terminal's foreground (by default it
     /// is drawn only there; elsewhere changes of mode, faults and gains are logged as lines).
     #[arg(long)]
@@ -88,7 +92,7 @@ fn station_of(a: &mut Args) -> anyhow::Result<StationConfig> {
         None => {
             a.common.validate()?;
             let mut s = station_file::from_options(&a.common, &a.choice)?;
-            station_file::bridge_options(&mut s, &a.endpoint, a.zenoh_config.as_deref(), a.telemetry_hz, a.station_position)?;
+            station_file::bridge_options(&mut s, &a.endpoint, a.zenoh_config.as_deref(), a.telemetry_hz, a.station_position, a.journal.as_deref())?;
             s.simulation.plant_config = a.plant_config.as_deref().map(station_file::absolute).transpose()?;
             station_file::check(&s)?;
             s

@@ -38,12 +38,12 @@ fn rule(id: &str, flow: &str, messages: &[&str], key_exprs: &[String]) -> Value 
 /// commands and holds its liveliness token; it is asked only its own commands.
 fn station_rules(unit: &str) -> Vec<Value> {
     let id = station_identity(unit);
-    let cmd = format!("apdl/{unit}/cmd/**");
+    let served = [format!("apdl/{unit}/cmd/**"), keys::journal(unit)];
     vec![
         rule(&format!("{id}-publishes"), "ingress", &["put"], &[keys::telemetry(unit), keys::status(unit)]),
-        rule(&format!("{id}-serves"), "ingress", &["declare_queryable", "reply"], std::slice::from_ref(&cmd)),
+        rule(&format!("{id}-serves"), "ingress", &["declare_queryable", "reply"], &served),
         rule(&format!("{id}-is-alive"), "ingress", &["liveliness_token"], &[keys::alive(unit)]),
-        rule(&format!("{id}-is-asked"), "egress", &["query"], &[cmd]),
+        rule(&format!("{id}-is-asked"), "egress", &["query"], &served),
         // Told of every subscription under apdl/ (`apdl/*/status` too, which a rule on its
         // own keys would not include); what reaches each subscriber is that one's rules.
         rule(&format!("{id}-is-watched"), "egress", &["declare_subscriber"], &["apdl/**".to_owned()]),
@@ -54,9 +54,12 @@ fn station_rules(unit: &str) -> Vec<Value> {
 fn watching_rules(role: &str) -> Vec<Value> {
     let watched = [keys::telemetry("*"), keys::status("*")];
     let alive = [keys::alive("*")];
+    let journals = [keys::journal("*")];
     vec![
         rule(&format!("{role}-subscribes"), "ingress", &["declare_subscriber"], &watched),
         rule(&format!("{role}-receives"), "egress", &["put"], &watched),
+        rule(&format!("{role}-reads-journals"), "ingress", &["query"], &journals),
+        rule(&format!("{role}-is-told-journals"), "egress", &["reply", "declare_queryable"], &journals),
         rule(&format!("{role}-asks-alive"), "ingress", &["liveliness_query", "declare_liveliness_subscriber"], &alive),
         rule(&format!("{role}-sees-alive"), "egress", &["liveliness_token"], &alive),
     ]
