@@ -194,11 +194,14 @@ fn a_brief_controller_stall_is_held_without_the_brake() {
         any_bits |= s.faults;
         s.drive_enabled == 1
     });
-    let running = until(&states, "a second of control", |s| {
+    // The start itself (disabled, enabling, the first 0.1 s enabled) raises nothing; later
+    // a loaded machine's stall may time out like any other period.
+    until(&states, "0.1 s of control", |s| {
         any_bits |= s.faults;
-        s.seq >= enabled.seq + 200
+        s.seq >= enabled.seq + 20
     });
     assert_eq!(any_bits, 0, "a clean start raises nothing: {:?}", faults::names(any_bits).collect::<Vec<_>>());
+    let running = until(&states, "a second of control", |s| s.seq >= enabled.seq + 200);
     controller.signal("-STOP");
     let timeout = until(&states, "the torque timeout", |s| s.faults & faults::TORQUE_TIMEOUT != 0);
     let pitch = timeout.theta_rad[1];

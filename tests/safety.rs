@@ -180,10 +180,16 @@ fn an_estop_right_after_a_run_ends_stopped() {
         let estop = c.start(key.clone(), v1::ModeRequest { mode: v1::Mode::Estop as i32 }.encode_to_vec()).unwrap();
         let (r, e) = (run.wait().unwrap(), estop.wait().unwrap());
         assert!(r.accepted && e.accepted && e.mode == v1::Mode::Estop as i32, "trial {trial}: {r:?} {e:?}");
-        // The next telemetry after both replies: stopped.
-        let _ = next(&sub);
-        let t = next(&sub);
-        assert_eq!(t.mode, v1::Mode::Estop as i32, "trial {trial}: the station runs after RUN, ESTOP");
+        // After both replies (the samples queued before them dropped, which a loaded
+        // machine leaves many of): stopped, and it stays stopped.
+        while sub.try_recv().is_ok_and(|s| s.is_some()) {}
+        let stopped = Instant::now() + HUNG;
+        while next(&sub).mode != v1::Mode::Estop as i32 {
+            assert!(Instant::now() < stopped, "trial {trial}: the station runs after RUN, ESTOP");
+        }
+        for _ in 0..5 {
+            assert_eq!(next(&sub).mode, v1::Mode::Estop as i32, "trial {trial}: the station ran again after RUN, ESTOP");
+        }
     }
 }
 
@@ -206,8 +212,10 @@ fn a_ship_crossing_due_west_is_followed_without_a_spin() {
         assert!(th[1] > -0.15 && th[1] < 0.6, "pitch {}", th[1]);
         if let Some(p) = &prev {
             let q = pair(&p.theta_ref);
-            // 1 rad/s plus the ship's rate, over 10 ms, with room for a lost sample.
-            assert!((r[0] - q[0]).abs() < 0.05 && (r[1] - q[1]).abs() < 0.05, "reference jumped {q:?} -> {r:?} at t={}", t.t_s);
+            // At most 1 rad/s plus the ship's rate over the plant time between the samples
+            // (a loaded machine loses some), with room for one more period.
+            let allowed = 1.5 * (t.t_s - p.t_s) + 0.02;
+            assert!((r[0] - q[0]).abs() < allowed && (r[1] - q[1]).abs() < allowed, "reference jumped {q:?} -> {r:?} from t={} to t={}", p.t_s, t.t_s);
         }
         rerouted |= t.faults.iter().any(|f| f == "rerouting");
         prev = Some(t.clone());

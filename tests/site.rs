@@ -325,8 +325,16 @@ fn a_station_and_a_client_meet_across_network_namespaces() {
         assert!(Instant::now() < deadline, "the station was not reached across the namespaces: {out}");
         std::thread::sleep(Duration::from_millis(300));
     }
-    let (ok, out) = net.run(1, &["target", "--unit", &u, "--azimuth", "10deg", "--pitch", "40deg", "--zenoh-config", cfg]);
-    assert!(ok && out.contains("going to azimuth"), "{out}");
+    // Until its drive enables, the station refuses motion for want of a plant.
+    loop {
+        let (ok, out) = net.run(1, &["target", "--unit", &u, "--azimuth", "10deg", "--pitch", "40deg", "--zenoh-config", cfg]);
+        if ok {
+            assert!(out.contains("going to azimuth"), "{out}");
+            break;
+        }
+        assert!(out.contains("no state from the plant yet") && Instant::now() < deadline, "{out}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
     let (ok, out) = net.run(1, &["watch", "--unit", &u, "--count", "2", "--zenoh-config", cfg]);
     assert!(ok && out.lines().count() >= 2, "{out}");
     // The client's namespace has no route to the station's: only the router joins them.

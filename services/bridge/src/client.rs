@@ -35,6 +35,9 @@ pub enum ClientError {
     /// The station did not answer `tune get` in time.
     #[error("the station did not answer within {within:?}")]
     NotReady { within: Duration, source: Box<ClientError> },
+    /// It answered, but its controller did not start cycling in time.
+    #[error("the station answered but its controller did not start cycling within {within:?} (no plant, or its drive did not enable)")]
+    NotCycling { within: Duration },
 }
 
 /// The TCP endpoints `config` connects to that accept a connection now.
@@ -144,17 +147,32 @@ impl Client {
         v1::Journal::decode(bytes.as_slice()).map_err(|source| ClientError::MalformedReply { key, source })
     }
 
-    /// Waits until the station answers `tune get` (its bridge is up and its controller has
-    /// reported its gains), or `within` has passed.
+    /// Waits until the station can take a motion command, or `within` has passed: it
+    /// answers `tune get` (its bridge is up, its controller has reported its gains), and its
+    /// status says the controller cycles (the plant is there and its drive enabled; until
+    /// then a setpoint is refused for want of a plant).
     pub fn wait_for_station(&self, within: Duration) -> Result<(), ClientError> {
-        let deadline = std::time::Instant::now() + within;
+        let now = std::time::Instant::now;
+        let deadline = now() + within;
+        let key = keys::status(&self.unit);
+        let status = self.session.declare_subscriber(&key).wait().map_err(|source| ClientError::Request { key, source: ZenohError(source) })?;
         loop {
             match self.gains() {
-                Ok(_) => return Ok(()),
-                Err(e) if std::time::Instant::now() >= deadline => return Err(ClientError::NotReady { within, source: Box::new(e) }),
+                Ok(_) => break,
+                Err(e) if now() >= deadline => return Err(ClientError::NotReady { within, source: Box::new(e) }),
                 Err(_) => std::thread::sleep(Duration::from_millis(100)),
             }
         }
+        while now() < deadline {
+            if let Ok(Some(s)) = status.recv_timeout(Duration::from_millis(100))
+                && let Ok(s) = v1::Status::decode(s.payload().to_bytes().as_ref())
+                && !s.stale
+                && s.cycles > 0
+            {
+                return Ok(());
+            }
+        }
+        Err(ClientError::NotCycling { within })
     }
 
     /// A mode request, urgent (see [`Self::query_as`]).

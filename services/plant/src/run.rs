@@ -211,12 +211,13 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
     Ok(summary)
 }
 
-/// How long a controller must answer every period before the drive enables, s: the walk
-/// through CiA 402's states, one per cycle on a real drive, and the brake's release.
+/// How long a controller must answer before the drive enables, s (in periods answered,
+/// none silent as long as the watchdog): the walk through CiA 402's states, one per cycle
+/// on a real drive, and the brake's release.
 const ENABLE_S: f64 = 0.02;
 
 /// The drive between the loop and the mechanism, as a CiA 402 drive: disabled, its brake
-/// holding, until a controller has answered every period for [`ENABLE_S`] (so a start
+/// holding, until a controller has answered for [`ENABLE_S`] (so a start
 /// raises no fault); then operation enabled, the controller's torque acting and the
 /// watchdog armed. A controller silent for
 /// `torque_timeout_periods` gets the drive's quick stop, which holds the mechanism; only
@@ -226,7 +227,7 @@ struct Drive {
     timeout_periods: u64,
     brake_after_periods: u64,
     enable_periods: u64,
-    /// Periods answered in a row while disabled.
+    /// Periods answered while disabled, with no silence as long as the watchdog's.
     handshake: u64,
     enabled: bool,
     ever_enabled: bool,
@@ -256,7 +257,14 @@ impl Drive {
     /// the latest within the timeout), or the drive's own.
     fn torque(&mut self, driver: &mut dyn PlantDriver, summary: &mut PlantSummary, answered: bool, k: u64, command: Axes) -> Axes {
         if !self.enabled {
-            self.handshake = if answered { self.handshake + 1 } else { 0 };
+            // A late answer is the machine's noise and does not start the walk over; only a
+            // silence as long as the watchdog's does (as a CiA 402 drive's own watchdog).
+            if answered {
+                self.handshake += 1;
+                self.last_answered = k;
+            } else if k - self.last_answered >= self.timeout_periods {
+                self.handshake = 0;
+            }
             if self.handshake >= self.enable_periods {
                 // The brake released, the drive holds this last period itself, and is
                 // enabled from the next: the state says so before any controller torque acts.

@@ -131,13 +131,16 @@ mod tests {
             assert!(p["rules"].as_array().unwrap().iter().all(|r| rules.contains(&r.as_str().unwrap().to_owned())));
             assert!(p["subjects"].as_array().unwrap().iter().all(|s| subjects.contains(&s.as_str().unwrap().to_owned())));
         }
-        // An observer's policy lets it send nothing but subscriptions and liveliness questions.
+        // An observer's policy lets it send nothing but subscriptions, liveliness questions
+        // and questions to the journals (read-only: answered from memory, changing nothing).
         let observer = acl["policies"].as_array().unwrap().iter().find(|p| p["id"] == "observers").unwrap();
         for r in observer["rules"].as_array().unwrap() {
             let rule = acl["rules"].as_array().unwrap().iter().find(|x| x["id"] == *r).unwrap();
             let m: Vec<&str> = rule["messages"].as_array().unwrap().iter().map(|m| m.as_str().unwrap()).collect();
+            let keys: Vec<&str> = rule["key_exprs"].as_array().unwrap().iter().map(|k| k.as_str().unwrap()).collect();
+            let only_journals = m == ["query"] && keys == [apdl_api::keys::journal("*")];
             let sends = ["put", "delete", "query", "reply", "declare_queryable", "liveliness_token"];
-            assert!(!(rule["flows"][0] == "ingress" && sends.iter().any(|s| m.contains(s))), "{rule}");
+            assert!(only_journals || !(rule["flows"][0] == "ingress" && sends.iter().any(|s| m.contains(s))), "{rule}");
         }
     }
 }
