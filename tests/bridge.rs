@@ -75,15 +75,20 @@ fn an_angles_setpoint_is_reached_smoothly() {
     // The transition ends when the reference rests at the goal; 2 s of plant time later
     // the error must be under 1e-3 rad.
     let first = next(&sub);
-    let (mut prev, mut prev_t) = (pair(&first.theta_ref), first.t_s);
+    let (start, t0) = (pair(&first.theta_ref), first.t_s);
+    let mut prev = start;
     let ended = loop {
         let t = next(&sub);
         let r = pair(&t.theta_ref);
-        // No step: 1 rad/s over 10 ms between samples with slack for a lost one, and the
-        // rate over any longer time a stalled plant jumped.
-        let allowed = 0.03 + 1.2 * (t.t_s - prev_t - 0.01).max(0.0);
-        assert!((r[0] - prev[0]).abs() < allowed && (r[1] - prev[1]).abs() < allowed, "{prev:?} -> {r:?} from t={prev_t} to t={}", t.t_s);
-        (prev, prev_t) = (r, t.t_s);
+        // No step: never ahead of 1 rad/s from the start, and never a step between two
+        // samples. (While a loaded machine stalls the plant, the controller skips periods
+        // and its reference lags plant time; it catches up along its plan, up to 0.04 rad
+        // between two samples 10 ms apart, seen at 9 % deadline misses.)
+        for i in 0..2 {
+            assert!((r[i] - start[i]).abs() <= 1.0 * (t.t_s - t0) + 0.01, "ahead of the rate limit: {start:?} at t={t0} -> {r:?} at t={}", t.t_s);
+            assert!((r[i] - prev[i]).abs() < 0.1, "step {prev:?} -> {r:?} at t={}", t.t_s);
+        }
+        prev = r;
         if (r[0] - 0.3).abs() < 1e-9 && (r[1] - 0.7).abs() < 1e-9 {
             break t.t_s;
         }

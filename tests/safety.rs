@@ -212,9 +212,10 @@ fn a_ship_crossing_due_west_is_followed_without_a_spin() {
         assert!(th[1] > -0.15 && th[1] < 0.6, "pitch {}", th[1]);
         if let Some(p) = &prev {
             let q = pair(&p.theta_ref);
-            // At most 1 rad/s plus the ship's rate over the plant time between the samples
-            // (a loaded machine loses some), with room for one more period.
-            let allowed = 1.5 * (t.t_s - p.t_s) + 0.02;
+            // No step (the finding was a 2π spin): 1 rad/s plus the ship's rate over the
+            // plant time between the samples, with room for the catch-up of a reference
+            // that lagged while a loaded machine stalled the plant (0.063 rad seen).
+            let allowed = 0.1 + 1.5 * (t.t_s - p.t_s);
             assert!((r[0] - q[0]).abs() < allowed && (r[1] - q[1]).abs() < allowed, "reference jumped {q:?} -> {r:?} from t={} to t={}", p.t_s, t.t_s);
         }
         rerouted |= t.faults.iter().any(|f| f == "rerouting");

@@ -147,6 +147,8 @@ fn operators_command_observers_watch_and_stations_never_cross_talk() {
     }
     let b_after = next(&b_sub);
     assert!(close(pair(&b_after.theta_ref), pair(&b_before.theta_ref)), "station b moved with a's command");
+    // Unread, its queue is full by now, and a full queue holds up the session's replies.
+    drop(b_sub);
     assert_eq!(operator_b.gains().unwrap(), b_gains, "station b's gains changed with a's");
 
     // Both stations are listed from their liveliness tokens, for the observer too.

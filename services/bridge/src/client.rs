@@ -81,7 +81,9 @@ impl Client {
             (_, answering) => ClientError::SessionRefused { endpoints: answering.join(", "), source: ZenohError(source) },
         })?;
         let origin = v1::Origin { user, session: session.zid().to_string() }.encode_to_vec();
-        Ok(Self { session, unit: unit.to_owned(), timeout: Duration::from_secs(3), origin })
+        // Longer than the bridge's own answer (2 s, then `timed out`, within 2.2 s), so a
+        // command's answer is the station's, never this client's guess.
+        Ok(Self { session, unit: unit.to_owned(), timeout: Duration::from_secs(5), origin })
     }
 
     pub fn session(&self) -> &zenoh::Session {
