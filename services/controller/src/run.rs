@@ -6,7 +6,7 @@ use apdl_core::config::Gains;
 use apdl_core::control::ControlOutput;
 use apdl_core::reference::Reference;
 use apdl_core::refusal::RefusalCode;
-use apdl_core::supervisor::{Supervisor, SupervisorConfig};
+use apdl_core::supervisor::{Mode, Supervisor, SupervisorConfig};
 use apdl_link::bridge_to_controller::{ControllerCommand, GainsPayload, controller_code};
 use apdl_link::controller_to_bridge::{ActiveGains, CommandReply, Percentiles, Telemetry};
 use apdl_link::controller_to_plant::TorqueCommand;
@@ -294,8 +294,11 @@ pub fn run_observed(
         note_faults(&mut summary, last_bits, bits, (monotonic_ns() - started_ns) as f64 * 1e-9);
         last_bits = bits;
         fill_telemetry(&mut telemetry, &state, &cycle.reference, &cycle.output);
-        telemetry.faults = bits;
-        // The mode now: a command taken after this cycle's torque already shows.
+        // The mode now: a command taken after this cycle's torque already shows, and so
+        // does its `estop` bit (set exactly while the mode is ESTOP), or a sample would say
+        // ESTOP without it.
+        let stopped = if sup.mode() == Mode::Estop { faults::ESTOP } else { 0 };
+        telemetry.faults = bits | stopped;
         telemetry.mode = sup.mode() as u32;
         telemetry.gains_version = sup.gains_version();
         telemetry.target_range_m = sup.target_range_m(state.plant_time_s).unwrap_or(0.0);
