@@ -205,9 +205,10 @@ fn a_hung_plant_resumes_at_the_present_period() {
     let misses = s["deadline_misses"].as_u64().unwrap();
     let cycles = s["cycles"].as_u64().unwrap();
     eprintln!("cycles {cycles}, skipped {skipped}, deadline misses {misses}");
-    // The pause is skipped, not replayed; a loaded machine skips a few hundred more periods
-    // of its own (3352 for a 2.0 s pause once while the whole suite ran).
-    assert!(skipped + 200 >= pause_periods && skipped <= pause_periods + 1500, "skipped {skipped} for a pause of {pause_periods} periods");
+    // The pause is skipped, not replayed; a loaded machine skips more periods of its own
+    // (3352 for a 2.0 s pause once while the whole suite ran, 3018 for 1.2 s at a minute
+    // with 9 % of deadlines missed).
+    assert!(skipped + 200 >= pause_periods && skipped <= pause_periods + 3000, "skipped {skipped} for a pause of {pause_periods} periods");
     // A replay misses about 2000 (1364 extra before the fix); the VM's own noise up to a few hundred.
     assert!(misses < 800, "{misses} deadline misses: the pause was replayed");
 }
