@@ -130,8 +130,14 @@ pub fn describe(c: &ControllerCommand) -> String {
     }
 }
 
-fn json_line(e: &v1::JournalEntry) -> String {
-    let refusal = v1::Refusal::try_from(e.refusal).map_or("REFUSAL_UNSPECIFIED", |r| r.as_str_name());
+/// The name of an entry's refusal (`REFUSAL_UNSPECIFIED` when accepted).
+pub fn refusal_name(e: &v1::JournalEntry) -> &'static str {
+    v1::Refusal::try_from(e.refusal).map_or("REFUSAL_UNSPECIFIED", |r| r.as_str_name())
+}
+
+/// An entry as one JSON line, as the journal file and `apdl journal --json` write it.
+pub fn json_line(e: &v1::JournalEntry) -> String {
+    let refusal = refusal_name(e);
     serde_json::json!({
         "seq": e.seq, "time": e.time, "key": e.key, "command": e.command, "user": e.user, "session": e.session,
         "accepted": e.accepted, "refusal": refusal, "reply": e.reply,

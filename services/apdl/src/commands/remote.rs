@@ -527,15 +527,11 @@ pub fn journal(a: JournalArgs) -> anyhow::Result<()> {
     let client = a.remote.client()?;
     let j = client.journal(a.last)?;
     for e in &j.entries {
-        let refusal = v1::Refusal::try_from(e.refusal).map_or("REFUSAL_UNSPECIFIED", |r| r.as_str_name());
         if a.json {
-            let line = serde_json::json!({
-                "seq": e.seq, "time": e.time, "key": e.key, "command": e.command, "user": e.user, "session": e.session,
-                "accepted": e.accepted, "refusal": refusal, "reply": e.reply,
-            });
-            println!("{line}");
+            println!("{}", apdl_bridge::journal::json_line(e));
             continue;
         }
+        let refusal = apdl_bridge::journal::refusal_name(e);
         let who = match (e.user.as_str(), e.session.as_str()) {
             ("", "") => "(undeclared)".to_owned(),
             ("", s) => format!("session {s}"),
