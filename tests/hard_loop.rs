@@ -103,7 +103,29 @@ fn e1_columns(path: &PathBuf) -> Vec<(f64, f64, f64)> {
         .collect()
 }
 
-/// `apdl up --lockstep` is the simulation: the same e1 at every step, for each controller.
+/// Stops process `pid` (SIGSTOP) for `pause`, as a busy machine deschedules it.
+fn stall(pid: u32, pause: Duration) {
+    assert!(Command::new("kill").args(["-STOP", &pid.to_string()]).status().unwrap().success());
+    std::thread::sleep(pause);
+    assert!(Command::new("kill").args(["-CONT", &pid.to_string()]).status().unwrap().success());
+}
+
+/// The child of `parent` that runs `apdl <role>`, once it has started.
+fn child_of(parent: u32, role: &str) -> u32 {
+    let deadline = Instant::now() + HUNG;
+    loop {
+        let out = Command::new("pgrep").args(["-P", &parent.to_string(), "-f", &format!("apdl {role} ")]).output().unwrap();
+        if let Some(pid) = String::from_utf8_lossy(&out.stdout).lines().next().and_then(|l| l.trim().parse().ok()) {
+            return pid;
+        }
+        assert!(Instant::now() < deadline, "no {role} under {parent}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// `apdl up --lockstep` is the simulation: the same e1 at every step, for each controller,
+/// even when the machine deschedules the plant for many periods (here, three stops of
+/// 20 ms: a lockstep plant's silence is no stale state).
 #[test]
 fn lockstep_loop_reproduces_the_offline_simulation() {
     let dir = scratch("lockstep");
@@ -111,12 +133,23 @@ fn lockstep_loop_reproduces_the_offline_simulation() {
         let a = dir.join(format!("{controller}-up.csv"));
         let b = dir.join(format!("{controller}-sim.csv"));
         let u = unit(&format!("ls-{controller}"));
-        let up = Command::new(env!("CARGO_BIN_EXE_apdl"))
+        let mut up = Command::new(env!("CARGO_BIN_EXE_apdl"))
             .args(["up", "--lockstep", "--scenario", "paper", "--initial", "1", "--for", "6s", "--torque-limit", "10000,10000", "--peak-torque", "10000,10000", "--controller", controller, "--unit", &u, "--record"])
             .arg(&a)
-            .output()
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
             .unwrap();
+        let plant = child_of(up.id(), "plant");
+        std::thread::sleep(Duration::from_millis(30));
+        for _ in 0..3 {
+            stall(plant, Duration::from_millis(20));
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let stalled_while_running = matches!(up.try_wait(), Ok(None));
+        let up = up.wait_with_output().unwrap();
         assert!(up.status.success(), "{}", String::from_utf8_lossy(&up.stderr));
+        assert!(stalled_while_running, "{controller}: the run ended before the stalls did");
         let sim = Command::new(env!("CARGO_BIN_EXE_apdl"))
             .args(["simulate", "--scenario", "paper", "--initial", "1", "--for", "6s", "--controller", controller, "--record"])
             .arg(&b)

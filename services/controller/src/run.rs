@@ -145,6 +145,10 @@ pub fn run_observed(
     // Silence counts only while a plant is there: before its first state, or after it
     // said goodbye, the controller just waits.
     let mut plant_present = false;
+    // A plant paced by the clock: its silence is a stale state. One paced by our answers
+    // (lockstep) is only waiting on its machine, and a silence must change nothing, or
+    // lockstep would stop reproducing `apdl simulate` whenever the machine is busy.
+    let mut plant_on_clock = true;
     let mut last_bits = 0u32;
     let mut drive_disabled = false;
     let mut telemetry = Telemetry { controller: controller_code(sup.kind()), ..Telemetry::default() };
@@ -215,7 +219,13 @@ pub fn run_observed(
             next_gains_ns = now + GAINS_REPEAT_NS;
         }
         let Some(state) = state else {
-            if plant_present && now >= next_silent_ns {
+            if plant_present && !plant_on_clock && now >= next_silent_ns {
+                // Still alive (a repeat, so `apdl up` sees which process is hung), and
+                // nothing else changes.
+                next_silent_ns = now + period_ns;
+                telemetry.repeats_last = 1;
+                publish(&telemetry_tx, &mut telemetry, &mut summary);
+            } else if plant_present && now >= next_silent_ns {
                 next_silent_ns = now + period_ns;
                 let bits = sup.silent();
                 if bits & faults::STALE_STATE != 0 {
@@ -234,6 +244,7 @@ pub fn run_observed(
             continue;
         };
         plant_present = state.faults & faults::PLANT_STOPPED == 0;
+        plant_on_clock = state.lockstep == 0;
         next_silent_ns = now + period_ns;
         if !plant_present {
             continue;

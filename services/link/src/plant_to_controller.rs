@@ -5,7 +5,7 @@ use iceoryx2::prelude::*;
 
 /// One sample of the sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.PlantState.v4")]
+#[type_name("apdl.PlantState.v5")]
 #[repr(C)]
 pub struct PlantState {
     /// Period number k, from 0.
@@ -28,6 +28,10 @@ pub struct PlantState {
     /// 1 once the drive is enabled (CiA 402 OPERATION ENABLED): the controller's torque
     /// acts. 0 while its brake holds and it waits for a controller to answer steadily.
     pub drive_enabled: u32,
+    /// 1 when the plant is paced by the controller's answers (lockstep), not by the clock:
+    /// then a silence is the plant waiting on its machine, never a stale state.
+    pub lockstep: u32,
+    pub _pad: u32,
     /// Control period the plant runs at, s.
     pub period_s: f64,
     /// State-to-torque latency of the previous period, ns (0 if it was missed).

@@ -163,6 +163,8 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             has_acceleration: u32::from(driver.has_acceleration()),
             has_velocity: u32::from(driver.has_velocity()),
             drive_enabled: u32::from(drive.enabled),
+            lockstep: u32::from(config.lockstep),
+            _pad: 0,
             period_s,
             last_latency_ns,
             deadline_misses: summary.deadline_misses,
@@ -199,6 +201,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         plant_time_s: m.t_s,
         published_ns: monotonic_ns(),
         faults: drive.bits(driver) | faults::PLANT_STOPPED,
+        lockstep: u32::from(config.lockstep),
         period_s,
         run,
         ..PlantState::default()
