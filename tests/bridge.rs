@@ -1,75 +1,20 @@
 //! The Zenoh API end to end: `apdl up` (plant, controller and bridge as real processes)
 //! and a real Zenoh client session on loopback, each test on its own port and unit.
 
+mod kit;
+
 use std::path::PathBuf;
-use std::process::{Child, Command};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use apdl_api::{Message, keys, v1};
-use apdl_bridge::client::Client;
-use apdl_bridge::config::connecting;
 use zenoh::Wait;
-
-type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
-
-const HUNG: Duration = Duration::from_secs(40);
-
-struct Station {
-    child: Child,
-    client: Client,
-}
-
-impl Drop for Station {
-    fn drop(&mut self) {
-        apdl_runtime::process::terminate(self.child.id());
-        let _ = self.child.wait();
-    }
-}
-
-fn station(name: &str, port: u16, extra: &[&str]) -> Station {
-    let unit = format!("z{}-{name}", std::process::id());
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let child = Command::new(env!("CARGO_BIN_EXE_apdl"))
-        .args(["up", "--unit", &unit, "--endpoint", &endpoint])
-        .args(extra)
-        .spawn()
-        .unwrap();
-    ready(child, &unit, &endpoint)
-}
-
-/// The station `child` once its gains queryable answers (a panic here still stops it).
-fn ready(child: Child, unit: &str, endpoint: &str) -> Station {
-    let client = Client::open(connecting(endpoint).unwrap(), unit).unwrap();
-    let s = Station { child, client };
-    let deadline = Instant::now() + HUNG;
-    while s.client.gains().is_err() {
-        assert!(Instant::now() < deadline, "station did not come up");
-        std::thread::sleep(Duration::from_millis(100));
-    }
-    s
-}
-
-fn telemetry(s: &Station) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
-    s.client.session().declare_subscriber(keys::telemetry(s.client.unit())).wait().unwrap()
-}
-
-fn next(sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>) -> v1::Telemetry {
-    let s = sub.recv_timeout(HUNG).unwrap().expect("telemetry");
-    v1::Telemetry::decode(s.payload().to_bytes().as_ref()).unwrap()
-}
-
-fn pair(a: &Option<v1::Axes>) -> [f64; 2] {
-    a.as_ref().map_or([f64::NAN; 2], |a| [a.azimuth, a.pitch])
-}
-
-fn angles(az: f64, pitch: f64) -> v1::Setpoint {
-    v1::Setpoint { kind: Some(v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: az, pitch_rad: pitch })) }
-}
+use kit::{HUNG, Procs, Station, Sub, angles, apdl, free_endpoint, free_port, next, pair, ready, telemetry, unit, up_with};
 
 #[test]
 fn an_angles_setpoint_is_reached_smoothly() {
-    let s = station("angles", 27451, &[]);
-    let sub = telemetry(&s);
+    let s = up_with("angles", &[]);
+    let sub = telemetry(&s.client);
     let r = s.client.setpoint(&angles(0.3, 0.7)).unwrap();
     assert!(r.accepted, "{}", r.error);
     // The transition ends when the reference rests at the goal; 2 s of plant time later
@@ -106,12 +51,12 @@ fn an_angles_setpoint_is_reached_smoothly() {
 
 /// Worst, 99th-percentile and RMS error while tracking a ship 2 km away at 6 m/s, 5 to 8 s
 /// after the command.
-fn track_ship(name: &str, port: u16, controller: &str) -> (f64, f64, f64) {
-    track_ship_on(&station(name, port, &["--controller", controller]), controller)
+fn track_ship(name: &str, controller: &str) -> (f64, f64, f64) {
+    track_ship_on(&up_with(name, &["--controller", controller]), controller)
 }
 
 fn track_ship_on(s: &Station, controller: &str) -> (f64, f64, f64) {
-    let sub = telemetry(&s);
+    let sub = telemetry(&s.client);
     let target = v1::Target { east_m: 1500.0, north_m: 1300.0, up_m: 25.0, east_mps: -4.0, north_mps: 4.5, up_mps: 0.0 };
     let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(target)) }).unwrap();
     assert!(r.accepted, "{}", r.error);
@@ -154,10 +99,10 @@ fn track_ship_on(s: &Station, controller: &str) -> (f64, f64, f64) {
 /// 99 % of samples are under 1e-4 rad (the rest are the VM's missed deadlines).
 #[test]
 fn a_moving_ship_is_tracked_within_1e_4_rad() {
-    let (_, p99, rms) = track_ship("ship-s", 27452, "sofntsm");
+    let (_, p99, rms) = track_ship("ship-s", "sofntsm");
     assert!(p99 < 1e-4 && rms < 3e-5, "sofntsm: p99 {p99}, rms {rms} rad");
     // The default controller (RNFTTSM, sampled-time-safe law, scanner torque limits).
-    let (_, p99, rms) = track_ship("ship-r", 27455, "rnfttsm");
+    let (_, p99, rms) = track_ship("ship-r", "rnfttsm");
     assert!(p99 < 1e-4 && rms < 3e-5, "rnfttsm: p99 {p99}, rms {rms} rad");
 }
 
@@ -188,20 +133,21 @@ viscous_nm_s = [2.0, 2.0]
 ";
 
 /// `apdl up --config FILE` with the unit, the endpoint and `sections` (TOML).
-fn station_from_file(name: &str, port: u16, sections: &str) -> (Station, PathBuf) {
-    let unit = format!("z{}-{name}", std::process::id());
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+fn station_from_file(name: &str, sections: &str) -> (Station, PathBuf) {
+    let unit = unit(name);
+    let endpoint = free_endpoint();
     let dir = std::env::temp_dir().join(format!("apdl-test-{unit}"));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("station.toml");
     std::fs::write(&file, format!("unit = \"{unit}\"\n{sections}\n[network]\nendpoint = \"{endpoint}\"\n")).unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_apdl")).args(["up", "--config"]).arg(&file).spawn().unwrap();
-    (ready(child, &unit, &endpoint), dir)
+    let procs = Procs(vec![apdl(&["up", "--config", file.to_str().unwrap()])]);
+    let client = ready(&unit, &endpoint);
+    (Station { procs, client, unit, endpoint }, dir)
 }
 
 #[test]
 fn a_moving_ship_is_tracked_within_1e_4_rad_through_a_real_drive() {
-    let (s, dir) = station_from_file("ship-real", 27459, REAL_STATION);
+    let (s, dir) = station_from_file("ship-real", REAL_STATION);
     let (_, p99, rms) = track_ship_on(&s, "rnfttsm (real drive, encoders, friction, 0.7x inertia)");
     drop(s);
     let _ = std::fs::remove_dir_all(dir);
@@ -212,7 +158,7 @@ fn a_moving_ship_is_tracked_within_1e_4_rad_through_a_real_drive() {
 
 #[test]
 fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
-    let s = station("bad", 27453, &[]);
+    let s = up_with("bad", &[]);
     let c = &s.client;
     // What a client acts on is the code; the text is for the operator.
     let refused = |r: v1::CommandReply, expected: &str, code: v1::Refusal| {
@@ -263,7 +209,7 @@ fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
     assert_eq!(now.version, 2);
     assert_eq!(now.controller, good.controller);
     // The loop did not notice any of it: still running, no faults.
-    let sub = telemetry(&s);
+    let sub = telemetry(&s.client);
     let t = next(&sub);
     assert!(t.faults.is_empty(), "{:?}", t.faults);
     let later = loop {
@@ -295,7 +241,7 @@ fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
 fn the_journal_tells_who_asked_what_and_what_the_station_said() {
     let file = std::env::temp_dir().join(format!("apdl-journal-{}.jsonl", std::process::id()));
     let _ = std::fs::remove_file(&file);
-    let s = station("journal", 27486, &["--journal", file.to_str().unwrap()]);
+    let s = up_with("journal", &["--journal", file.to_str().unwrap()]);
     let c = &s.client;
     assert!(c.setpoint(&angles(0.3, 0.6)).unwrap().accepted);
     assert!(!c.setpoint(&angles(0.3, 9.0)).unwrap().accepted);
@@ -330,8 +276,8 @@ fn the_journal_tells_who_asked_what_and_what_the_station_said() {
 
 #[test]
 fn telemetry_at_100_hz_for_30_s_has_no_gaps() {
-    let s = station("gaps", 27454, &["--telemetry-hz", "100"]);
-    let sub = telemetry(&s);
+    let s = up_with("gaps", &["--telemetry-hz", "100"]);
+    let sub = telemetry(&s.client);
     let first = next(&sub);
     let mut last = first.seq;
     let mut n = 1u64;
@@ -354,13 +300,12 @@ fn telemetry_at_100_hz_for_30_s_has_no_gaps() {
 
 #[test]
 fn telemetry_is_recorded_to_mcap_with_its_schema_and_plotted() {
-    let s = station("mcap", 27456, &[]);
+    let s = up_with("mcap", &[]);
     let dir = std::env::temp_dir().join(format!("apdl-mcap-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("t.mcap");
-    let endpoint = "tcp/127.0.0.1:27456";
     let out = Command::new(env!("CARGO_BIN_EXE_apdl"))
-        .args(["record", "--unit", s.client.unit(), "--endpoint", endpoint, "--for", "2s", "--out"])
+        .args(["record", "--unit", s.client.unit(), "--endpoint", &s.endpoint, "--for", "2s", "--out"])
         .arg(&file)
         .output()
         .unwrap();
@@ -390,10 +335,10 @@ fn telemetry_is_recorded_to_mcap_with_its_schema_and_plotted() {
 /// Δτ = M0 (Δkp e1 + Δkd e2), besides the sample-to-sample change the loop has anyway.
 #[test]
 fn a_retune_during_tracking_does_not_kick_the_torque() {
-    let s = station("retune", 27457, &["--controller", "pd", "--telemetry-hz", "1000"]);
+    let s = up_with("retune", &["--controller", "pd", "--telemetry-hz", "1000"]);
     let target = v1::Target { east_m: 1800.0, north_m: 900.0, up_m: 20.0, east_mps: 0.0, north_mps: 6.0, up_mps: 0.0 };
     assert!(s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(target)) }).unwrap().accepted);
-    let sub = telemetry(&s);
+    let sub = telemetry(&s.client);
     let t0 = next(&sub).t_s;
     let mut steps = Vec::new();
     let mut prev = next(&sub);
@@ -445,14 +390,14 @@ fn the_shipped_zenoh_configuration_loads() {
 #[test]
 fn foxglove_sees_the_telemetry_with_its_schema() {
     use tungstenite::client::IntoClientRequest;
-    let s = station("foxglove", 27458, &[]);
-    let ws_port = 27459u16;
+    let s = up_with("foxglove", &[]);
+    let ws_port = free_port();
     let view = Command::new(env!("CARGO_BIN_EXE_apdl"))
-        .args(["view", "--unit", s.client.unit(), "--endpoint", "tcp/127.0.0.1:27458", "--port", &ws_port.to_string()])
+        .args(["view", "--unit", s.client.unit(), "--endpoint", &s.endpoint, "--port", &ws_port.to_string()])
         .stdout(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let mut view = Stopped(view);
+    let mut view = Procs(vec![view]);
     let mut request = format!("ws://127.0.0.1:{ws_port}").into_client_request().unwrap();
     // The foxglove SDK's subprotocol (what the Foxglove app asks for).
     request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
@@ -504,18 +449,8 @@ fn foxglove_sees_the_telemetry_with_its_schema() {
             subscribed = true;
         }
     }
-    apdl_runtime::process::terminate(view.0.id());
-    assert!(view.0.wait().unwrap().success());
-}
-
-/// A process stopped when dropped (also when a test fails).
-struct Stopped(Child);
-
-impl Drop for Stopped {
-    fn drop(&mut self) {
-        apdl_runtime::process::terminate(self.0.id());
-        let _ = self.0.wait();
-    }
+    apdl_runtime::process::terminate(view.0[0].id());
+    assert!(view.0[0].wait().unwrap().success());
 }
 
 /// Worst and RMS pointing error of the samples from `from` to `to` (station time, s).
@@ -544,8 +479,8 @@ fn errors_between(sub: &Sub, from: f64, to: f64, mut each: impl FnMut(&v1::Telem
 fn a_ship_reported_by_ais_is_tracked() {
     use apdl_core::geodesy::{Geodetic, ShipReport};
     let here = Geodetic { latitude_deg: 53.54, longitude_deg: 9.97, height_m: 12.0 };
-    let s = station("ais", 27460, &["--station-position", "53.54,9.97,12"]);
-    let sub = telemetry(&s);
+    let s = up_with("ais", &["--station-position", "53.54,9.97,12"]);
+    let sub = telemetry(&s.client);
     let ship = ShipReport { position: Geodetic { latitude_deg: 53.55, longitude_deg: 9.99, height_m: 20.0 }, speed_over_ground_kn: 8.0, course_over_ground_deg: 45.0 };
     let geo = v1::GeoTarget { latitude_deg: 53.55, longitude_deg: 9.99, height_m: 20.0, speed_over_ground_kn: 8.0, course_over_ground_deg: 45.0 };
     let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(geo)) }).unwrap();
@@ -580,7 +515,7 @@ fn a_ship_reported_by_ais_is_tracked() {
     let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(bad)) }).unwrap();
     assert!(!r.accepted && r.error.contains("speed_over_ground_kn"), "{r:?}");
     drop(s);
-    let s = station("no-position", 27460, &[]);
+    let s = up_with("no-position", &[]);
     let r = s.client.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Geo(geo)) }).unwrap();
     assert!(!r.accepted && r.error.contains("no surveyed position"), "{r:?}");
 }

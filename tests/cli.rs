@@ -1,5 +1,7 @@
 //! The `apdl` command line end to end: the real binary, real files.
 
+mod kit;
+
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -150,7 +152,7 @@ fn typed_angles_need_their_unit() {
     // With units (negative ones as typed) the parser is satisfied; with no station the
     // command then says so.
     let out = apdl()
-        .args(["target", "--azimuth", "-10deg", "--pitch", "0.6rad", "--unit", "nobody", "--endpoint", "tcp/127.0.0.1:27998"])
+        .args(["target", "--azimuth", "-10deg", "--pitch", "0.6rad", "--unit", "nobody", "--endpoint", &kit::free_endpoint()])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

@@ -2,12 +2,12 @@
 //! real Zenoh session on loopback (each test on its own port). For each fault: what the
 //! scanner does meanwhile, and that it recovers without a manual step.
 
-mod station;
+mod kit;
 
 use std::time::{Duration, Instant};
 
 use apdl_api::{Message, keys, v1};
-use station::*;
+use kit::*;
 use zenoh::Wait;
 
 /// Samples until `until` holds, failing after [`HUNG`].
@@ -27,15 +27,11 @@ fn kill(pid: u32) {
     assert!(apdl_runtime::process::kill(pid), "pid {pid} is gone");
 }
 
-fn signal(pid: u32, sig: &str) {
-    assert!(std::process::Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success());
-}
-
 /// The station's state must come from the controller after a bridge restart: the issue's
 /// findings (a restarted bridge reported v1 / beta 8, and its next tune reverted beta).
 #[test]
 fn a_killed_bridge_is_restarted_and_learns_the_station_from_the_controller() {
-    let (procs, c, u) = up("bridge-kill", 27471);
+    let Station { procs, client: c, unit: u, endpoint } = up("bridge-kill");
     let up_pid = procs.0[0].id();
     let base = c.gains().unwrap();
     let r = c.set_gains(&with_beta(&base, [7.5, 7.5])).unwrap();
@@ -44,7 +40,7 @@ fn a_killed_bridge_is_restarted_and_learns_the_station_from_the_controller() {
     // Commands flow while the bridge dies: each one gets an answer or an error (the client's
     // own timeout), so all 60 return.
     let flow = {
-        let client = ready(&u, "tcp/127.0.0.1:27471");
+        let client = ready(&u, &endpoint);
         std::thread::spawn(move || {
             let mut answered = 0;
             for i in 0..60 {
@@ -87,7 +83,7 @@ fn a_killed_bridge_is_restarted_and_learns_the_station_from_the_controller() {
 /// A restarted bridge names the controller the station runs, and refuses another's gains.
 #[test]
 fn a_restarted_bridge_knows_a_sofntsm_station() {
-    let (procs, c, _) = up_with("bridge-sofntsm", 27472, &["--controller", "sofntsm"]);
+    let Station { procs, client: c, .. } = up_with("bridge-sofntsm", &["--controller", "sofntsm"]);
     kill(child_of(procs.0[0].id(), "bridge").unwrap());
     c.wait_for_station(HUNG).expect("the bridge was not restarted");
     let sub = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
@@ -103,7 +99,7 @@ fn a_restarted_bridge_knows_a_sofntsm_station() {
 /// over where it stands, with the gains (and the version count) it had.
 #[test]
 fn a_killed_controller_is_restarted_and_takes_over_without_moving_the_scanner() {
-    let (procs, c, _) = up("controller-kill", 27473);
+    let Station { procs, client: c, .. } = up("controller-kill");
     let sub = telemetry(&c);
     assert!(c.setpoint(&angles(0.3, 0.8)).unwrap().accepted);
     let base = c.gains().unwrap();
@@ -157,7 +153,7 @@ fn a_killed_controller_is_restarted_and_takes_over_without_moving_the_scanner() 
 /// state as a restart, and telemetry resumes without faults.
 #[test]
 fn a_killed_plant_is_restarted_and_control_resumes() {
-    let (procs, c, _) = up("plant-kill", 27474);
+    let Station { procs, client: c, .. } = up("plant-kill");
     let sub = telemetry(&c);
     let before = wait_for(&sub, "a second of control", |t| t.t_s > 1.0);
     let plant = child_of(procs.0[0].id(), "plant").unwrap();
@@ -176,7 +172,7 @@ fn a_killed_plant_is_restarted_and_control_resumes() {
 fn a_hung_plant_resumes_at_the_present_period() {
     let summary = std::env::temp_dir().join(format!("apdl-faults-{}-hung-plant.json", std::process::id()));
     let summary_s = summary.to_str().unwrap().to_owned();
-    let (mut procs, c, _) = up_with("plant-hung", 27475, &["--summary", &summary_s]);
+    let Station { mut procs, client: c, .. } = up_with("plant-hung", &["--summary", &summary_s]);
     let sub = telemetry(&c);
     let before = wait_for(&sub, "a second of control", |t| t.t_s > 1.0);
     let plant = child_of(procs.0[0].id(), "plant").unwrap();
@@ -217,7 +213,7 @@ fn a_hung_plant_resumes_at_the_present_period() {
 /// locks and the shared memory the dead left behind are cleaned up without a manual step.
 #[test]
 fn sigkill_of_everything_then_a_restart_comes_up_clean() {
-    let (mut procs, c, u) = up("kill-all", 27476);
+    let Station { mut procs, client: c, unit: u, endpoint } = up("kill-all");
     let up_pid = procs.0[0].id();
     let children: Vec<u32> = ["plant", "controller", "bridge"].iter().filter_map(|r| child_of(up_pid, r)).collect();
     assert_eq!(children.len(), 3);
@@ -229,9 +225,9 @@ fn sigkill_of_everything_then_a_restart_comes_up_clean() {
     procs.0.clear();
     drop(c);
     std::thread::sleep(Duration::from_millis(300));
-    let again = apdl(&["up", "--unit", &u, "--endpoint", "tcp/127.0.0.1:27476"]);
+    let again = apdl(&["up", "--unit", &u, "--endpoint", &endpoint]);
     let _procs = Procs(vec![again]);
-    let c = ready(&u, "tcp/127.0.0.1:27476");
+    let c = ready(&u, &endpoint);
     let sub = telemetry(&c);
     let t = wait_for(&sub, "control", |t| t.t_s > 0.5);
     assert!(t.faults.iter().all(|f| f == "torque-limited"), "{:?}", t.faults);
@@ -242,7 +238,7 @@ fn sigkill_of_everything_then_a_restart_comes_up_clean() {
 /// on unsupervised, and a new `apdl up` on the same unit and port comes up.
 #[test]
 fn a_killed_apdl_up_takes_its_children_with_it() {
-    let (mut procs, c, u) = up("kill-up", 27483);
+    let Station { mut procs, client: c, unit: u, endpoint } = up("kill-up");
     let up_pid = procs.0[0].id();
     let children: Vec<u32> = ["plant", "controller", "bridge"].iter().filter_map(|r| child_of(up_pid, r)).collect();
     assert_eq!(children.len(), 3);
@@ -264,8 +260,8 @@ fn a_killed_apdl_up_takes_its_children_with_it() {
         apdl_runtime::process::kill(*pid);
     }
     assert!(left.is_empty(), "still running 2 s after apdl up was killed: {left:?}");
-    let _procs = Procs(vec![apdl(&["up", "--unit", &u, "--endpoint", "tcp/127.0.0.1:27483"])]);
-    let c = ready(&u, "tcp/127.0.0.1:27483");
+    let _procs = Procs(vec![apdl(&["up", "--unit", &u, "--endpoint", &endpoint])]);
+    let c = ready(&u, &endpoint);
     assert!(c.setpoint(&angles(0.1, 0.6)).unwrap().accepted);
 }
 
@@ -273,7 +269,7 @@ fn a_killed_apdl_up_takes_its_children_with_it() {
 /// limit never reaches the bridge. Either way the station answers the next command.
 #[test]
 fn oversized_payloads_are_refused_and_change_nothing() {
-    let (_procs, c, _) = up("oversized", 27477);
+    let Station { procs: _procs, client: c, .. } = up("oversized");
     let key = keys::setpoint(c.unit());
     let r = c.raw_command(key.clone(), vec![0x0a; 8 * 1024]).unwrap();
     assert!(!r.accepted && r.error.contains("over the limit"), "{r:?}");
@@ -289,7 +285,7 @@ fn oversized_payloads_are_refused_and_change_nothing() {
 fn record_with_no_station_warns_and_fails() {
     let file = std::env::temp_dir().join(format!("apdl-faults-{}-nothing.mcap", std::process::id()));
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
-        .args(["record", "--unit", "nobody", "--endpoint", "tcp/127.0.0.1:27478", "--for", "4s", "--out"])
+        .args(["record", "--unit", "nobody", "--endpoint", &free_endpoint(), "--for", "4s", "--out"])
         .arg(&file)
         .output()
         .unwrap();
@@ -303,10 +299,10 @@ fn record_with_no_station_warns_and_fails() {
 /// what it lost (counted from the sequence numbers in the file itself).
 #[test]
 fn a_paused_recorder_loses_nothing_or_says_exactly_what() {
-    let (_procs, c, u) = up_with("record-pause", 27479, &["--telemetry-hz", "1000"]);
+    let Station { procs: _procs, client: c, unit: u, endpoint } = up_with("record-pause", &["--telemetry-hz", "1000"]);
     let file = std::env::temp_dir().join(format!("apdl-faults-{}-pause.mcap", std::process::id()));
     let rec = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
-        .args(["record", "--unit", &u, "--endpoint", "tcp/127.0.0.1:27479", "--for", "6s", "--out"])
+        .args(["record", "--unit", &u, "--endpoint", &endpoint, "--for", "6s", "--out"])
         .arg(&file)
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -339,7 +335,7 @@ fn a_paused_recorder_loses_nothing_or_says_exactly_what() {
 #[test]
 fn watch_with_no_station_says_nothing_arrives() {
     let watch = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
-        .args(["watch", "--unit", "nobody", "--endpoint", "tcp/127.0.0.1:27480"])
+        .args(["watch", "--unit", "nobody", "--endpoint", &free_endpoint()])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -374,7 +370,7 @@ fn in_the_background_up_logs_changes_as_lines() {
 fn a_restarted_router_is_rejoined_and_telemetry_resumes() {
     let dir = std::env::temp_dir().join(format!("apdl-faults-{}-router", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let router_at = "tcp/127.0.0.1:27481";
+    let router_at = &free_endpoint();
     let client_config = dir.join("client.json5");
     let config = format!(r#"{{ mode: "client", connect: {{ endpoints: ["{router_at}"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"#);
     std::fs::write(&client_config, &config).unwrap();
@@ -429,7 +425,7 @@ fn a_restarted_router_is_rejoined_and_telemetry_resumes() {
 /// `supervision.hang_after_s` (2 s); the station then takes commands again.
 #[test]
 fn apdl_up_restarts_a_hung_child() {
-    let (procs, c, _u) = up("hang-up", 27485);
+    let Station { procs, client: c, unit: _u, .. } = up("hang-up");
     let up_pid = procs.0[0].id();
     for role in ["controller", "plant"] {
         let old = child_of(up_pid, role).unwrap_or_else(|| panic!("no {role} child"));

@@ -2,8 +2,10 @@
 //! its own unit (so its own services), waits on events (no spinning) and asserts in plant
 //! periods, never in wall-clock limits (only generous timeouts that mean "it hung").
 
+mod kit;
+
 use std::path::PathBuf;
-use std::process::{Child, Command, ExitStatus};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use apdl_core::config::FixedTimeGains;
@@ -12,46 +14,7 @@ use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPaylo
 use apdl_link::controller_to_bridge::Telemetry;
 use apdl_link::plant_to_controller::PlantState;
 use apdl_link::{Unit, faults, services};
-
-const HUNG: Duration = Duration::from_secs(20);
-
-fn unit(name: &str) -> String {
-    format!("t{}-{name}", std::process::id())
-}
-
-struct Proc(Child);
-
-impl Proc {
-    fn start(args: &[&str]) -> Self {
-        Self(Command::new(env!("CARGO_BIN_EXE_apdl")).args(args).spawn().expect("spawn apdl"))
-    }
-    fn signal(&self, sig: &str) {
-        assert!(Command::new("kill").args([sig, &self.0.id().to_string()]).status().unwrap().success());
-    }
-    fn sigkill(&mut self) {
-        apdl_runtime::process::kill(self.0.id());
-        let _ = self.0.wait();
-    }
-    fn sigterm(mut self) -> ExitStatus {
-        apdl_runtime::process::terminate(self.0.id());
-        let deadline = Instant::now() + HUNG;
-        loop {
-            if let Some(s) = self.0.try_wait().unwrap() {
-                return s;
-            }
-            assert!(Instant::now() < deadline, "did not stop on SIGTERM");
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if matches!(self.0.try_wait(), Ok(None)) {
-            self.sigkill();
-        }
-    }
-}
+use kit::{HUNG, Proc, scratch, stall, started_child, unit};
 
 /// Reads samples until `pred` holds; panics if it does not within `HUNG`.
 fn until<T: Copy + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
@@ -84,13 +47,6 @@ fn newest_seq(rx: &services::Receiver<PlantState>) -> u64 {
     last.unwrap()
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("apdl-hl-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 fn e1_columns(path: &PathBuf) -> Vec<(f64, f64, f64)> {
     std::fs::read_to_string(path)
         .unwrap()
@@ -101,26 +57,6 @@ fn e1_columns(path: &PathBuf) -> Vec<(f64, f64, f64)> {
             (v[0], v[5], v[6])
         })
         .collect()
-}
-
-/// Stops process `pid` (SIGSTOP) for `pause`, as a busy machine deschedules it.
-fn stall(pid: u32, pause: Duration) {
-    assert!(Command::new("kill").args(["-STOP", &pid.to_string()]).status().unwrap().success());
-    std::thread::sleep(pause);
-    assert!(Command::new("kill").args(["-CONT", &pid.to_string()]).status().unwrap().success());
-}
-
-/// The child of `parent` that runs `apdl <role>`, once it has started.
-fn child_of(parent: u32, role: &str) -> u32 {
-    let deadline = Instant::now() + HUNG;
-    loop {
-        let out = Command::new("pgrep").args(["-P", &parent.to_string(), "-f", &format!("apdl {role} ")]).output().unwrap();
-        if let Some(pid) = String::from_utf8_lossy(&out.stdout).lines().next().and_then(|l| l.trim().parse().ok()) {
-            return pid;
-        }
-        assert!(Instant::now() < deadline, "no {role} under {parent}");
-        std::thread::sleep(Duration::from_millis(5));
-    }
 }
 
 /// `apdl up --lockstep` is the simulation: the same e1 at every step, for each controller,
@@ -140,7 +76,7 @@ fn lockstep_loop_reproduces_the_offline_simulation() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        let plant = child_of(up.id(), "plant");
+        let plant = started_child(up.id(), "plant");
         std::thread::sleep(Duration::from_millis(30));
         for _ in 0..3 {
             stall(plant, Duration::from_millis(20));

@@ -2,13 +2,13 @@
 //! safety review, each with the real processes (`apdl up`, or plant, controller and bridge
 //! started one by one) and a real Zenoh session on loopback, each test on its own port.
 
-mod station;
+mod kit;
 
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 use apdl_api::{Message, keys, v1};
-use station::*;
+use kit::*;
 use zenoh::Wait;
 
 fn within_torque_limits(t: &v1::Telemetry) {
@@ -28,10 +28,10 @@ enum Role {
 }
 
 /// Plant, controller and bridge as separate `apdl` processes (no `apdl up`, so nothing
-/// restarts them) on `port`; the client, once the station answers, and the pid of `role`.
-fn by_hand(name: &str, port: u16, role: Role) -> (Procs, apdl_bridge::client::Client, String) {
+/// restarts them) on a free port; the client, once the station answers, and the pid of `role`.
+fn by_hand(name: &str, role: Role) -> (Procs, apdl_bridge::client::Client, u32) {
     let u = unit(name);
-    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let endpoint = free_endpoint();
     let plant = apdl(&["plant", "--unit", &u]);
     let controller = apdl(&["controller", "--unit", &u]);
     let bridge = apdl(&["bridge", "--unit", &u, "--endpoint", &endpoint]);
@@ -40,16 +40,12 @@ fn by_hand(name: &str, port: u16, role: Role) -> (Procs, apdl_bridge::client::Cl
         Role::Controller => controller.id(),
     };
     let procs = Procs(vec![plant, controller, bridge]);
-    (procs, ready(&u, &endpoint), pid.to_string())
-}
-
-fn signal(pid: &str, sig: &str) {
-    assert!(Command::new("kill").args([sig, pid]).status().unwrap().success());
+    (procs, ready(&u, &endpoint), pid)
 }
 
 #[test]
 fn a_burst_loses_nothing_and_estop_always_lands() {
-    let (_p, c, _) = up("burst", 27461);
+    let Station { procs: _p, client: c, .. } = up("burst");
     let sub = telemetry(&c);
     let setpoint_key = keys::setpoint(c.unit());
     for trial in 0..3 {
@@ -124,9 +120,8 @@ fn a_burst_loses_nothing_and_estop_always_lands() {
 /// by the controller; only the others may find the queue full.
 #[test]
 fn a_mode_flood_never_makes_estop_busy() {
-    let (_p, c, u) = up("modeflood", 27469);
-    let endpoint = "tcp/127.0.0.1:27469";
-    let clients: Vec<_> = (0..3).map(|_| ready(&u, endpoint)).collect();
+    let Station { procs: _p, client: c, unit: u, endpoint } = up("modeflood");
+    let clients: Vec<_> = (0..3).map(|_| ready(&u, &endpoint)).collect();
     drop(c);
     let counts: Vec<(usize, usize, usize)> = std::thread::scope(|scope| {
         let runs: Vec<_> = clients
@@ -171,7 +166,7 @@ fn a_mode_flood_never_makes_estop_busy() {
 /// the client asked last, in each of 20 trials.
 #[test]
 fn an_estop_right_after_a_run_ends_stopped() {
-    let (_p, c, _) = up("runestop", 27484);
+    let Station { procs: _p, client: c, .. } = up("runestop");
     let sub = telemetry(&c);
     let key = keys::mode(c.unit());
     for trial in 0..20 {
@@ -197,7 +192,7 @@ fn an_estop_right_after_a_run_ends_stopped() {
 /// long way round within its travel and says so, torque and pitch stay within limits.
 #[test]
 fn a_ship_crossing_due_west_is_followed_without_a_spin() {
-    let (_p, c, _) = up("west", 27462);
+    let Station { procs: _p, client: c, .. } = up("west");
     let sub = telemetry(&c);
     let r = c.setpoint(&target([-2000.0, -300.0, 30.0], [0.0, 30.0, 0.0])).unwrap();
     assert!(r.accepted, "{}", r.error);
@@ -232,7 +227,7 @@ fn a_ship_crossing_due_west_is_followed_without_a_spin() {
 /// Finding 4: a target sinking at 100 m/s is dropped at the pitch limit, with the reason.
 #[test]
 fn a_sinking_target_is_dropped_with_the_reason() {
-    let (_p, c, _) = up("sink", 27463);
+    let Station { procs: _p, client: c, .. } = up("sink");
     let sub = telemetry(&c);
     assert!(c.setpoint(&target([2000.0, 0.0, 200.0], [0.0, 0.0, -100.0])).unwrap().accepted);
     let t0 = next(&sub).t_s;
@@ -253,7 +248,7 @@ fn a_sinking_target_is_dropped_with_the_reason() {
 /// HOLD after it starts where the mechanism is, without a kick.
 #[test]
 fn estop_holds_and_hold_after_it_does_not_kick() {
-    let (_p, c, _) = up("stop", 27464);
+    let Station { procs: _p, client: c, .. } = up("stop");
     let sub = telemetry(&c);
     assert!(c.setpoint(&angles(1.2, 1.4)).unwrap().accepted);
     std::thread::sleep(Duration::from_millis(700));
@@ -303,7 +298,7 @@ fn estop_holds_and_hold_after_it_does_not_kick() {
 /// loop runs on undisturbed.
 #[test]
 fn destabilising_gains_are_refused() {
-    let (_p, c, _) = up("gains", 27465);
+    let Station { procs: _p, client: c, .. } = up("gains");
     let mut g = c.gains().unwrap();
     if let Some(v1::gains::Controller::Rnfttsm(f)) = g.controller.as_mut() {
         f.beta = Some(v1::Axes { azimuth: 1e9, pitch: 8.0 });
@@ -320,10 +315,11 @@ fn destabilising_gains_are_refused() {
 /// runs on with one clock.
 #[test]
 fn a_second_station_on_a_unit_is_refused() {
-    let (_p, c, u) = up("owner", 27466);
+    let Station { procs: _p, client: c, unit: u, endpoint } = up("owner");
     let sub = telemetry(&c);
-    for endpoint in ["tcp/127.0.0.1:27466", "tcp/127.0.0.1:27467"] {
-        let out = Command::new(env!("CARGO_BIN_EXE_apdl")).args(["up", "--unit", &u, "--endpoint", endpoint, "--for", "5s"]).output().unwrap();
+    // On its port, and on another.
+    for endpoint in [endpoint, free_endpoint()] {
+        let out = Command::new(env!("CARGO_BIN_EXE_apdl")).args(["up", "--unit", &u, "--endpoint", &endpoint, "--for", "5s"]).output().unwrap();
         assert!(!out.status.success());
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains("already has a station"), "{err}");
@@ -340,12 +336,12 @@ fn a_second_station_on_a_unit_is_refused() {
 /// its data is stale, and the loop resumes without a kick.
 #[test]
 fn a_hung_controller_does_not_drop_the_pitch() {
-    let (_procs, c, pid) = by_hand("hang", 27468, Role::Controller);
+    let (_procs, c, pid) = by_hand("hang", Role::Controller);
     let sub = telemetry(&c);
     let status = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
     let before = next(&sub);
     let pitch = pair(&before.theta)[1];
-    signal(&pid, "-STOP");
+    signal(pid, "-STOP");
     let hung = Instant::now();
     let mut saw_stale = false;
     while hung.elapsed() < Duration::from_secs(2) {
@@ -353,7 +349,7 @@ fn a_hung_controller_does_not_drop_the_pitch() {
             saw_stale |= v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap().stale;
         }
     }
-    signal(&pid, "-CONT");
+    signal(pid, "-CONT");
     assert!(saw_stale, "status never said its data is stale");
     // Telemetry resumes; the pitch stayed where it was, and the torque has no kick.
     while sub.try_recv().ok().flatten().is_some() {}
@@ -390,13 +386,13 @@ fn status_until(c: &apdl_bridge::client::Client, what: &str, mut pred: impl FnMu
 /// setpoint, not the ESTOP, not the RUN. The controller counts them.
 #[test]
 fn commands_to_a_hung_controller_are_never_applied_later() {
-    let (_procs, c, pid) = by_hand("expire", 27470, Role::Controller);
+    let (_procs, c, pid) = by_hand("expire", Role::Controller);
     let sub = telemetry(&c);
     let before = next(&sub);
     assert_eq!(before.mode, v1::Mode::Run as i32);
-    signal(&pid, "-STOP");
+    signal(pid, "-STOP");
     let replies = [c.setpoint(&angles(0.4, 1.2)), c.mode(v1::Mode::Estop), c.mode(v1::Mode::Run)];
-    signal(&pid, "-CONT");
+    signal(pid, "-CONT");
     for r in &replies {
         let r = r.as_ref().unwrap();
         assert!(!r.accepted && r.error.starts_with("timed out") && r.error.contains("expired unapplied"), "{r:?}");
@@ -420,14 +416,14 @@ fn commands_to_a_hung_controller_are_never_applied_later() {
 /// plant being silent, and an ESTOP is taken without a rest time.
 #[test]
 fn a_silent_plant_gets_no_promise() {
-    let (_procs, c, pid) = by_hand("silent-plant", 27482, Role::Plant);
+    let (_procs, c, pid) = by_hand("silent-plant", Role::Plant);
     let live = c.setpoint(&angles(0.1, 0.6)).unwrap();
     assert!(live.accepted && live.message.contains("arrives in about"), "{live:?}");
-    signal(&pid, "-STOP");
+    signal(pid, "-STOP");
     std::thread::sleep(Duration::from_millis(100));
     let r = c.setpoint(&angles(0.4, 1.2)).unwrap();
     let e = c.mode(v1::Mode::Estop).unwrap();
-    signal(&pid, "-CONT");
+    signal(pid, "-CONT");
     assert!(!r.accepted && r.error.contains("the plant has been silent"), "{r:?}");
     assert!(e.accepted && e.message.contains("the plant is silent") && !e.message.contains("at rest in"), "{e:?}");
 }

@@ -1,8 +1,8 @@
 //! A secured site for real: `apdl site init` writes certificates, passwords and access
 //! control; a real router (`apdl router`) enforces them; real stations and real Zenoh
-//! clients use the files as written. Ports 27490-27499 (27490 is only written, never listened on).
+//! clients use the files as written, each test on ports of its own.
 
-mod station;
+mod kit;
 
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use apdl_api::{Message, keys, v1};
 use apdl_bridge::client::Client;
-use station::{HUNG, Procs, angles, apdl, next, next_within, pair, unit, with_beta};
+use kit::{HUNG, Procs, angles, apdl, free_endpoint, free_port, next, next_within, pair, unit, with_beta};
 use zenoh::Wait;
 
 /// A site written by `apdl site init` into a fresh folder, removed when dropped.
@@ -26,7 +26,9 @@ impl Drop for Site {
 }
 
 impl Site {
-    fn init(name: &str, port: u16, stations: &[&str], extra: &[&str]) -> Site {
+    /// On a free port.
+    fn init(name: &str, stations: &[&str], extra: &[&str]) -> Site {
+        let port = free_port();
         let dir = std::env::temp_dir().join(format!("apdl-site-{}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let mut args = vec!["site".to_owned(), "init".into(), dir.display().to_string(), "--port".into(), port.to_string()];
@@ -77,8 +79,8 @@ fn ready(c: &Client) {
     c.wait_for_station(HUNG).unwrap_or_else(|e| panic!("station {} through the router: {e}", c.unit()));
 }
 
-fn telemetry(c: &Client) -> station::Sub {
-    station::telemetry(c)
+fn telemetry(c: &Client) -> kit::Sub {
+    kit::telemetry(c)
 }
 
 /// The holding reference settles by a few 1e-8 rad; a command moves it by far more.
@@ -97,7 +99,7 @@ fn cli(args: &[&str]) -> (bool, String) {
 #[test]
 fn operators_command_observers_watch_and_stations_never_cross_talk() {
     let (a, b) = (unit("site-a"), unit("site-b"));
-    let site = Site::init("roles", 27491, &[&a, &b], &[]);
+    let site = Site::init("roles", &[&a, &b], &[]);
     let _router = site.router();
     let _sa = site.station(&a);
     let _sb = site.station(&b);
@@ -187,8 +189,8 @@ fn operators_command_observers_watch_and_stations_never_cross_talk() {
 /// certificate, a certificate from another site's CA. The site's own file can.
 #[test]
 fn who_cannot_connect() {
-    let site = Site::init("connect", 27492, &[], &[]);
-    let other = Site::init("other-ca", 27492, &[], &[]);
+    let site = Site::init("connect", &[], &[]);
+    let other = Site::init("other-ca", &[], &[]);
     let _router = site.router();
     let json = std::fs::read_to_string(site.file("operator.json5")).unwrap();
     let value: serde_json::Value = serde_json::from_str(&json).unwrap();
@@ -230,7 +232,7 @@ fn who_cannot_connect() {
 #[test]
 fn nobody_speaks_for_a_station_but_the_station() {
     let (a, b, idle) = (unit("imp-a"), unit("imp-b"), unit("imp-idle"));
-    let site = Site::init("impostor", 27493, &[&a, &b, &idle], &[]);
+    let site = Site::init("impostor", &[&a, &b, &idle], &[]);
     let _router = site.router();
     let _sa = site.station(&a);
     let operator = site.client("operator", &a);
@@ -309,7 +311,7 @@ fn nobody_speaks_for_a_station_but_the_station() {
 fn a_station_and_a_client_meet_across_network_namespaces() {
     let Some(net) = Namespaces::make() else { return };
     let u = unit("netns");
-    let site = Site::init("netns", 27494, &[&u], &["--router-host", &net.router_ip[0], "--router-host", &net.router_ip[1]]);
+    let site = Site::init("netns", &[&u], &["--router-host", &net.router_ip[0], "--router-host", &net.router_ip[1]]);
     // The client reaches the router by its address on the client's link.
     let client_file = site.file("operator-netns.json5");
     let text = std::fs::read_to_string(site.file("operator.json5")).unwrap();
@@ -424,7 +426,8 @@ fn a_station_file_is_what_every_process_runs() {
     let dir = std::env::temp_dir().join(format!("apdl-station-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("station.toml");
-    let (ok, text) = cli(&["up", "--print-config", "--unit", &u, "--endpoint", "tcp/127.0.0.1:27495"]);
+    let endpoint = free_endpoint();
+    let (ok, text) = cli(&["up", "--print-config", "--unit", &u, "--endpoint", &endpoint]);
     assert!(ok, "{text}");
     let edited = text
         .replace("torque_nm = [250.0, 120.0]", "torque_nm = [60.0, 40.0]")
@@ -442,7 +445,7 @@ fn a_station_file_is_what_every_process_runs() {
     assert!(ok && fields(&back) == fields(&edited), "print-config changed the file:\n{back}");
 
     let _up = Procs(vec![apdl(&["up", "--config", file.to_str().unwrap()])]);
-    let c = station::ready(&u, "tcp/127.0.0.1:27495");
+    let c = kit::ready(&u, &endpoint);
     let Some(v1::gains::Controller::Rnfttsm(g)) = c.gains().unwrap().controller else { panic!("not rnfttsm") };
     assert_eq!(g.beta.unwrap().pitch, 7.5, "the file's gains are not running");
     let r = c.setpoint(&angles(0.0, 1.6)).unwrap();
@@ -473,7 +476,8 @@ fn a_station_file_is_what_every_process_runs() {
 
     // A path in the file is relative to the file, wherever `apdl up` is started from,
     // and every child finds it.
-    std::fs::write(dir.join("z.json5"), r#"{ mode: "peer", listen: { endpoints: ["tcp/127.0.0.1:27499"] }, scouting: { multicast: { enabled: false } } }"#).unwrap();
+    let other = free_endpoint();
+    std::fs::write(dir.join("z.json5"), format!(r#"{{ mode: "peer", listen: {{ endpoints: ["{other}"] }}, scouting: {{ multicast: {{ enabled: false }} }} }}"#)).unwrap();
     let relative = edited.replace("[network]\n", "[network]\nzenoh_config = \"z.json5\"\n");
     std::fs::write(dir.join("rel.toml"), relative).unwrap();
     let elsewhere = std::env::temp_dir();
@@ -485,7 +489,7 @@ fn a_station_file_is_what_every_process_runs() {
     assert!(ok && printed.contains(&format!("zenoh_config = \"{}\"", dir.join("z.json5").display())), "{printed}");
     let child = Command::new(env!("CARGO_BIN_EXE_apdl")).current_dir(&elsewhere).args(["up", "--config"]).arg(&by_relative_path).stdout(Stdio::null()).spawn().unwrap();
     let _up = Procs(vec![child]);
-    let c = station::ready(&u, "tcp/127.0.0.1:27499");
+    let c = kit::ready(&u, &other);
     assert!(c.setpoint(&angles(0.2, 0.7)).unwrap().accepted);
     drop(_up);
     let _ = std::fs::remove_dir_all(&dir);
@@ -495,7 +499,7 @@ fn a_station_file_is_what_every_process_runs() {
 /// file no longer connects, the new one does; a new user connects at once after it.
 #[test]
 fn rotating_a_password_and_removing_a_user() {
-    let site = Site::init("rotate", 27496, &[], &[]);
+    let site = Site::init("rotate", &[], &[]);
     let dir = site.dir.to_str().unwrap();
     assert!(cli(&["site", "add-user", dir, "bob", "--role", "operator"]).0);
     let old_observer = std::fs::read_to_string(site.file("observer.json5")).unwrap();
@@ -534,14 +538,14 @@ fn rotating_a_password_and_removing_a_user() {
 #[test]
 fn stations_are_reached_only_through_the_router() {
     let u = unit("gossip");
-    let site = Site::init("gossip", 27497, &[&u], &[]);
+    let site = Site::init("gossip", &[&u], &[]);
     let _router = site.router();
     let _station = site.station(&u);
     let operator = site.client("operator", &u);
     ready(&operator);
     let mut lure: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(site.file("observer.json5")).unwrap()).unwrap();
     lure["mode"] = "peer".into();
-    lure["listen"] = serde_json::json!({ "endpoints": ["tcp/127.0.0.1:27498"] });
+    lure["listen"] = serde_json::json!({ "endpoints": [free_endpoint()] });
     lure["transport"]["link"].as_object_mut().unwrap().remove("protocols");
     let lure = zenoh::open(zenoh::Config::from_json5(&lure.to_string()).unwrap()).wait().unwrap();
     let asked = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
@@ -566,7 +570,7 @@ fn stations_are_reached_only_through_the_router() {
 /// the field named, and nothing is written (before: a panic on `router_hosts[0]`).
 #[test]
 fn an_edited_site_record_without_router_hosts_is_refused() {
-    let site = Site::init("no-hosts", 27490, &[], &[]);
+    let site = Site::init("no-hosts", &[], &[]);
     let dir = site.dir.to_str().unwrap();
     let record = site.file("site.toml");
     let good = std::fs::read_to_string(&record).unwrap();

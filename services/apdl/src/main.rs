@@ -83,7 +83,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     if let Some((name, sub)) = matches.subcommand()
         && matches!(name, "up" | "plant" | "controller" | "bridge")
-        && let Err(e) = commands::station_file::refuse_options_beside_file(name, sub)
+        && let Err(e) = commands::station_file::refuse_options_beside_file(sub)
     {
         eprintln!("error: {e:#}");
         return std::process::ExitCode::from(2);

@@ -56,9 +56,35 @@ pub fn die_with_parent(command: &mut std::process::Command) {
     }
 }
 
+/// The child of `parent` started as `<program> <role> ...` (as `apdl up` starts its
+/// plant, controller and bridge), from the kernel's own list of each thread's children:
+/// no pattern over command lines, so nothing else can match. None if there is none.
+pub fn child_of(parent: u32, role: &str) -> Option<u32> {
+    let tasks = std::fs::read_dir(format!("/proc/{parent}/task")).ok()?;
+    tasks
+        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("children")).ok())
+        .flat_map(|list| list.split_whitespace().filter_map(|p| p.parse::<u32>().ok()).collect::<Vec<_>>())
+        .find(|pid| {
+            let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            cmdline.split(|&b| b == 0).nth(1) == Some(role.as_bytes())
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn finds_a_child_by_its_role() {
+        let mut child = std::process::Command::new("sleep").arg("30").spawn().unwrap();
+        let me = std::process::id();
+        assert_eq!(child_of(me, "30"), Some(child.id()));
+        assert_eq!(child_of(me, "3"), None, "the whole argument, not a part of it");
+        assert_eq!(child_of(me, "sleep"), None, "the argument after the program");
+        kill(child.id());
+        let _ = child.wait();
+        assert_eq!(child_of(me, "30"), None);
+    }
 
     #[test]
     fn signals_only_one_process() {

@@ -96,6 +96,25 @@ impl Restarts {
     }
 }
 
+/// Spawns a child that dies with this process, writing `input` to its standard input and
+/// closing it (a spec is far smaller than a pipe's buffer, so this never blocks).
+fn spawn(mut command: Command, input: Option<&str>) -> std::io::Result<Child> {
+    apdl_runtime::process::die_with_parent(&mut command);
+    if input.is_some() {
+        command.stdin(std::process::Stdio::piped());
+    }
+    let mut child = command.spawn()?;
+    if let (Some(text), Some(mut stdin)) = (input, child.stdin.take()) {
+        use std::io::Write;
+        if let Err(e) = stdin.write_all(text.as_bytes()) {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(e);
+        }
+    }
+    Ok(child)
+}
+
 /// One supervised process.
 #[derive(Debug)]
 pub struct Supervised {
@@ -123,9 +142,9 @@ pub fn timestamp() -> String {
 
 impl Supervised {
     /// Starts `command`; the child dies with `apdl up`, even a killed one.
-    pub fn start(name: &'static str, policy: Policy, mut command: Command) -> anyhow::Result<Self> {
-        apdl_runtime::process::die_with_parent(&mut command);
-        let process = command.spawn().map_err(|e| anyhow::anyhow!("starting the {name}: {e}"))?;
+    /// Starts `command`, handing it `input` on its standard input (its spec) if any.
+    pub fn start(name: &'static str, policy: Policy, command: Command, input: Option<&str>) -> anyhow::Result<Self> {
+        let process = spawn(command, input).map_err(|e| anyhow::anyhow!("starting the {name}: {e}"))?;
         Ok(Self { name, process: Some(process), restarts: Restarts::new(policy, Instant::now()) })
     }
 
@@ -167,10 +186,9 @@ impl Supervised {
     }
 
     /// Starts the child again with `command` (after [`Event::Restart`]).
-    pub fn restart(&mut self, mut command: Command) -> anyhow::Result<()> {
+    pub fn restart(&mut self, command: Command, input: Option<&str>) -> anyhow::Result<()> {
         self.restarts.restarted(Instant::now());
-        apdl_runtime::process::die_with_parent(&mut command);
-        let p = command.spawn().map_err(|e| anyhow::anyhow!("restarting the {}: {e}", self.name))?;
+        let p = spawn(command, input).map_err(|e| anyhow::anyhow!("restarting the {}: {e}", self.name))?;
         eprintln!("{} {} restarted (pid {}, restart {})", timestamp(), self.name, p.id(), self.restarts.count);
         self.process = Some(p);
         Ok(())

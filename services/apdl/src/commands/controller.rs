@@ -10,6 +10,7 @@ use apdl_core::reference::MotionLimits;
 use apdl_core::supervisor::Idle;
 use apdl_runtime::Shutdown;
 
+use super::handoff::ChildSpec;
 use super::hard_loop::{ControllerChoice, LoopArgs, LoopScenario, write_summary};
 use super::station_file;
 use super::read_toml;
@@ -26,10 +27,6 @@ pub struct Args {
     /// Largest reference acceleration when moving to a new setpoint, rad/s² per axis.
     #[arg(long, value_parser = super::parse_pair, default_value = "2,2")]
     pub max_accel: [f64; 2],
-    /// Take over a running station (`apdl up` restarting its controller): hold wherever
-    /// the mechanism is, and number gain sets on from this version.
-    #[arg(long, hide = true)]
-    pub resume_from_version: Option<u64>,
     /// Hold wherever the mechanism is at the first measurement, not at a start pose: for a
     /// controller started (or restarted by systemd) beside a running drive.
     #[arg(long)]
@@ -38,6 +35,10 @@ pub struct Args {
     /// (`--gains` still replaces the file's gains).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The station and this run as one JSON spec (`-`: standard input), as `apdl up`
+    /// starts its controller; with a restarted one's take-over (its gains and version).
+    #[arg(long, value_name = "FILE|-", conflicts_with = "config")]
+    pub spec: Option<PathBuf>,
 }
 
 pub fn gains_of(choice: &ControllerChoice) -> anyhow::Result<Gains> {
@@ -52,8 +53,19 @@ pub fn gains_of(choice: &ControllerChoice) -> anyhow::Result<Gains> {
 }
 
 pub fn run(mut a: Args) -> anyhow::Result<()> {
-    let station = match &a.config {
-        Some(p) => {
+    let mut resume = None;
+    let station = match (&a.spec, &a.config) {
+        (Some(p), _) => {
+            let spec = ChildSpec::read(p)?;
+            spec.adopt(&mut a.common)?;
+            let mut s = spec.station;
+            if let Some(r) = spec.resume {
+                s.gains = r.gains;
+                resume = Some(r.version);
+            }
+            s
+        }
+        (None, Some(p)) => {
             let mut s = station_file::load(p)?;
             a.common.adopt(&s)?;
             if a.choice.gains.is_some() {
@@ -61,7 +73,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
             }
             s
         }
-        None => {
+        (None, None) => {
             let mut s = station_file::from_options(&a.common, &a.choice)?;
             s.limits.max_rate_rad_s = a.max_rate;
             s.limits.max_accel_rad_s2 = a.max_accel;
@@ -75,7 +87,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     a.common.lock_memory_if_asked()?;
     let shutdown = Shutdown::on_signals()?;
     let x0 = a.common.initial_state();
-    let idle = match (a.resume_from_version, a.common.scenario) {
+    let idle = match (resume, a.common.scenario) {
         (Some(_), _) => Idle::Here,
         (None, _) if a.take_over => Idle::Here,
         (None, LoopScenario::Paper) => Idle::Paper,
@@ -90,7 +102,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         wait: a.common.wait,
         peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
         cycles: None,
-        first_gains_version: a.resume_from_version.unwrap_or(1),
+        first_gains_version: resume.unwrap_or(1),
     };
     let summary = apdl_controller::run(&config, &shutdown)?;
     write_summary(&a.common.summary, &summary)

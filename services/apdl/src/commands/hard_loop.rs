@@ -10,7 +10,8 @@ use apdl_study::scenario::PAPER_INITIAL_STATES;
 
 use super::parse_pair;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum LoopScenario {
     /// Start at rest at azimuth 0, pitch 0.5 rad (28.6 deg) and hold there.
     Hold,
@@ -112,31 +113,6 @@ impl LoopArgs {
             LoopScenario::Hold => HOLD_START,
             LoopScenario::Paper => PAPER_INITIAL_STATES[self.initial - 1],
         }
-    }
-
-    /// The options of a run (not of the station, which is in its file) as command-line
-    /// words, for child processes.
-    pub fn run_args(&self) -> Vec<String> {
-        let mut a: Vec<String> = vec![
-            "--scenario".into(),
-            match self.scenario {
-                LoopScenario::Hold => "hold".into(),
-                LoopScenario::Paper => "paper".into(),
-            },
-            "--initial".into(),
-            self.initial.to_string(),
-        ];
-        if let Some(d) = self.duration {
-            a.push("--for".into());
-            a.push(format!("{}ns", d.as_nanos()));
-        }
-        if self.lockstep {
-            a.push("--lockstep".into());
-        }
-        if self.lock_memory {
-            a.push("--lock-memory".into());
-        }
-        a
     }
 }
 

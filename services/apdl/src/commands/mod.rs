@@ -3,6 +3,7 @@ pub mod bounds;
 pub mod children;
 pub mod controller;
 pub mod docs;
+pub mod handoff;
 pub mod hard_loop;
 pub mod plant;
 pub mod recording;

@@ -8,6 +8,7 @@ use apdl_core::plant::PlantConfig;
 use apdl_plant::{PlantLoopConfig, SimulatedDriver};
 use apdl_runtime::Shutdown;
 
+use super::handoff::ChildSpec;
 use super::hard_loop::{ControllerChoice, LoopArgs, write_summary};
 use super::station_file;
 use super::read_toml;
@@ -23,17 +24,27 @@ pub struct Args {
     /// The station file (TOML): unit, rate, limits, ... instead of their options.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// The station and this run as one JSON spec (`-`: standard input), as `apdl up`
+    /// starts its plant.
+    #[arg(long, value_name = "FILE|-", conflicts_with = "config")]
+    pub spec: Option<PathBuf>,
 }
 
 pub fn run(mut a: Args) -> anyhow::Result<()> {
-    let station = match &a.config {
-        Some(p) => {
+    let station = match (&a.spec, &a.config) {
+        (Some(p), _) => {
+            let spec = ChildSpec::read(p)?;
+            spec.adopt(&mut a.common)?;
+            a.plant_config = spec.station.simulation.plant_config.clone();
+            spec.station
+        }
+        (None, Some(p)) => {
             let s = station_file::load(p)?;
             a.common.adopt(&s)?;
             a.plant_config = s.simulation.plant_config.clone();
             s
         }
-        None => station_file::from_options(&a.common, &ControllerChoice::default())?,
+        (None, None) => station_file::from_options(&a.common, &ControllerChoice::default())?,
     };
     a.common.validate()?;
     let plant: PlantConfig = match &a.plant_config {

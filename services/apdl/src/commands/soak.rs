@@ -56,11 +56,6 @@ fn rss_mb(pid: u32) -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-fn child_of(parent: u32, role: &str) -> Option<u32> {
-    let out = Command::new("pgrep").args(["-P", &parent.to_string(), "-f", &format!("apdl {role} ")]).output().ok()?;
-    String::from_utf8_lossy(&out.stdout).lines().next()?.trim().parse().ok()
-}
-
 /// One client's commands: even ones valid, odd ones each a different kind of invalid.
 fn command(k: u64, unit: &str) -> (String, Vec<u8>, bool) {
     let angles = |a: f64, p: f64| v1::Setpoint { kind: Some(v1::setpoint::Kind::Angles(v1::Angles { azimuth_rad: a, pitch_rad: p })) }.encode_to_vec();
@@ -163,7 +158,7 @@ pub fn soak(duration: Duration, quiet: Duration) -> anyhow::Result<()> {
         let floor = floor_loop(Arc::clone(&floor_stop), Arc::clone(&late), Arc::clone(&wakes), Arc::clone(&floor_stalls));
         let mut procs: Vec<(&str, u32)> = vec![("up", up_pid)];
         for role in ["plant", "controller", "bridge"] {
-            procs.push((role, child_of(up_pid, role).with_context(|| format!("no {role} process"))?));
+            procs.push((role, apdl_runtime::process::child_of(up_pid, role).with_context(|| format!("no {role} process"))?));
         }
         procs.push(("soak", pid));
         let snapshot = |from: (u64, u64, u64, u64)| -> anyhow::Result<Phase> {

@@ -164,21 +164,18 @@ impl LoopArgs {
 }
 
 /// Refuses, with the file's field to edit instead, an option that declares the station
-/// given together with `--config` (`apdl up`, `plant`, `controller`, `bridge`).
-pub fn refuse_options_beside_file(command: &str, m: &clap::ArgMatches) -> anyhow::Result<()> {
-    if m.try_get_one::<PathBuf>("config").ok().flatten().is_none() {
+/// given together with `--config` (`apdl up`, `plant`, `controller`, `bridge`) or `--spec`.
+pub fn refuse_options_beside_file(m: &clap::ArgMatches) -> anyhow::Result<()> {
+    let given = |id: &str| m.try_get_one::<PathBuf>(id).ok().flatten().is_some();
+    let Some(file) = ["config", "spec"].into_iter().find(|id| given(id)) else {
         return Ok(());
-    }
+    };
     for id in m.ids() {
         let id = id.as_str();
-        // A restarted controller runs the gains `apdl up` hands it.
-        if command == "controller" && id == "gains" {
-            continue;
-        }
         if let Some((_, flag, field)) = STATION_OPTIONS.iter().find(|(i, _, _)| *i == id)
             && m.value_source(id) == Some(clap::parser::ValueSource::CommandLine)
         {
-            anyhow::bail!("{flag} does not go with --config: the station file sets it (`{field}`)");
+            anyhow::bail!("{flag} does not go with --{file}: the station file sets it (`{field}`)");
         }
     }
     Ok(())

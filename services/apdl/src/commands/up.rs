@@ -15,10 +15,11 @@ use apdl_core::record;
 use apdl_core::reference::Reference;
 use apdl_link::controller_to_bridge::{ActiveGains, Telemetry};
 use apdl_link::{faults, services};
-use apdl_runtime::Shutdown;
+use apdl_runtime::{Shutdown, WaitMode};
 use serde_json::{Value, json};
 
 use super::children::{Event, Policy, Progress, Supervised};
+use super::handoff::{ChildSpec, Resume, RunSpec};
 use super::hard_loop::{ControllerChoice, LoopArgs};
 use super::station_file;
 use apdl_core::station::StationConfig;
@@ -81,8 +82,8 @@ pub enum Spin {
     Both,
 }
 
-fn wait_word(spins: bool) -> &'static str {
-    if spins { "spin" } else { "event" }
+fn wait_mode(spins: bool) -> WaitMode {
+    if spins { WaitMode::Spin } else { WaitMode::Event }
 }
 
 /// The station from its file, or else from the options.
@@ -129,22 +130,16 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     let exe = std::env::current_exe()?;
     let spin_controller = matches!(a.spin, Spin::Controller | Spin::Both);
     let spin_plant = matches!(a.spin, Spin::Plant | Spin::Both);
-    // A restarted controller takes over where the last one was: the gains it ran (from
-    // its latest report), holding wherever the mechanism is.
-    let gains_file = scratch.join("active-gains.toml");
-    let controller_cmd = |resume: Option<u64>| {
+    // Plant and controller each get one typed spec on their standard input: the station,
+    // this run, and for a restarted controller where to take over (the gains the last
+    // one ran, from its latest report, holding wherever the mechanism is).
+    let (controller_wait, plant_wait) = (wait_mode(spin_controller), wait_mode(spin_plant));
+    let controller_run = RunSpec::of(&a.common, controller_wait, plant_wait, &controller_summary);
+    let plant_spec = ChildSpec { station: station.clone(), run: RunSpec::of(&a.common, plant_wait, controller_wait, &plant_summary), resume: None }.to_json()?;
+    let controller_spec = |resume: Option<Resume>| ChildSpec { station: station.clone(), run: controller_run.clone(), resume }.to_json();
+    let child_cmd = |role: &str| {
         let mut c = Command::new(&exe);
-        c.arg("controller").arg("--config").arg(&station_path).args(a.common.run_args());
-        if let Some(version) = resume {
-            c.arg("--gains").arg(&gains_file).args(["--resume-from-version", &version.to_string()]);
-        }
-        c.args(["--wait", wait_word(spin_controller), "--peer-wait", wait_word(spin_plant)]).arg("--summary").arg(&controller_summary);
-        c
-    };
-    let plant_cmd = || {
-        let mut c = Command::new(&exe);
-        c.arg("plant").arg("--config").arg(&station_path).args(a.common.run_args());
-        c.args(["--wait", wait_word(spin_plant), "--peer-wait", wait_word(spin_controller)]).arg("--summary").arg(&plant_summary);
+        c.args([role, "--spec", "-"]);
         c
     };
     let bridge_cmd = || {
@@ -153,9 +148,9 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         b
     };
     let active_gains = services::gains_receiver(&node, &a.common.unit)?;
-    let mut bridge = if a.no_bridge { None } else { Some(Supervised::start("bridge", Policy::Always, bridge_cmd())?) };
-    let mut controller = Supervised::start("controller", Policy::Always, controller_cmd(None))?;
-    let mut plant = Supervised::start("plant", Policy::OnFailure, plant_cmd())?;
+    let mut bridge = if a.no_bridge { None } else { Some(Supervised::start("bridge", Policy::Always, bridge_cmd(), None)?) };
+    let mut controller = Supervised::start("controller", Policy::Always, child_cmd("controller"), Some(&controller_spec(None)?))?;
+    let mut plant = Supervised::start("plant", Policy::OnFailure, child_cmd("plant"), Some(&plant_spec))?;
 
     // The live line only where it overwrites nothing else: a terminal, in the foreground.
     let live = || a.live || apdl_runtime::process::in_foreground(2);
@@ -198,7 +193,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
             }
             Event::Restart => {
                 watchdog.plant.disarm();
-                plant.restart(plant_cmd())?
+                plant.restart(child_cmd("plant"), Some(&plant_spec))?
             }
             Event::GaveUp(why) => {
                 failed = Some(why);
@@ -209,14 +204,8 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         match controller.poll(false)? {
             Event::Restart => {
                 watchdog.controller.disarm();
-                let resume = last_active.and_then(|g| Some((g.gains.decode().ok()?, g.version)));
-                match resume {
-                    Some((g, version)) => {
-                        std::fs::write(&gains_file, toml::to_string(&g)?)?;
-                        controller.restart(controller_cmd(Some(version)))?;
-                    }
-                    None => controller.restart(controller_cmd(None))?,
-                }
+                let resume = last_active.and_then(|g| Some(Resume { gains: g.gains.decode().ok()?, version: g.version }));
+                controller.restart(child_cmd("controller"), Some(&controller_spec(resume)?))?;
             }
             Event::GaveUp(why) => {
                 failed = Some(why);
@@ -226,7 +215,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         }
         if let Some(b) = bridge.as_mut() {
             match b.poll(false)? {
-                Event::Restart => b.restart(bridge_cmd())?,
+                Event::Restart => b.restart(bridge_cmd(), None)?,
                 Event::GaveUp(why) => {
                     failed = Some(why);
                     break;
