@@ -1,4 +1,5 @@
-//! `apdl`: the scanner's one command line. Each subcommand is a thin adapter over a library.
+//! `apdl`: the scanner's one command line: parsing and dispatch. Each subcommand runs in
+//! the crate of what it is (station, console, site, bench; the study and the core).
 
 mod commands;
 
@@ -18,38 +19,38 @@ enum Command {
     /// Print the fixed-time settling bounds T_r, T_s, T_c of a gain set.
     Bounds(commands::bounds::Args),
     /// Start the plant and the controller (separate processes) and watch them.
-    Up(commands::up::Args),
+    Up(apdl_station::up::Args),
     /// Run the plant process: the simulated scanner, paced in real time or in lockstep.
-    Plant(commands::plant::Args),
+    Plant(apdl_station::plant::Args),
     /// Run the controller process.
-    Controller(commands::controller::Args),
+    Controller(apdl_station::controller::Args),
     /// Benchmarks that print their figures.
-    Bench(commands::bench::Args),
+    Bench(apdl_bench::bench::Args),
     /// Run the Zenoh bridge process.
-    Bridge(commands::remote::BridgeArgs),
+    Bridge(apdl_station::bridge::BridgeArgs),
     /// Point the scanner: hold angles, or track a ship target.
-    Target(commands::remote::TargetArgs),
+    Target(apdl_console::remote::TargetArgs),
     /// Read or change the running controller's gains.
-    Tune(commands::remote::TuneArgs),
+    Tune(apdl_console::remote::TuneArgs),
     /// Switch the mode: run, hold or estop.
-    Mode(commands::remote::ModeArgs),
+    Mode(apdl_console::remote::ModeArgs),
     /// Print the station's status once.
-    Status(commands::remote::StatusArgs),
+    Status(apdl_console::remote::StatusArgs),
     /// Print telemetry as it arrives.
-    Watch(commands::remote::WatchArgs),
+    Watch(apdl_console::remote::WatchArgs),
     /// Print the commands the station answered: when, who, what, and its answer.
-    Journal(commands::remote::JournalArgs),
+    Journal(apdl_console::remote::JournalArgs),
     /// Record telemetry into an MCAP file (protobuf schema included; opens in Foxglove).
-    Record(commands::recording::RecordArgs),
+    Record(apdl_console::recording::RecordArgs),
     /// PNG plots of an MCAP recording.
-    Plot(commands::recording::PlotArgs),
+    Plot(apdl_console::recording::PlotArgs),
     /// Run a Zenoh router that stations and clients meet at.
-    Router(commands::router::RouterArgs),
+    Router(apdl_site::router::RouterArgs),
     /// Write and extend a secured site: certificates, passwords, access control.
     #[command(subcommand)]
-    Site(commands::site::SiteCommand),
+    Site(apdl_site::SiteCommand),
     /// Serve the station's telemetry and status to Foxglove (WebSocket, protobuf).
-    View(commands::view::ViewArgs),
+    View(apdl_console::view::ViewArgs),
     /// Print shell completions.
     Completions(commands::docs::CompletionsArgs),
     /// Write man pages.
@@ -60,7 +61,7 @@ enum Command {
 /// `--k1 -1,2`), not only as `--azimuth=-10`.
 fn numbers_may_be_negative(cmd: clap::Command) -> clap::Command {
     let float = clap::builder::ValueParser::from(clap::value_parser!(f64)).type_id();
-    let pair = clap::builder::ValueParser::new(commands::parse_pair).type_id();
+    let pair = clap::builder::ValueParser::new(apdl_options::parse_pair).type_id();
     cmd.mut_args(|a| {
         let id = a.get_value_parser().type_id();
         if id == float {
@@ -83,7 +84,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     if let Some((name, sub)) = matches.subcommand()
         && matches!(name, "up" | "plant" | "controller" | "bridge")
-        && let Err(e) = commands::station_file::refuse_options_beside_file(sub)
+        && let Err(e) = apdl_station::station_file::refuse_options_beside_file(sub)
     {
         eprintln!("error: {e:#}");
         return std::process::ExitCode::from(2);
@@ -98,22 +99,22 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Simulate(a) => commands::simulate::run(a),
         Command::Bounds(a) => commands::bounds::run(a),
-        Command::Up(a) => commands::up::run(a),
-        Command::Plant(a) => commands::plant::run(a),
-        Command::Controller(a) => commands::controller::run(a),
-        Command::Bench(a) => commands::bench::run(a),
-        Command::Bridge(a) => commands::remote::bridge(a),
-        Command::Target(a) => commands::remote::target(a),
-        Command::Tune(a) => commands::remote::tune(a),
-        Command::Mode(a) => commands::remote::mode(a),
-        Command::Status(a) => commands::remote::status(a),
-        Command::Watch(a) => commands::remote::watch(a),
-        Command::Journal(a) => commands::remote::journal(a),
-        Command::Record(a) => commands::recording::record(a),
-        Command::Plot(a) => commands::recording::plot(a),
-        Command::View(a) => commands::view::view(a),
-        Command::Router(a) => commands::router::router(a),
-        Command::Site(c) => commands::site::site(c),
+        Command::Up(a) => apdl_station::up::run(a),
+        Command::Plant(a) => apdl_station::plant::run(a),
+        Command::Controller(a) => apdl_station::controller::run(a),
+        Command::Bench(a) => apdl_bench::bench::run(a),
+        Command::Bridge(a) => apdl_station::bridge::bridge(a),
+        Command::Target(a) => apdl_console::remote::target(a),
+        Command::Tune(a) => apdl_console::remote::tune(a),
+        Command::Mode(a) => apdl_console::remote::mode(a),
+        Command::Status(a) => apdl_console::remote::status(a),
+        Command::Watch(a) => apdl_console::remote::watch(a),
+        Command::Journal(a) => apdl_console::remote::journal(a),
+        Command::Record(a) => apdl_console::recording::record(a),
+        Command::Plot(a) => apdl_console::recording::plot(a),
+        Command::View(a) => apdl_console::view::view(a),
+        Command::Router(a) => apdl_site::router::router(a),
+        Command::Site(c) => apdl_site::site(c),
         Command::Completions(a) => commands::docs::completions(a, command),
         Command::Man(a) => commands::docs::man(a, command),
     };
@@ -134,7 +135,7 @@ mod tests {
     #[test]
     fn the_station_options_are_options() {
         let cli = super::Cli::command();
-        for (id, flag, _) in super::commands::station_file::STATION_OPTIONS {
+        for (id, flag, _) in apdl_station::station_file::STATION_OPTIONS {
             let found = ["up", "plant", "controller", "bridge"]
                 .iter()
                 .filter_map(|c| cli.find_subcommand(c))

@@ -58,7 +58,9 @@ pub fn die_with_parent(command: &mut std::process::Command) {
 
 /// The child of `parent` started as `<program> <role> ...` (as `apdl up` starts its
 /// plant, controller and bridge), from the kernel's own list of each thread's children:
-/// no pattern over command lines, so nothing else can match. None if there is none.
+/// no pattern over command lines, so nothing else can match. None if there is none, or
+/// if it is still starting: its arguments appear only once its exec is done, a moment
+/// after `spawn` returns.
 pub fn child_of(parent: u32, role: &str) -> Option<u32> {
     let tasks = std::fs::read_dir(format!("/proc/{parent}/task")).ok()?;
     tasks
@@ -78,6 +80,10 @@ mod tests {
     fn finds_a_child_by_its_role() {
         let mut child = std::process::Command::new("sleep").arg("30").spawn().unwrap();
         let me = std::process::id();
+        let started = std::time::Instant::now();
+        while child_of(me, "30").is_none() && started.elapsed() < std::time::Duration::from_secs(5) {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
         assert_eq!(child_of(me, "30"), Some(child.id()));
         assert_eq!(child_of(me, "3"), None, "the whole argument, not a part of it");
         assert_eq!(child_of(me, "sleep"), None, "the argument after the program");

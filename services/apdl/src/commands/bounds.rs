@@ -7,7 +7,7 @@ use apdl_core::config::{FixedTimeGains, Gains};
 use apdl_core::control::stability::{self, LinearLaw, LoopModel, MAX_SPECTRAL_RADIUS};
 use apdl_core::plant::ActuatorConfig;
 
-use super::{parse_pair, read_toml};
+use apdl_options::{parse_pair, read_toml};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -11,7 +11,7 @@ use apdl_study::metrics::RunMetrics;
 use apdl_study::tune::TunedSets;
 use apdl_study::{Condition, Run, StudyConfig, Summary, figures, run_study, sliding_phase};
 
-use super::read_toml;
+use apdl_options::read_toml;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Scenario {

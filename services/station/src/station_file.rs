@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use apdl_core::station::StationConfig;
 
-use super::hard_loop::{ControllerChoice, LoopArgs};
+use crate::loop_args::{ControllerChoice, LoopArgs};
 
 /// Options that declare the station, and the field of the station file that replaces
 /// each: with `--config` they are refused, so the file is the one place they are set.
@@ -34,7 +34,7 @@ pub const STATION_OPTIONS: &[(&str, &str, &str)] = &[
 /// Reads and checks a station file. Paths in it are relative to the file's folder; they
 /// come out absolute, so the file can be handed on from anywhere.
 pub fn load(path: &Path) -> anyhow::Result<StationConfig> {
-    let mut s: StationConfig = super::read_toml(path)?;
+    let mut s: StationConfig = apdl_options::read_toml(path)?;
     let folder = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     for p in [&mut s.network.zenoh_config, &mut s.network.journal, &mut s.simulation.plant_config].into_iter().flatten() {
         *p = absolute(&folder.join(&*p))?;
@@ -54,7 +54,7 @@ pub fn check(s: &StationConfig) -> anyhow::Result<()> {
     s.validate()?;
     apdl_link::Unit::new(&s.unit)?;
     if s.network.zenoh_config.is_none() {
-        super::check_endpoint(&s.network.endpoint).context("network.endpoint")?;
+        apdl_options::check_endpoint(&s.network.endpoint).context("network.endpoint")?;
     }
     for (p, field) in [(&s.network.zenoh_config, "network.zenoh_config"), (&s.simulation.plant_config, "simulation.plant_config")] {
         if let Some(p) = p {
@@ -69,7 +69,7 @@ pub fn check(s: &StationConfig) -> anyhow::Result<()> {
     if let Some(p) = &s.network.zenoh_config {
         let config = zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("network.zenoh_config: {}: {}", p.display(), apdl_bridge::zenoh_message(&e)))?;
         let user = config.get_json("transport/auth/usrpwd/user").ok().and_then(|j| serde_json::from_str::<String>(&j).ok());
-        let own = super::site::station_identity(&s.unit);
+        let own = apdl_site::station_identity(&s.unit);
         if let Some(user) = user.filter(|u| *u != own) {
             let whose = if user.starts_with("station-") { format!("of `{user}`") } else { format!("of the user `{user}`") };
             anyhow::bail!(
@@ -85,7 +85,7 @@ pub fn check(s: &StationConfig) -> anyhow::Result<()> {
 pub fn from_options(common: &LoopArgs, choice: &ControllerChoice) -> anyhow::Result<StationConfig> {
     let mut s = StationConfig::named(common.unit.as_str());
     s.rate_hz = common.rate;
-    s.gains = super::controller::gains_of(choice)?;
+    s.gains = crate::controller::gains_of(choice)?;
     s.limits.torque_nm = common.torque_limit;
     s.limits.peak_torque_nm = common.peak_torque;
     s.supervision.timeout_periods = common.timeout_periods;

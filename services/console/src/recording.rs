@@ -13,7 +13,9 @@ use apdl_study::figures::{Panel, Series, draw};
 use apdl_study::figures::palette::{BLUE, RED};
 use zenoh::Wait;
 
-use super::remote::{Quiet, Remote};
+use apdl_options::Remote;
+
+use crate::remote::Quiet;
 
 #[derive(Debug, clap::Args)]
 pub struct RecordArgs {

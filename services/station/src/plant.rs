@@ -8,10 +8,10 @@ use apdl_core::plant::PlantConfig;
 use apdl_plant::{PlantLoopConfig, SimulatedDriver};
 use apdl_runtime::Shutdown;
 
-use super::handoff::ChildSpec;
-use super::hard_loop::{ControllerChoice, LoopArgs, write_summary};
-use super::station_file;
-use super::read_toml;
+use crate::handoff::ChildSpec;
+use crate::loop_args::{ControllerChoice, LoopArgs, write_summary};
+use crate::station_file;
+use apdl_options::read_toml;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

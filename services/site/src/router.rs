@@ -24,7 +24,7 @@ fn config_of(a: &RouterArgs) -> anyhow::Result<zenoh::Config> {
         None => {
             let mut c = zenoh::Config::default();
             for l in listen(a) {
-                super::check_endpoint(&l)?;
+                apdl_options::check_endpoint(&l)?;
             }
             let endpoints = serde_json::to_string(&listen(a))?;
             c.insert_json5("listen/endpoints", &endpoints).map_err(e)?;

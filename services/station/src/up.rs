@@ -18,10 +18,10 @@ use apdl_link::{faults, services};
 use apdl_runtime::{Shutdown, WaitMode};
 use serde_json::{Value, json};
 
-use super::children::{Event, Policy, Progress, Supervised};
-use super::handoff::{ChildSpec, Resume, RunSpec};
-use super::hard_loop::{ControllerChoice, LoopArgs};
-use super::station_file;
+use crate::children::{Event, Policy, Progress, Supervised};
+use crate::handoff::{ChildSpec, Resume, RunSpec};
+use crate::loop_args::{ControllerChoice, LoopArgs};
+use crate::station_file;
 use apdl_core::station::StationConfig;
 
 #[derive(Debug, clap::Args)]
@@ -55,7 +55,7 @@ pub struct Args {
     pub telemetry_hz: f64,
     /// The station's surveyed WGS84 position, `LAT,LON,HEIGHT`; passed to the bridge (for
     /// `target --geo`).
-    #[arg(long, value_parser = super::remote::parse_position, allow_hyphen_values = true)]
+    #[arg(long, value_parser = apdl_options::parse_position, allow_hyphen_values = true)]
     pub station_position: Option<apdl_core::geodesy::Geodetic>,
     /// Append every command the station answers to this file (JSON lines), beside the
     /// newest 1000 the bridge keeps for `apdl journal`.
@@ -420,7 +420,7 @@ fn log_changes(t: &Telemetry, logged: &mut Option<(u32, u32, u64)>) {
     let mode = apdl_link::bridge_to_controller::Mode::from_u32(t.mode).map_or("unknown", |m| m.name());
     eprintln!(
         "{} t={:.3}s mode {mode} | gains v{} | faults {}",
-        super::children::timestamp(),
+        crate::children::timestamp(),
         t.t_s,
         t.gains_version,
         if names.is_empty() { "none".to_owned() } else { names.join(",") }

@@ -1,9 +1,10 @@
 //! `apdl site`: writes a secured site (a router, stations, users) that works as written.
 //! Nothing here is home-made security: Zenoh's TLS (mutual), user/password authentication
-//! and access control do the work; this module generates what they need.
+//! and access control do the work; this crate generates what they need, and `apdl router` runs the router.
 
 mod access;
 mod pki;
+pub mod router;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -198,7 +199,7 @@ fn open(dir: &Path) -> anyhow::Result<(PathBuf, Site)> {
     let record = dir.join("site.toml");
     anyhow::ensure!(record.exists(), "{} is not a site (no site.toml): write one with `apdl site init {}`", dir.display(), dir.display());
     let dir = std::fs::canonicalize(dir)?;
-    let site: Site = super::read_toml(&dir.join("site.toml"))?;
+    let site: Site = apdl_options::read_toml(&dir.join("site.toml"))?;
     // An edited record is held to the rules its commands keep: names become rules' keys.
     anyhow::ensure!(
         site.router_hosts.iter().any(|h| !h.trim().is_empty()) && site.router_hosts.iter().all(|h| !h.trim().is_empty()),

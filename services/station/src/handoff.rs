@@ -10,7 +10,7 @@ use apdl_core::station::StationConfig;
 use apdl_runtime::WaitMode;
 use serde::{Deserialize, Serialize};
 
-use super::hard_loop::{LoopArgs, LoopScenario};
+use crate::loop_args::{LoopArgs, LoopScenario};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -78,7 +78,7 @@ impl ChildSpec {
             std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?
         };
         let spec: Self = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("--spec {}: {e}", path.display()))?;
-        super::station_file::check(&spec.station)?;
+        crate::station_file::check(&spec.station)?;
         Ok(spec)
     }
 

@@ -79,7 +79,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         What::Link { rate, duration, pings, wait } => link(rate, duration, pings, wait),
         What::Pong { unit, wait } => pong(&Unit::new(&unit)?, wait),
         What::Api { rate, queries, duration } => api(rate, queries, duration),
-        What::Soak { duration, quiet } => super::soak::soak(duration, quiet),
+        What::Soak { duration, quiet } => crate::soak::soak(duration, quiet),
         What::Site { queries, samples } => site(queries, samples),
     }
 }

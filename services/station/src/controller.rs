@@ -10,10 +10,10 @@ use apdl_core::reference::MotionLimits;
 use apdl_core::supervisor::Idle;
 use apdl_runtime::Shutdown;
 
-use super::handoff::ChildSpec;
-use super::hard_loop::{ControllerChoice, LoopArgs, LoopScenario, write_summary};
-use super::station_file;
-use super::read_toml;
+use crate::handoff::ChildSpec;
+use crate::loop_args::{ControllerChoice, LoopArgs, LoopScenario, write_summary};
+use crate::station_file;
+use apdl_options::read_toml;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -22,10 +22,10 @@ pub struct Args {
     #[command(flatten)]
     pub choice: ControllerChoice,
     /// Largest reference rate when moving to a new setpoint, rad/s per axis.
-    #[arg(long, value_parser = super::parse_pair, default_value = "1,1")]
+    #[arg(long, value_parser = apdl_options::parse_pair, default_value = "1,1")]
     pub max_rate: [f64; 2],
     /// Largest reference acceleration when moving to a new setpoint, rad/s² per axis.
-    #[arg(long, value_parser = super::parse_pair, default_value = "2,2")]
+    #[arg(long, value_parser = apdl_options::parse_pair, default_value = "2,2")]
     pub max_accel: [f64; 2],
     /// Hold wherever the mechanism is at the first measurement, not at a start pose: for a
     /// controller started (or restarted by systemd) beside a running drive.

@@ -12,7 +12,7 @@ use apdl_runtime::Shutdown;
 use foxglove::{ChannelBuilder, RawChannel, Schema, WebSocketServer};
 use zenoh::Wait;
 
-use super::remote::Remote;
+use apdl_options::Remote;
 
 #[derive(Debug, clap::Args)]
 pub struct ViewArgs {

@@ -1,112 +1,16 @@
-//! The operator's commands over Zenoh: bridge, target, tune, mode, status, watch.
+//! The operator's commands over Zenoh: target, tune, mode, status, watch, journal.
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
 use apdl_api::{Message, convert, keys, v1};
-use apdl_bridge::{BridgeConfig, client::Client, config as zconfig};
+use apdl_bridge::client::Client;
 use apdl_core::config::Gains;
-use apdl_link::Unit;
 use apdl_runtime::Shutdown;
 use zenoh::Wait;
 
-use super::{Angle, parse_angle, parse_pair, read_toml};
-use apdl_core::geodesy::Geodetic;
-
-/// Where the station's bridge is: clients connect there, the bridge listens there.
-#[derive(Debug, Clone, clap::Args)]
-pub struct Remote {
-    /// The station's name (as given to `apdl up --unit`).
-    #[arg(long, default_value = "apdl-1")]
-    pub unit: String,
-    /// The bridge's endpoint (default: the peer listener of `apdl up`).
-    #[arg(long, default_value = zconfig::DEFAULT_ENDPOINT)]
-    pub endpoint: String,
-    /// A Zenoh configuration file (JSON5) instead of `--endpoint`.
-    #[arg(long)]
-    pub zenoh_config: Option<PathBuf>,
-}
-
-/// The Zenoh configuration from a file, or else the default one for `endpoint`.
-fn zenoh_config(file: &Option<PathBuf>, endpoint: &str, listen: bool) -> anyhow::Result<zenoh::Config> {
-    let message = |e: zenoh::Error| anyhow::anyhow!("{}", apdl_bridge::zenoh_message(&e));
-    match file {
-        Some(p) => zenoh::Config::from_file(p).map_err(|e| anyhow::anyhow!("{}: {}", p.display(), apdl_bridge::zenoh_message(&e))),
-        None => {
-            super::check_endpoint(endpoint)?;
-            if listen { zconfig::listening(endpoint).map_err(message) } else { zconfig::connecting(endpoint).map_err(message) }
-        }
-    }
-}
-
-impl Remote {
-    pub fn client(&self) -> anyhow::Result<Client> {
-        let config = zenoh_config(&self.zenoh_config, &self.endpoint, false)?;
-        if config.get_json("mode").is_ok_and(|m| m.contains("router")) {
-            let file = self.zenoh_config.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
-            anyhow::bail!("{file} is a router's configuration; a client takes a user's (a site's operator.json5 or observer.json5)");
-        }
-        Ok(Client::open(config, &self.unit)?)
-    }
-}
-
-#[derive(Debug, clap::Args)]
-pub struct BridgeArgs {
-    #[command(flatten)]
-    pub remote: Remote,
-    /// Telemetry publication rate, Hz.
-    #[arg(long, default_value_t = 100.0)]
-    pub telemetry_hz: f64,
-    /// The station's surveyed WGS84 position, `LAT,LON,HEIGHT` (deg, deg, m above the
-    /// ellipsoid): needed to track ships by their AIS position (`target --geo`).
-    #[arg(long, value_parser = parse_position, allow_hyphen_values = true)]
-    pub station_position: Option<Geodetic>,
-    /// Append every command answered to this file (JSON lines).
-    #[arg(long)]
-    pub journal: Option<PathBuf>,
-    /// The station file (TOML): unit, limits, geometry, position and network, instead of their options.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-}
-
-/// `LAT,LON,HEIGHT`.
-pub fn parse_position(s: &str) -> Result<Geodetic, String> {
-    let v: Vec<f64> = s.split(',').map(|p| p.trim().parse::<f64>().map_err(|e| format!("`{p}` is not a number: {e}"))).collect::<Result<_, _>>()?;
-    let [lat, lon, h] = v[..] else { return Err(format!("expected LAT,LON,HEIGHT (deg, deg, m), got `{s}`")) };
-    let g = Geodetic { latitude_deg: lat, longitude_deg: lon, height_m: h };
-    g.validate("station-position").map_err(|e| e.to_string())?;
-    Ok(g)
-}
-
-pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
-    let station = match &a.config {
-        Some(p) => super::station_file::load(p)?,
-        None => {
-            anyhow::ensure!(a.telemetry_hz.is_finite() && a.telemetry_hz > 0.0, "--telemetry-hz must be > 0");
-            let mut s = apdl_core::station::StationConfig::named(&a.remote.unit);
-            super::station_file::bridge_options(&mut s, &a.remote.endpoint, a.remote.zenoh_config.as_deref(), a.telemetry_hz, a.station_position, a.journal.as_deref())?;
-            super::station_file::check(&s)?;
-            s
-        }
-    };
-    let n = &station.network;
-    let zenoh = zenoh_config(&n.zenoh_config, &n.endpoint, true)?;
-    let unit = Unit::new(&station.unit)?;
-    let _owner = apdl_runtime::ownership::claim(unit.as_str(), "bridge").map_err(|e| anyhow::anyhow!(e))?;
-    let config = BridgeConfig {
-        unit,
-        zenoh,
-        telemetry_hz: n.telemetry_hz,
-        limits: station.joint_limits(),
-        geometry: station.geometry,
-        station: station.position,
-        journal: n.journal.clone(),
-    };
-    let shutdown = Shutdown::on_signals()?;
-    apdl_bridge::run(&config, &shutdown)?;
-    Ok(())
-}
+use apdl_options::{Angle, Remote, parse_angle, parse_pair, read_toml};
 
 /// Prints what the controller did, or fails with why it did nothing.
 fn show(reply: &v1::CommandReply) -> anyhow::Result<()> {
@@ -181,7 +85,7 @@ pub struct TuneArgs {
 pub enum Tune {
     /// Search gains offline: Nelder-Mead on the study, the same objective for every
     /// controller (minimum steady error, settling within 1.5 s, torque steps within 20 N m).
-    Search(super::tune_search::Args),
+    Search(crate::tune_search::Args),
     /// Print the active gain set (TOML).
     Get {
         #[command(flatten)]
@@ -220,7 +124,7 @@ pub enum Tune {
 
 pub fn tune(a: TuneArgs) -> anyhow::Result<()> {
     match a.what {
-        Tune::Search(s) => super::tune_search::run(s),
+        Tune::Search(s) => crate::tune_search::run(s),
         Tune::Get { remote } => {
             let g = remote.client()?.gains()?;
             let gains = convert::gains_from_proto(&g).map_err(|e| anyhow::anyhow!(e))?;

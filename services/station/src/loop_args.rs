@@ -8,7 +8,7 @@ use apdl_link::Unit;
 use apdl_runtime::WaitMode;
 use apdl_study::scenario::PAPER_INITIAL_STATES;
 
-use super::parse_pair;
+use apdl_options::parse_pair;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
