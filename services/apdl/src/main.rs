@@ -135,12 +135,13 @@ mod tests {
     #[test]
     fn the_station_options_are_options() {
         let cli = super::Cli::command();
-        for (id, flag, _) in apdl_station::station_file::STATION_OPTIONS {
+        for option in apdl_station::station_file::STATION_OPTIONS {
+            let (id, flag) = (option.id, option.flag());
             let found = ["up", "plant", "controller", "bridge"]
                 .iter()
                 .filter_map(|c| cli.find_subcommand(c))
                 .flat_map(|c| c.get_arguments())
-                .any(|a| a.get_id().as_str() == *id && a.get_long() == flag.strip_prefix("--"));
+                .any(|a| a.get_id().as_str() == id && a.get_long() == flag.strip_prefix("--"));
             assert!(found, "{flag} ({id}) is no option of up, plant, controller or bridge");
         }
     }

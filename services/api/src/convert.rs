@@ -3,6 +3,7 @@
 use apdl_core::config::{FixedTimeGains, Gains, PdGains, SofntsmGains};
 use apdl_core::faults;
 use apdl_core::refusal::RefusalCode;
+use apdl_core::supervisor::Mode;
 
 use crate::v1;
 
@@ -93,6 +94,25 @@ pub fn refusal_to_proto(c: RefusalCode) -> v1::Refusal {
     v1::Refusal::try_from(c as i32).unwrap_or(v1::Refusal::Unspecified)
 }
 
+/// The mode as the API carries it (its value 0 is "unspecified", so they differ by one).
+pub fn mode_to_proto(m: Mode) -> v1::Mode {
+    match m {
+        Mode::Run => v1::Mode::Run,
+        Mode::Hold => v1::Mode::Hold,
+        Mode::Estop => v1::Mode::Estop,
+    }
+}
+
+/// A mode from the API: None for "unspecified" or a value it does not define.
+pub fn mode_from_proto(value: i32) -> Option<Mode> {
+    match v1::Mode::try_from(value).ok()? {
+        v1::Mode::Run => Some(Mode::Run),
+        v1::Mode::Hold => Some(Mode::Hold),
+        v1::Mode::Estop => Some(Mode::Estop),
+        v1::Mode::Unspecified => None,
+    }
+}
+
 /// The [`faults`] bits set in `bits` as `v1::Fault` values: bit i is value i + 1.
 pub fn fault_codes(bits: u32) -> Vec<i32> {
     (0..32).filter(|i| bits & (1 << i) != 0).map(|i| i + 1).collect()
@@ -116,6 +136,19 @@ mod codes {
             out.push(ch.to_ascii_uppercase());
         }
         out
+    }
+
+    #[test]
+    fn every_mode_goes_to_its_proto_value_of_the_same_name_and_back() {
+        for m in Mode::ALL {
+            let p = mode_to_proto(m);
+            assert_eq!(p.as_str_name(), format!("MODE_{}", m.name().to_uppercase()));
+            assert_eq!(mode_from_proto(p as i32), Some(m));
+            assert_eq!(Mode::from_name(m.name()), Some(m));
+            assert_eq!(Mode::from_u32(m as u32), Some(m));
+        }
+        assert_eq!(mode_from_proto(v1::Mode::Unspecified as i32), None);
+        assert_eq!(mode_from_proto(Mode::ALL.len() as i32 + 1), None, "the proto has a mode the core does not");
     }
 
     #[test]

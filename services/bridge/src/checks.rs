@@ -8,7 +8,7 @@ use apdl_core::geodesy::{Geodetic, ShipReport};
 use apdl_core::plant::kinematics::Geometry;
 use apdl_core::pointing::{JointLimits, TargetTrack};
 use apdl_core::refusal::RefusalCode;
-use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPayload, Mode};
+use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, GainsPayload};
 
 /// Largest command payload the bridge decodes, bytes. The largest valid message (a gain
 /// set) is a few hundred bytes; Zenoh itself drops messages above
@@ -126,11 +126,8 @@ impl Edge {
     /// A `ModeRequest`: RUN, HOLD or ESTOP.
     pub fn mode(payload: Option<&[u8]>) -> Result<ControllerCommand, Refused> {
         let req = v1::ModeRequest::decode(sized("mode", payload)?).map_err(|e| malformed(format!("malformed ModeRequest: {e}")))?;
-        let mode = match v1::Mode::try_from(req.mode) {
-            Ok(v1::Mode::Run) => Mode::Run,
-            Ok(v1::Mode::Hold) => Mode::Hold,
-            Ok(v1::Mode::Estop) => Mode::Estop,
-            _ => return Err(Refused::new(RefusalCode::InvalidMode, format!("mode: {} is not RUN, HOLD or ESTOP", req.mode))),
+        let Some(mode) = convert::mode_from_proto(req.mode) else {
+            return Err(Refused::new(RefusalCode::InvalidMode, format!("mode: {} is not RUN, HOLD or ESTOP", req.mode)));
         };
         Ok(ControllerCommand { kind: CommandKind::Mode as u32, mode: mode as u32, ..Default::default() })
     }

@@ -60,13 +60,9 @@ const ESTOP_RESEND: Duration = Duration::from_millis(50);
 /// Status older than this is reported stale.
 const STALE_AFTER: Duration = Duration::from_millis(500);
 
+/// The loop's mode (a `u32` in shared memory) as the API carries it.
 fn mode_to_proto(m: u32) -> i32 {
-    match Mode::from_u32(m) {
-        Some(Mode::Run) => v1::Mode::Run as i32,
-        Some(Mode::Hold) => v1::Mode::Hold as i32,
-        Some(Mode::Estop) => v1::Mode::Estop as i32,
-        None => v1::Mode::Unspecified as i32,
-    }
+    Mode::from_u32(m).map_or(v1::Mode::Unspecified, convert::mode_to_proto) as i32
 }
 
 fn ax(v: [f64; 2]) -> Option<v1::Axes> {

@@ -7,6 +7,7 @@ use anyhow::Context;
 use apdl_api::{Message, convert, keys, v1};
 use apdl_bridge::client::Client;
 use apdl_core::config::Gains;
+use apdl_core::supervisor::Mode;
 use apdl_runtime::Shutdown;
 use zenoh::Wait;
 
@@ -156,16 +157,10 @@ pub fn tune(a: TuneArgs) -> anyhow::Result<()> {
     }
 }
 
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum ModeWord {
-    Run,
-    Hold,
-    Estop,
-}
-
 #[derive(Debug, clap::Args)]
 pub struct ModeArgs {
-    pub mode: ModeWord,
+    #[arg(value_parser = apdl_options::mode_parser())]
+    pub mode: Mode,
     #[command(flatten)]
     pub remote: Remote,
     /// With `estop`: every live station (by its liveliness token), each one's answer on its
@@ -178,11 +173,7 @@ pub struct ModeArgs {
 }
 
 pub fn mode(a: ModeArgs) -> anyhow::Result<()> {
-    let m = match a.mode {
-        ModeWord::Run => v1::Mode::Run,
-        ModeWord::Hold => v1::Mode::Hold,
-        ModeWord::Estop => v1::Mode::Estop,
-    };
+    let m = convert::mode_to_proto(a.mode);
     anyhow::ensure!(!a.all || m == v1::Mode::Estop, "--all is for `mode estop` only: RUN and HOLD go to one station at a time");
     let client = a.remote.client()?;
     if m != v1::Mode::Estop {

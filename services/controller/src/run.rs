@@ -3,8 +3,7 @@
 use std::time::Duration;
 
 use apdl_core::config::Gains;
-use apdl_core::control::ControlOutput;
-use apdl_core::reference::Reference;
+use apdl_core::closed_loop::LoopSample;
 use apdl_core::refusal::RefusalCode;
 use apdl_core::supervisor::{Mode, Supervisor, SupervisorConfig};
 use apdl_link::bridge_to_controller::{ControllerCommand, GainsPayload, controller_code};
@@ -304,7 +303,8 @@ pub fn run_observed(
         let bits = cycle.faults | state.faults;
         note_faults(&mut summary, last_bits, bits, (monotonic_ns() - started_ns) as f64 * 1e-9);
         last_bits = bits;
-        fill_telemetry(&mut telemetry, &state, &cycle.reference, &cycle.output);
+        let measurement = state.measurement();
+        telemetry.set_sample(&LoopSample { step: state.seq, measurement, theta_true_rad: measurement.theta_rad, reference: cycle.reference, output: cycle.output, faults: bits });
         // The mode now: a command taken after this cycle's torque already shows, and so
         // does its `estop` bit (set exactly while the mode is ESTOP), or a sample would say
         // ESTOP without it.
@@ -338,21 +338,3 @@ fn publish(tx: &Sender<Telemetry>, t: &mut Telemetry, summary: &mut ControllerSu
     summary.counted(tx.send(*t, true));
 }
 
-fn fill_telemetry(t: &mut Telemetry, s: &PlantState, r: &Reference, o: &ControlOutput) {
-    t.seq = s.seq;
-    t.t_s = s.plant_time_s;
-    t.theta_rad = s.theta_rad;
-    // The controller's view: measured, or estimated from encoder angles.
-    t.theta_dot_rad_s = (o.e2_rad_s + r.theta_dot_rad_s).into();
-    t.theta_ref_rad = r.theta_rad.into();
-    t.theta_dot_ref_rad_s = r.theta_dot_rad_s.into();
-    t.theta_ddot_ref_rad_s2 = r.theta_ddot_rad_s2.into();
-    t.e1_rad = o.e1_rad.into();
-    t.e2_rad_s = o.e2_rad_s.into();
-    t.sigma = o.sigma.into();
-    t.torque_nm = o.torque_nm.into();
-    t.u_eq_nm = o.u_eq_nm.into();
-    t.u_tddo_nm = o.u_tddo_nm.into();
-    t.u_re_nm = o.u_re_nm.into();
-    t.d_hat_rad_s2 = o.d_hat_rad_s2.into();
-}

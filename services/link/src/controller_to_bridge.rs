@@ -1,5 +1,9 @@
 //! Controller -> bridge: one telemetry sample per cycle.
 
+use apdl_core::closed_loop::LoopSample;
+use apdl_core::control::ControlOutput;
+use apdl_core::plant::Measurement;
+use apdl_core::reference::Reference;
 use apdl_core::refusal::RefusalCode;
 use iceoryx2::prelude::*;
 
@@ -75,6 +79,53 @@ pub struct Telemetry {
 }
 
 /// Longest reply text, bytes.
+impl Telemetry {
+    /// One loop sample into its fields: the one mapping from the core's sample. The rate
+    /// shown is the controller's view, e2 + θ̇_d (measured, or estimated from encoders).
+    pub fn set_sample(&mut self, s: &LoopSample) {
+        let (r, o) = (&s.reference, &s.output);
+        self.seq = s.step;
+        self.t_s = s.measurement.t_s;
+        self.theta_rad = s.measurement.theta_rad.into();
+        self.theta_dot_rad_s = (o.e2_rad_s + r.theta_dot_rad_s).into();
+        self.theta_ref_rad = r.theta_rad.into();
+        self.theta_dot_ref_rad_s = r.theta_dot_rad_s.into();
+        self.theta_ddot_ref_rad_s2 = r.theta_ddot_rad_s2.into();
+        self.e1_rad = o.e1_rad.into();
+        self.e2_rad_s = o.e2_rad_s.into();
+        self.sigma = o.sigma.into();
+        self.torque_nm = o.torque_nm.into();
+        self.u_eq_nm = o.u_eq_nm.into();
+        self.u_tddo_nm = o.u_tddo_nm.into();
+        self.u_re_nm = o.u_re_nm.into();
+        self.d_hat_rad_s2 = o.d_hat_rad_s2.into();
+        self.faults = s.faults;
+    }
+
+    /// The loop sample back (as `apdl up` records it): what [`Self::set_sample`] carries;
+    /// the true angles are the measured ones.
+    pub fn sample(&self) -> LoopSample {
+        LoopSample {
+            step: self.seq,
+            measurement: Measurement { t_s: self.t_s, theta_rad: self.theta_rad.into(), theta_dot_rad_s: self.theta_dot_rad_s.into(), ..Measurement::default() },
+            theta_true_rad: self.theta_rad.into(),
+            reference: Reference { theta_rad: self.theta_ref_rad.into(), theta_dot_rad_s: self.theta_dot_ref_rad_s.into(), theta_ddot_rad_s2: self.theta_ddot_ref_rad_s2.into() },
+            output: ControlOutput {
+                torque_nm: self.torque_nm.into(),
+                u_eq_nm: self.u_eq_nm.into(),
+                u_tddo_nm: self.u_tddo_nm.into(),
+                u_re_nm: self.u_re_nm.into(),
+                sigma: self.sigma.into(),
+                d_hat_rad_s2: self.d_hat_rad_s2.into(),
+                e1_rad: self.e1_rad.into(),
+                e2_rad_s: self.e2_rad_s.into(),
+                ..ControlOutput::default()
+            },
+            faults: self.faults,
+        }
+    }
+}
+
 pub const REPLY_TEXT: usize = 384;
 
 /// The controller's answer to one command: what it did, not what was queued.
@@ -152,4 +203,25 @@ pub struct ActiveGains {
     pub mode: u32,
     pub _pad: u32,
     pub gains: crate::bridge_to_controller::GainsPayload,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use apdl_core::Axes;
+
+    /// Every field a sample carries goes into telemetry and comes back unchanged.
+    #[test]
+    fn a_loop_sample_goes_through_telemetry_and_back() {
+        let ax = |k: f64| Axes::new(k, -k - 0.5);
+        let output = ControlOutput { torque_nm: ax(1.0), u_eq_nm: ax(2.0), u_tddo_nm: ax(3.0), u_re_nm: ax(4.0), sigma: ax(5.0), d_hat_rad_s2: ax(6.0), e1_rad: ax(7.0), e2_rad_s: ax(8.0), ..ControlOutput::default() };
+        let reference = Reference { theta_rad: ax(9.0), theta_dot_rad_s: ax(10.0), theta_ddot_rad_s2: ax(11.0) };
+        // The rate telemetry shows is e2 + θ̇_d, the controller's view.
+        let measurement = Measurement { t_s: 12.5, theta_rad: ax(13.0), theta_dot_rad_s: output.e2_rad_s + reference.theta_dot_rad_s, ..Measurement::default() };
+        let sample = LoopSample { step: 14, measurement, theta_true_rad: measurement.theta_rad, reference, output, faults: 0b1010 };
+        let mut t = Telemetry::default();
+        t.set_sample(&sample);
+        assert_eq!(t.sample(), sample);
+        assert_eq!((t.seq, t.t_s, t.e1_rad, t.faults), (14, 12.5, [7.0, -7.5], 0b1010));
+    }
 }

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use apdl_bridge::{client::Client, config as zconfig};
 use apdl_core::geodesy::Geodetic;
+use apdl_core::supervisor::Mode;
 
 use anyhow::Context;
 use serde::de::DeserializeOwned;
@@ -65,6 +66,12 @@ pub fn check_endpoint(s: &str) -> anyhow::Result<()> {
     }
     anyhow::ensure!(ok, "`{s}` is not a Zenoh endpoint: write <protocol>/<host>:<port>, e.g. tcp/127.0.0.1:7447");
     Ok(())
+}
+
+/// A mode as typed: the core's own names (`run`, `hold`, `estop`), listed in `--help`.
+pub fn mode_parser() -> impl clap::builder::TypedValueParser<Value = Mode> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(Mode::ALL.map(Mode::name)).map(|s| Mode::from_name(&s).expect("one of the possible values"))
 }
 
 /// A surveyed position `LAT,LON,HEIGHT` (deg, deg, m, WGS84).

@@ -9,26 +9,42 @@ use apdl_core::station::StationConfig;
 
 use crate::loop_args::{ControllerChoice, LoopArgs};
 
-/// Options that declare the station, and the field of the station file that replaces
-/// each: with `--config` they are refused, so the file is the one place they are set.
-pub const STATION_OPTIONS: &[(&str, &str, &str)] = &[
-    ("unit", "--unit", "unit"),
-    ("rate", "--rate", "rate_hz"),
-    ("torque_limit", "--torque-limit", "limits.torque_nm"),
-    ("peak_torque", "--peak-torque", "limits.peak_torque_nm"),
-    ("timeout_periods", "--timeout-periods", "supervision.timeout_periods"),
-    ("encoder", "--encoder", "simulation.encoder_counts"),
-    ("encoder_counts", "--encoder-counts", "simulation.encoder_counts"),
-    ("controller", "--controller", "gains.controller"),
-    ("gains", "--gains", "gains"),
-    ("max_rate", "--max-rate", "limits.max_rate_rad_s"),
-    ("max_accel", "--max-accel", "limits.max_accel_rad_s2"),
-    ("endpoint", "--endpoint", "network.endpoint"),
-    ("zenoh_config", "--zenoh-config", "network.zenoh_config"),
-    ("telemetry_hz", "--telemetry-hz", "network.telemetry_hz"),
-    ("journal", "--journal", "network.journal"),
-    ("station_position", "--station-position", "position"),
-    ("plant_config", "--plant-config", "simulation.plant_config"),
+/// An option that declares the station, and the field of the station file that replaces
+/// it: with `--config` (or `--spec`) it is refused, so the file is the one place it is set.
+#[derive(Debug, Clone, Copy)]
+pub struct StationOption {
+    /// clap's id; the option is `--` and the id with dashes.
+    pub id: &'static str,
+    pub field: &'static str,
+}
+
+impl StationOption {
+    pub fn flag(&self) -> String {
+        format!("--{}", self.id.replace('_', "-"))
+    }
+}
+
+const fn option(id: &'static str, field: &'static str) -> StationOption {
+    StationOption { id, field }
+}
+
+pub const STATION_OPTIONS: &[StationOption] = &[
+    option("unit", "unit"),
+    option("rate", "rate_hz"),
+    option("torque_limit", "limits.torque_nm"),
+    option("peak_torque", "limits.peak_torque_nm"),
+    option("timeout_periods", "supervision.timeout_periods"),
+    option("encoder", "simulation.encoder_counts"),
+    option("encoder_counts", "simulation.encoder_counts"),
+    option("controller", "gains.controller"),
+    option("gains", "gains"),
+    option("max_rate", "limits.max_rate_rad_s"),
+    option("endpoint", "network.endpoint"),
+    option("zenoh_config", "network.zenoh_config"),
+    option("telemetry_hz", "network.telemetry_hz"),
+    option("journal", "network.journal"),
+    option("station_position", "position"),
+    option("plant_config", "simulation.plant_config"),
 ];
 
 /// Reads and checks a station file. Paths in it are relative to the file's folder; they
@@ -172,10 +188,10 @@ pub fn refuse_options_beside_file(m: &clap::ArgMatches) -> anyhow::Result<()> {
     };
     for id in m.ids() {
         let id = id.as_str();
-        if let Some((_, flag, field)) = STATION_OPTIONS.iter().find(|(i, _, _)| *i == id)
+        if let Some(option) = STATION_OPTIONS.iter().find(|o| o.id == id)
             && m.value_source(id) == Some(clap::parser::ValueSource::CommandLine)
         {
-            anyhow::bail!("{flag} does not go with --{file}: the station file sets it (`{field}`)");
+            anyhow::bail!("{} does not go with --{file}: the station file sets it (`{}`)", option.flag(), option.field);
         }
     }
     Ok(())

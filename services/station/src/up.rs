@@ -8,11 +8,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use apdl_core::closed_loop::LoopSample;
-use apdl_core::control::ControlOutput;
-use apdl_core::plant::Measurement;
 use apdl_core::record;
-use apdl_core::reference::Reference;
 use apdl_link::controller_to_bridge::{ActiveGains, Telemetry};
 use apdl_link::{faults, services};
 use apdl_runtime::{Shutdown, WaitMode};
@@ -369,7 +365,7 @@ fn drain(
             && t.repeats_last == 0
         {
             line.clear();
-            record::csv_line(line, t.t_s, &sample_of(&t));
+            record::csv_line(line, t.t_s, &t.sample());
             w.write_all(line.as_bytes())?;
         }
         // Every sample is looked at, so a fault of a few periods is logged too.
@@ -382,30 +378,6 @@ fn drain(
 }
 
 /// Telemetry in the shape of one offline loop sample, for the shared CSV format.
-pub fn sample_of(t: &Telemetry) -> LoopSample {
-    LoopSample {
-        step: t.seq,
-        measurement: Measurement { t_s: t.t_s, theta_rad: t.theta_rad.into(), theta_dot_rad_s: t.theta_dot_rad_s.into(), ..Measurement::default() },
-        theta_true_rad: t.theta_rad.into(),
-        reference: Reference {
-            theta_rad: t.theta_ref_rad.into(),
-            theta_dot_rad_s: t.theta_dot_ref_rad_s.into(),
-            theta_ddot_rad_s2: t.theta_ddot_ref_rad_s2.into(),
-        },
-        output: ControlOutput {
-            torque_nm: t.torque_nm.into(),
-            u_eq_nm: t.u_eq_nm.into(),
-            u_tddo_nm: t.u_tddo_nm.into(),
-            u_re_nm: t.u_re_nm.into(),
-            sigma: t.sigma.into(),
-            d_hat_rad_s2: t.d_hat_rad_s2.into(),
-            e1_rad: t.e1_rad.into(),
-            e2_rad_s: t.e2_rad_s.into(),
-            ..ControlOutput::default()
-        },
-        faults: t.faults,
-    }
-}
 
 /// In the background: one timestamped line per change of mode, faults or gains version
 /// (`torque-limited` comes and goes with every large move, so it is left out).

@@ -22,6 +22,14 @@ pub enum Mode {
 }
 
 impl Mode {
+    pub const ALL: [Mode; 3] = [Self::Run, Self::Hold, Self::Estop];
+
+    /// From its [`Self::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// The value it crosses shared memory as (`repr(u32)`).
     pub fn from_u32(v: u32) -> Option<Self> {
         match v {
             0 => Some(Self::Run),
