@@ -159,3 +159,20 @@ fn typed_angles_need_their_unit() {
     assert!(!out.status.success());
     assert!(err.contains("no reply") && err.contains("nobody"), "{err}");
 }
+
+/// The gain flags are the gains schema's: `tune set` and `bounds` offer every declared gain,
+/// with its rule, and a gain the controller lacks is refused with the ones it has.
+#[test]
+fn the_gain_flags_are_made_from_the_gains_schema() {
+    let help = String::from_utf8(apdl().args(["tune", "set", "--help"]).output().unwrap().stdout).unwrap();
+    for p in apdl_core::config::GAIN_PARAMS {
+        let flag = format!("--{}", p.name.replace('_', "-"));
+        let line = help.lines().find(|l| l.trim_start().starts_with(&format!("{flag} "))).unwrap_or_else(|| panic!("tune set has no {flag}:\n{help}"));
+        assert!(line.contains(p.rule), "{flag} does not say its rule `{}`: {line}", p.rule);
+    }
+    let out = apdl().args(["bounds", "--switching-gain", "2", "--h", "300,200", "--m", "7", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = apdl().args(["bounds", "--kp", "100"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("--kp: rnfttsm has no such gain; its flags are --beta, --k1"), "{err}");
+}

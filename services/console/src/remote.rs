@@ -11,7 +11,7 @@ use apdl_core::supervisor::Mode;
 use apdl_runtime::Shutdown;
 use zenoh::Wait;
 
-use apdl_options::{Angle, Remote, parse_angle, parse_pair, read_toml};
+use apdl_options::{Angle, GainFlags, Remote, parse_angle, read_toml};
 
 /// Prints what the controller did, or fails with why it did nothing.
 fn show(reply: &v1::CommandReply) -> anyhow::Result<()> {
@@ -99,27 +99,8 @@ pub enum Tune {
         /// A complete gain set in TOML (`tune get` prints one), applied before the flags.
         #[arg(long)]
         file: Option<PathBuf>,
-        /// β of (4.1), RNFTTSM/NFTTSM: one value for both axes, or azimuth,pitch.
-        #[arg(long, value_parser = parse_pair)]
-        beta: Option<[f64; 2]>,
-        /// k1 of the surface (4.1): one value, or azimuth,pitch.
-        #[arg(long, value_parser = parse_pair)]
-        k1: Option<[f64; 2]>,
-        /// k2 of the surface (4.1): one value, or azimuth,pitch.
-        #[arg(long, value_parser = parse_pair)]
-        k2: Option<[f64; 2]>,
-        /// h of the saturation (4.21): one value, or azimuth,pitch.
-        #[arg(long, value_parser = parse_pair)]
-        h: Option<[f64; 2]>,
-        /// δ̄ (RNFTTSM) or Ξ (NFTTSM): one value, or azimuth,pitch.
-        #[arg(long, value_parser = parse_pair)]
-        switching_gain: Option<[f64; 2]>,
-        /// PD stiffness, 1/s²: one value, or azimuth,pitch.
-        #[arg(long, value_parser = parse_pair)]
-        kp: Option<[f64; 2]>,
-        /// PD damping, 1/s: one value, or azimuth,pitch.
-        #[arg(long, value_parser = parse_pair)]
-        kd: Option<[f64; 2]>,
+        #[command(flatten)]
+        gains: GainFlags,
     },
 }
 
@@ -132,26 +113,15 @@ pub fn tune(a: TuneArgs) -> anyhow::Result<()> {
             println!("# version {}\n{}", g.version, toml::to_string(&gains)?);
             Ok(())
         }
-        Tune::Set { remote, file, beta, k1, k2, h, switching_gain, kp, kd } => {
+        Tune::Set { remote, file, gains: flags } => {
             let client = remote.client()?;
             let mut gains = match &file {
                 Some(p) => read_toml::<Gains>(p)?,
                 None => convert::gains_from_proto(&client.gains()?).map_err(|e| anyhow::anyhow!(e))?,
             };
             // By name, through the one gains schema: a flag the controller lacks is refused.
-            let flags = [("beta", beta), ("k1", k1), ("k2", k2), ("h", h), ("switching_gain", switching_gain), ("kp", kp), ("kd", kd)];
-            anyhow::ensure!(file.is_some() || flags.iter().any(|(_, v)| v.is_some()), "nothing to set: give a gain flag (e.g. --beta 7,7) or --file FILE");
-            let flag = |n: &str| format!("--{}", n.replace('_', "-"));
-            let fields = gains.field_names();
-            for (name, value) in flags {
-                if let Some(v) = value {
-                    if !fields.contains(&name) {
-                        let own: Vec<String> = flags.iter().map(|(n, _)| *n).filter(|n| fields.contains(n)).map(flag).collect();
-                        anyhow::bail!("{}: {} has no such gain; its flags are {} (the others through --file)", flag(name), gains.kind(), own.join(", "));
-                    }
-                    gains.set_field(name, &v).map_err(|e| anyhow::anyhow!("{}: {}", flag(name), e.rule))?;
-                }
-            }
+            anyhow::ensure!(file.is_some() || !flags.given.is_empty(), "nothing to set: give a gain flag (e.g. --beta 7,7) or --file FILE");
+            flags.apply(&mut gains)?;
             show(&client.set_gains(&convert::gains_to_proto(&gains, 0))?)
         }
     }

@@ -458,6 +458,67 @@ impl ControllerOptions {
     }
 }
 
+/// How a gain is written: per axis, one number, a positive odd integer, or a switch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SlotKind {
+    Pair,
+    Scalar,
+    Odd,
+    Flag,
+}
+
+/// One gain as an operator sets it (the way ros2_control declares a parameter): its
+/// name, what it is, its unit, the rule its value must keep, and whether a running
+/// station takes it (always within the gains envelope).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GainParam {
+    pub name: &'static str,
+    pub kind: SlotKind,
+    pub description: &'static str,
+    pub unit: &'static str,
+    pub rule: &'static str,
+    pub live: bool,
+}
+
+const fn param(name: &'static str, kind: SlotKind, description: &'static str, unit: &'static str, rule: &'static str) -> GainParam {
+    GainParam { name, kind, description, unit, rule, live: true }
+}
+
+/// Every gain of every controller, in [`Gains::visit`] order per controller (a name
+/// shared by RNFTTSM and NFTTSM once). The command line's gain flags are made from it.
+pub const GAIN_PARAMS: &[GainParam] = &[
+    param("beta", SlotKind::Pair, "β of the surface (4.1); the sliding phase ends within 1/β (4.18)", "1/s", "> 0"),
+    param("k1", SlotKind::Pair, "k1 of the reaching law (4.22), with σ^(p/q)", "", "> 0"),
+    param("k2", SlotKind::Pair, "k2 of the reaching law (4.22), with σ^(m/n)", "", "> 0"),
+    param("m", SlotKind::Odd, "exponent m of m/n > 1 in the reaching law", "", "odd, > n"),
+    param("n", SlotKind::Odd, "exponent n of m/n > 1 in the reaching law", "", "odd"),
+    param("p", SlotKind::Odd, "exponent p of p/q < 1 in the reaching law", "", "odd, < q"),
+    param("q", SlotKind::Odd, "exponent q of p/q < 1 in the reaching law", "", "odd"),
+    param("h", SlotKind::Pair, "saturation level h of Γ (4.20, 4.21); Remark 1: h > 2β²(|e1max| + 1)²", "rad/s²", "> 0"),
+    param("switching_gain", SlotKind::Pair, "gain of the sgn(σ) term: δ̄ (4.44, RNFTTSM) or Ξ (4.23, NFTTSM)", "rad/s²", ">= 0"),
+    // A station runs the printed law only with `supervision.allow_literal_law` (envelope).
+    GainParam { live: false, ..param("literal", SlotKind::Flag, "the paper's law exactly as printed (chatters when sampled)", "", "true or false") },
+    param("gain_cap", SlotKind::Scalar, "c of the sampled-time-safe law: stiff gains x period never exceed it", "", "(0, 1]"),
+    param("tddo_smoothing", SlotKind::Scalar, "λ of the TDDO's low-pass (4.37); 1 is the paper's observer", "", "(0, 1]"),
+    param("alpha", SlotKind::Pair, "SOFNTSM: weight α of sig^γ1(e1) in the surface", "", "> 0"),
+    param("gamma1", SlotKind::Scalar, "SOFNTSM: exponent γ1", "", "> gamma2"),
+    param("lambda", SlotKind::Pair, "SOFNTSM: weight λ of sig^γ2(e2)", "", "> 0"),
+    param("gamma2", SlotKind::Scalar, "SOFNTSM: exponent γ2", "", "(1, 2)"),
+    param("k_proportional", SlotKind::Pair, "SOFNTSM: super-twisting gain on sig^½(s)", "rad/s² per √rad", "> 0"),
+    param("k_integral_initial", SlotKind::Pair, "SOFNTSM: initial super-twisting integral gain", "rad/s³ per rad", ">= 0, <= k_integral_max"),
+    param("adaptation_rate", SlotKind::Pair, "SOFNTSM: adaptation rate of the integral gain", "", ">= 0"),
+    param("dead_zone_rad", SlotKind::Pair, "SOFNTSM: no adaptation while |s| is below it", "rad", ">= 0"),
+    param("k_integral_max", SlotKind::Pair, "SOFNTSM: upper limit of the adapted integral gain", "rad/s³ per rad", "> 0"),
+    param("kp", SlotKind::Pair, "PD stiffness", "1/s²", "> 0"),
+    param("kd", SlotKind::Pair, "PD damping", "1/s", "> 0"),
+];
+
+impl GainParam {
+    pub fn named(name: &str) -> Option<&'static GainParam> {
+        GAIN_PARAMS.iter().find(|p| p.name == name)
+    }
+}
+
 /// One named value of a gain set, borrowed for reading or writing.
 #[derive(Debug)]
 pub enum Slot<'a> {
@@ -470,6 +531,15 @@ pub enum Slot<'a> {
 }
 
 impl Slot<'_> {
+    pub fn kind(&self) -> SlotKind {
+        match self {
+            Slot::Pair(_) => SlotKind::Pair,
+            Slot::Scalar(_) => SlotKind::Scalar,
+            Slot::Odd(_) => SlotKind::Odd,
+            Slot::Flag(_) => SlotKind::Flag,
+        }
+    }
+
     /// How many numbers it takes.
     pub fn len(&self) -> usize {
         if matches!(self, Slot::Pair(_)) { 2 } else { 1 }

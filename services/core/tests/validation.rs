@@ -1,6 +1,6 @@
 //! Every rule of gain validation rejects with its own message.
 
-use apdl_core::config::{ControllerKind, FixedTimeGains, Gains, PdGains, SofntsmGains};
+use apdl_core::config::{ControllerKind, FixedTimeGains, GAIN_PARAMS, GainParam, Gains, PdGains, SofntsmGains, SlotKind};
 
 fn rnfttsm(edit: impl Fn(&mut FixedTimeGains)) -> Gains {
     let mut g = FixedTimeGains::paper_rnfttsm();
@@ -84,4 +84,34 @@ fn gains_parse_from_toml_and_unknown_fields_are_refused() {
     let typo = text.replace("switching_gain", "switching_gian");
     let err = toml::from_str::<Gains>(&typo).expect_err("unknown field").to_string();
     assert!(err.contains("switching_gian"), "{err}");
+}
+
+/// The declared gains are the gain sets' own: every value of every controller has its
+/// declaration (of its kind), every declaration a value, and a "> 0" or ">= 0" rule is
+/// the one validation keeps.
+#[test]
+fn every_gain_is_declared_as_it_is_validated() {
+    let mut seen = Vec::new();
+    for k in ControllerKind::ALL {
+        let mut g = k.paper_gains();
+        g.visit(&mut |name, slot| {
+            let p = GainParam::named(name).unwrap_or_else(|| panic!("{k}: `{name}` is not declared"));
+            assert_eq!(p.kind, slot.kind(), "{name}");
+            seen.push(name);
+        });
+    }
+    for p in GAIN_PARAMS {
+        assert!(seen.contains(&p.name), "`{}` is declared but no controller has it", p.name);
+        let (bad, good_rule): (f64, &str) = match p.rule {
+            "> 0" => (0.0, "must be > 0"),
+            ">= 0" => (-1.0, "must be >= 0"),
+            _ => continue,
+        };
+        let k = ControllerKind::ALL.into_iter().find(|k| k.paper_gains().field_names().contains(&p.name)).unwrap();
+        let mut g = k.paper_gains();
+        let values = if p.kind == SlotKind::Pair { vec![bad, bad] } else { vec![bad] };
+        g.set_field(p.name, &values).unwrap();
+        let err = g.validate().expect_err(p.name).to_string();
+        assert!(err.starts_with(p.name) && err.contains(good_rule), "{}: {err}", p.name);
+    }
 }

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use apdl_bridge::{client::Client, config as zconfig};
+use apdl_core::config::{GAIN_PARAMS, GainParam, Gains, SlotKind};
 use apdl_core::geodesy::Geodetic;
 use apdl_core::supervisor::Mode;
 
@@ -120,3 +121,73 @@ impl Remote {
     }
 }
 
+/// The gain flags, one per declared gain ([`GAIN_PARAMS`]): made from the schema, never
+/// written by hand, each with its description, unit and rule in `--help`. A pair takes
+/// one value (both axes) or `azimuth,pitch`; an exponent an odd integer; a switch
+/// nothing (on) or `true`/`false`.
+#[derive(Debug, Clone, Default)]
+pub struct GainFlags {
+    /// The flags given, in declaration order: (gain, its numbers).
+    pub given: Vec<(&'static str, Vec<f64>)>,
+}
+
+impl GainFlags {
+    pub fn flag(name: &str) -> String {
+        format!("--{}", name.replace('_', "-"))
+    }
+
+    /// Sets every given gain in `gains`, through the schema: a gain its controller lacks
+    /// is refused, naming the flags it has.
+    pub fn apply(&self, gains: &mut Gains) -> anyhow::Result<()> {
+        let own = gains.field_names();
+        for (name, values) in &self.given {
+            if !own.contains(name) {
+                let flags: Vec<String> = own.iter().map(|n| Self::flag(n)).collect();
+                anyhow::bail!("{}: {} has no such gain; its flags are {}", Self::flag(name), gains.kind(), flags.join(", "));
+            }
+            gains.set_field(name, values).map_err(|e| anyhow::anyhow!("{}: {}", Self::flag(name), e.rule))?;
+        }
+        Ok(())
+    }
+}
+
+fn gain_arg(p: &'static GainParam) -> clap::Arg {
+    let unit = if p.unit.is_empty() { String::new() } else { format!("; {}", p.unit) };
+    let live = if p.live { "" } else { " Not taken by a running station unless it allows it." };
+    let arg = clap::Arg::new(p.name).long(p.name.replace('_', "-")).help(format!("{} ({}{unit}).{live}", p.description, p.rule));
+    match p.kind {
+        SlotKind::Pair => arg.value_name("AZ,PITCH").value_parser(clap::builder::ValueParser::new(parse_pair)),
+        SlotKind::Scalar => arg.value_name("X").value_parser(clap::value_parser!(f64)),
+        SlotKind::Odd => arg.value_name("ODD").value_parser(clap::value_parser!(u32)),
+        SlotKind::Flag => arg.value_name("BOOL").value_parser(clap::value_parser!(bool)).num_args(0..=1).default_missing_value("true"),
+    }
+}
+
+impl clap::Args for GainFlags {
+    fn augment_args(cmd: clap::Command) -> clap::Command {
+        GAIN_PARAMS.iter().fold(cmd.next_help_heading("Gains (a pair: one value for both axes, or azimuth,pitch)"), |cmd, p| cmd.arg(gain_arg(p)))
+    }
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
+    }
+}
+
+impl clap::FromArgMatches for GainFlags {
+    fn from_arg_matches(m: &clap::ArgMatches) -> Result<Self, clap::Error> {
+        let mut given = Vec::new();
+        for p in GAIN_PARAMS {
+            let values = match p.kind {
+                SlotKind::Pair => m.get_one::<[f64; 2]>(p.name).map(|v| v.to_vec()),
+                SlotKind::Scalar => m.get_one::<f64>(p.name).map(|v| vec![*v]),
+                SlotKind::Odd => m.get_one::<u32>(p.name).map(|v| vec![f64::from(*v)]),
+                SlotKind::Flag => m.get_one::<bool>(p.name).map(|v| vec![f64::from(u8::from(*v))]),
+            };
+            given.extend(values.map(|v| (p.name, v)));
+        }
+        Ok(Self { given })
+    }
+    fn update_from_arg_matches(&mut self, m: &clap::ArgMatches) -> Result<(), clap::Error> {
+        *self = Self::from_arg_matches(m)?;
+        Ok(())
+    }
+}

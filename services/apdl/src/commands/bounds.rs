@@ -7,42 +7,16 @@ use apdl_core::config::{FixedTimeGains, Gains};
 use apdl_core::control::stability::{self, LinearLaw, LoopModel, MAX_SPECTRAL_RADIUS};
 use apdl_core::plant::ActuatorConfig;
 
-use apdl_options::{parse_pair, read_toml};
+use apdl_options::{GainFlags, parse_pair, read_toml};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// A TOML file with an RNFTTSM or NFTTSM gain set (`controller = "rnfttsm"`, ...).
     #[arg(long)]
     gains: Option<PathBuf>,
-    /// Override β per axis, e.g. `8,8`.
-    #[arg(long, value_parser = parse_pair)]
-    beta: Option<[f64; 2]>,
-    /// Override k1 per axis.
-    #[arg(long, value_parser = parse_pair)]
-    k1: Option<[f64; 2]>,
-    /// Override k2 per axis.
-    #[arg(long, value_parser = parse_pair)]
-    k2: Option<[f64; 2]>,
-    #[arg(long)]
-    m: Option<u32>,
-    #[arg(long)]
-    n: Option<u32>,
-    #[arg(long)]
-    p: Option<u32>,
-    #[arg(long)]
-    q: Option<u32>,
     /// Control rate, Hz: sets the bands of the sampled-time-safe law.
     #[arg(long, default_value_t = 1000.0)]
     rate: f64,
-    /// The paper's literal law (no bands).
-    #[arg(long)]
-    literal: bool,
-    /// c of the sampled-time-safe law (stiff gain x period).
-    #[arg(long)]
-    gain_cap: Option<f64>,
-    /// λ of the TDDO's low-pass (1: the paper's observer).
-    #[arg(long)]
-    tddo_smoothing: Option<f64>,
     /// The drive's delay, whole control periods (1: CiA 402 cyclic synchronous torque).
     #[arg(long, default_value_t = 0)]
     delay_periods: u32,
@@ -55,11 +29,14 @@ pub struct Args {
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
+    /// Changes to the file's (or the paper's) gains.
+    #[command(flatten)]
+    gain_flags: GainFlags,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let mut observer = true;
-    let mut g = match &a.gains {
+    let g = match &a.gains {
         Some(path) => match read_toml::<Gains>(path)? {
             Gains::Rnfttsm(g) => g,
             Gains::Nfttsm(g) => {
@@ -70,17 +47,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         },
         None => FixedTimeGains::paper_rnfttsm(),
     };
-    g.beta = a.beta.unwrap_or(g.beta);
-    g.k1 = a.k1.unwrap_or(g.k1);
-    g.k2 = a.k2.unwrap_or(g.k2);
-    g.m = a.m.unwrap_or(g.m);
-    g.n = a.n.unwrap_or(g.n);
-    g.p = a.p.unwrap_or(g.p);
-    g.q = a.q.unwrap_or(g.q);
-    g.gain_cap = a.gain_cap.unwrap_or(g.gain_cap);
-    g.tddo_smoothing = a.tddo_smoothing.unwrap_or(g.tddo_smoothing);
+    let mut set = if observer { Gains::Rnfttsm(g) } else { Gains::Nfttsm(g) };
+    a.gain_flags.apply(&mut set)?;
+    let (Gains::Rnfttsm(g) | Gains::Nfttsm(g)) = set else { unreachable!("a fixed-time set stays one") };
     anyhow::ensure!(a.rate.is_finite() && a.rate > 0.0, "--rate must be finite and > 0");
-    g.literal |= a.literal;
     for w in g.validate("switching_gain")? {
         eprintln!("warning: {w}");
     }
@@ -92,7 +62,6 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     anyhow::ensure!(lo.is_finite() && hi.is_finite() && 0.1 <= lo && lo <= hi && hi <= 10.0, "--inertia-ratio must be lo,hi with 0.1 <= lo <= hi <= 10");
     let model = LoopModel { period_s: 1.0 / a.rate, actuator };
     // The sampled loop's stability near e = 0 (control::stability), worst over the range.
-    let set = if observer { Gains::Rnfttsm(g) } else { Gains::Nfttsm(g) };
     let stability = LinearLaw::of(&set, 0, 1.0 / a.rate).map(|law| stability::worst_over(&law, &model, a.inertia_ratio));
     if a.json {
         let mut v = serde_json::to_value(b)?;
