@@ -1,5 +1,13 @@
 //! Zenoh key expressions, all under `apdl/<unit>/`.
 
+/// Every key of every station.
+pub const EVERYTHING: &str = "apdl/**";
+
+/// Every command key of `unit` (`*`: of every station): setpoint, gains and mode.
+pub fn commands(unit: &str) -> String {
+    format!("apdl/{unit}/cmd/**")
+}
+
 pub fn setpoint(unit: &str) -> String {
     format!("apdl/{unit}/cmd/setpoint")
 }
@@ -25,4 +33,19 @@ pub fn journal(unit: &str) -> String {
 /// The unit of a key under `apdl/<unit>/`.
 pub fn unit_of(key: &str) -> Option<&str> {
     key.strip_prefix("apdl/")?.split('/').next()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_commands_are_under_their_units_command_keys() {
+        let under = commands("u").trim_end_matches("**").to_owned();
+        for key in [setpoint("u"), gains("u"), mode("u")] {
+            assert!(key.starts_with(&under), "{key}");
+            assert_eq!(unit_of(&key), Some("u"));
+        }
+        assert!(EVERYTHING.starts_with("apdl/") && telemetry("*").starts_with("apdl/"));
+    }
 }

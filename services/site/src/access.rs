@@ -38,7 +38,7 @@ fn rule(id: &str, flow: &str, messages: &[&str], key_exprs: &[String]) -> Value 
 /// commands and holds its liveliness token; it is asked only its own commands.
 fn station_rules(unit: &str) -> Vec<Value> {
     let id = station_identity(unit);
-    let served = [format!("apdl/{unit}/cmd/**"), keys::journal(unit)];
+    let served = [keys::commands(unit), keys::journal(unit)];
     vec![
         rule(&format!("{id}-publishes"), "ingress", &["put"], &[keys::telemetry(unit), keys::status(unit)]),
         rule(&format!("{id}-serves"), "ingress", &["declare_queryable", "reply"], &served),
@@ -46,7 +46,7 @@ fn station_rules(unit: &str) -> Vec<Value> {
         rule(&format!("{id}-is-asked"), "egress", &["query"], &served),
         // Told of every subscription under apdl/ (`apdl/*/status` too, which a rule on its
         // own keys would not include); what reaches each subscriber is that one's rules.
-        rule(&format!("{id}-is-watched"), "egress", &["declare_subscriber"], &["apdl/**".to_owned()]),
+        rule(&format!("{id}-is-watched"), "egress", &["declare_subscriber"], &[keys::EVERYTHING.to_owned()]),
     ]
 }
 
@@ -67,12 +67,12 @@ fn watching_rules(role: &str) -> Vec<Value> {
 
 /// What an operator may do beyond watching: command every station.
 fn commanding_rules() -> Vec<Value> {
-    let cmd = ["apdl/*/cmd/**".to_owned()];
+    let cmd = [keys::commands("*")];
     vec![
         rule("operator-commands", "ingress", &["query"], &cmd),
         rule("operator-is-answered", "egress", &["reply", "declare_queryable"], &cmd),
-        rule("operator-subscribes-all", "ingress", &["declare_subscriber"], &["apdl/**".to_owned()]),
-        rule("operator-receives-all", "egress", &["put"], &["apdl/**".to_owned()]),
+        rule("operator-subscribes-all", "ingress", &["declare_subscriber"], &[keys::EVERYTHING.to_owned()]),
+        rule("operator-receives-all", "egress", &["put"], &[keys::EVERYTHING.to_owned()]),
     ]
 }
 

@@ -43,7 +43,7 @@ pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
     let n = &station.network;
     let zenoh = zenoh_config(&n.zenoh_config, &n.endpoint, true)?;
     let unit = Unit::new(&station.unit)?;
-    let _owner = apdl_runtime::ownership::claim(unit.as_str(), "bridge").map_err(|e| anyhow::anyhow!(e))?;
+    let _owner = apdl_runtime::ownership::claim(unit.as_str(), "bridge")?;
     let config = BridgeConfig {
         unit,
         zenoh,

@@ -83,7 +83,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     };
     a.common.validate()?;
     let gains = station.gains;
-    let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "controller").map_err(|e| anyhow::anyhow!(e))?;
+    let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "controller")?;
     a.common.lock_memory_if_asked()?;
     let shutdown = Shutdown::on_signals()?;
     let x0 = a.common.initial_state();

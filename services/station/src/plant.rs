@@ -52,7 +52,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         None => station.simulation.plant(&station),
     };
     plant.validate().context("invalid plant configuration")?;
-    let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "plant").map_err(|e| anyhow::anyhow!(e))?;
+    let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "plant")?;
     a.common.lock_memory_if_asked()?;
     let shutdown = Shutdown::on_signals()?;
     let config = PlantLoopConfig {

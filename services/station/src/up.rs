@@ -107,7 +107,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     // One station per unit, before anything of it starts.
-    let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "station").map_err(|e| anyhow::anyhow!(e))?;
+    let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "station")?;
     let shutdown = Shutdown::on_signals()?;
     // Removed however the station ends (a failed child, a signal, an error).
     let _scratch = Scratch::new()?;
