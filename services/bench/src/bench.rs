@@ -9,6 +9,7 @@ use apdl_link::controller_to_plant::TorqueCommand;
 use apdl_link::plant_to_controller::PlantState;
 use apdl_link::{Unit, services};
 use apdl_runtime::{Histogram, PercentileSummary, Shutdown, WaitMode, monotonic_ns};
+use apdl_station::summary::StationSummary;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -84,6 +85,11 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
 }
 
+/// A count from a summary, `?` if its child wrote none.
+fn count(v: Option<u64>) -> String {
+    v.map_or_else(|| "?".to_owned(), |v| v.to_string())
+}
+
 fn wait_word(w: WaitMode) -> &'static str {
     match w {
         WaitMode::Spin => "spin",
@@ -147,21 +153,17 @@ fn link(rate: f64, duration: Duration, pings: u64, wait: WaitMode) -> anyhow::Re
         .arg(&summary)
         .status()?;
     anyhow::ensure!(status.success(), "apdl up failed: {status}");
-    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).context("reading the pair's summary")?)?;
+    let s = StationSummary::read(&summary).context("the pair's summary")?;
     let _ = std::fs::remove_file(&summary);
-    let pair = PercentileSummary {
-        p50: s["latency_us"]["p50"].as_f64().unwrap_or(f64::NAN),
-        p99: s["latency_us"]["p99"].as_f64().unwrap_or(f64::NAN),
-        p999: s["latency_us"]["p999"].as_f64().unwrap_or(f64::NAN),
-        max: s["latency_us"]["max"].as_f64().unwrap_or(f64::NAN),
-    };
+    let nan = PercentileSummary { p50: f64::NAN, p99: f64::NAN, p999: f64::NAN, max: f64::NAN };
+    let pair = s.latency_us.unwrap_or(nan);
     let b = bare.summary();
     println!("round trip, microseconds ({} wait, {} Hz)", wait_word(wait), rate);
     println!("  {:<26} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");
     println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("bare ping-pong ({pings})"), b.p50, b.p99, b.p999, b.max);
-    println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("plant-controller ({})", s["cycles"]), pair.p50, pair.p99, pair.p999, pair.max);
+    println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("plant-controller ({})", count(s.cycles)), pair.p50, pair.p99, pair.p999, pair.max);
     println!("  {:<26} {:>9.2} {:>9.2} {:>9.2} {:>9.2}", "ratio", pair.p50 / b.p50, pair.p99 / b.p99, pair.p999 / b.p999, pair.max / b.max);
-    println!("  pair deadline misses: {} of {} cycles", s["deadline_misses"], s["cycles"]);
+    println!("  pair deadline misses: {} of {} cycles", count(s.deadline_misses), count(s.cycles));
     Ok(())
 }
 
@@ -191,7 +193,7 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     use zenoh::Wait;
     let exe = std::env::current_exe()?;
     let pid = std::process::id();
-    let run_station = |name: &str, port: u16, telemetry_hz: f64, subscribe: bool| -> anyhow::Result<(Histogram, Histogram, Histogram, serde_json::Value)> {
+    let run_station = |name: &str, port: u16, telemetry_hz: f64, subscribe: bool| -> anyhow::Result<(Histogram, Histogram, Histogram, StationSummary)> {
         let unit = format!("bench-{name}-{pid}");
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let summary = std::env::temp_dir().join(format!("apdl-bench-{name}-{pid}.json"));
@@ -215,7 +217,7 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
             }
         }
         let _ = up.wait();
-        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).context("the loop summary")?)?;
+        let s = StationSummary::read(&summary).context("the loop summary")?;
         let _ = std::fs::remove_file(&summary);
         Ok((rtt, commands, latency, s))
     };
@@ -246,7 +248,10 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     );
     println!(
         "  deadline misses: {} of {} with a {rate} Hz telemetry subscriber, {} of {} with 1 Hz telemetry and none",
-        with_sub["deadline_misses"], with_sub["cycles"], without["deadline_misses"], without["cycles"]
+        count(with_sub.deadline_misses),
+        count(with_sub.cycles),
+        count(without.deadline_misses),
+        count(without.cycles)
     );
     Ok(())
 }

@@ -14,6 +14,7 @@ use apdl_api::sequence::SequenceGaps;
 use apdl_api::{Message, keys, v1};
 use apdl_bridge::client::Client;
 use apdl_runtime::{Histogram, monotonic_ns, sleep_until_ns};
+use apdl_station::summary::StationSummary;
 use zenoh::Wait;
 
 /// Clients and their rate.
@@ -265,16 +266,17 @@ pub fn soak(duration: Duration, quiet: Duration) -> anyhow::Result<()> {
     // The drive's own record over the whole run: how often it held the mechanism, and how
     // often the brake engaged (0 unless a controller was really lost).
     if result.is_ok()
-        && let Some(s) = std::fs::read(&summary).ok().and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        && let Ok(s) = StationSummary::read(&summary)
     {
-        let episodes = |name: &str| s["faults"].as_array().map_or(0, |f| f.iter().filter(|e| e["source"] == "plant" && e["fault"] == name).count());
+        let n = |v: Option<u64>| v.map_or_else(|| "?".to_owned(), |v| v.to_string());
+        let r = s.restarts;
         println!(
             "drive: {} brake engagements, {} torque-timeout episodes ({} periods held by its quick stop), {} plant stalls; restarts {}\n  floor: {} wake-ups of the bare sleep loop came {STALL_PERIODS} periods or more late (the timeout's own length)",
-            s["brake_engagements"],
-            episodes("torque-timeout"),
-            s["torque_timeout_periods"],
-            episodes("plant-stalled"),
-            s["restarts"],
+            n(s.brake_engagements),
+            s.episodes("plant", "torque-timeout"),
+            n(s.torque_timeout_periods),
+            s.episodes("plant", "plant-stalled"),
+            format_args!("plant {}, controller {}, bridge {}", r.plant, r.controller, r.bridge),
             floor_stalls.load(Ordering::Relaxed)
         );
     }

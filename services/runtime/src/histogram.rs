@@ -1,7 +1,7 @@
 //! A fixed-size latency histogram: 0.1 µs buckets to 100 µs, 1 µs to 10 ms, then one
 //! overflow bucket. Recording is a few arithmetic operations and never allocates.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 const FINE_BUCKETS: usize = 1000; // 0.1 µs each, 0 to 100 µs
 const COARSE_BUCKETS: usize = 9900; // 1 µs each, 100 µs to 10 ms
@@ -20,7 +20,7 @@ impl std::fmt::Debug for Histogram {
 }
 
 /// Percentiles in microseconds, as in `--summary` files.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PercentileSummary {
     pub p50: f64,
     pub p99: f64,

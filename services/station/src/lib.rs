@@ -9,4 +9,5 @@ pub mod handoff;
 pub mod loop_args;
 pub mod plant;
 pub mod station_file;
+pub mod summary;
 pub mod up;

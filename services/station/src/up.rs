@@ -12,10 +12,10 @@ use apdl_core::record;
 use apdl_link::controller_to_bridge::{ActiveGains, Telemetry};
 use apdl_link::{faults, services};
 use apdl_runtime::{Shutdown, WaitMode};
-use serde_json::{Value, json};
 
 use crate::children::{Event, Policy, Progress, Supervised};
 use crate::handoff::{ChildSpec, Resume, RunSpec};
+use crate::summary::{ChildReport, Restarts, StationSummary};
 use crate::loop_args::{ControllerChoice, LoopArgs};
 use crate::station_file;
 use apdl_core::station::StationConfig;
@@ -248,43 +248,13 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         anyhow::ensure!(c.success() || stopped, "the controller failed: {c}");
     }
 
-    let read = |p: &PathBuf| -> Value { std::fs::read(p).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or(Value::Null) };
-    let restarts = json!({ "plant": plant.restart_count(), "controller": controller.restart_count(), "bridge": bridge.as_ref().map_or(0, |b| b.restart_count()) });
-    let merged = merged_summary(a.common.rate, &read(&plant_summary), &read(&controller_summary), restarts);
-    eprintln!(
-        "cycles {} | deadline misses {} | latency p50/p99 {}/{} us | jitter p99 {} us | compute p99 {} us",
-        merged["cycles"], merged["deadline_misses"], merged["latency_us"]["p50"], merged["latency_us"]["p99"], merged["jitter_us"]["p99"], merged["compute_us"]["p99"]
-    );
+    let restarts = Restarts { plant: plant.restart_count(), controller: controller.restart_count(), bridge: bridge.as_ref().map_or(0, |b| b.restart_count()) };
+    let merged = StationSummary::merged(a.common.rate, ChildReport::read(&plant_summary), ChildReport::read(&controller_summary), restarts);
+    eprintln!("{}", merged.line());
     if let Some(path) = &a.common.summary {
         std::fs::write(path, serde_json::to_string_pretty(&merged)? + "\n").with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
-}
-
-/// The summary of `apdl up`: the plant's and the controller's, with the restarts.
-fn merged_summary(rate_hz: f64, p: &Value, c: &Value, restarts: Value) -> Value {
-    let mut fault_list = Vec::new();
-    for (source, s) in [("plant", p), ("controller", c)] {
-        for f in s["faults"].as_array().into_iter().flatten() {
-            fault_list.push(json!({ "source": source, "fault": f[0], "at_s": f[1] }));
-        }
-    }
-    json!({
-        "rate_hz": rate_hz,
-        "cycles": p["cycles"],
-        "deadline_misses": p["deadline_misses"],
-        "latency_us": p["latency_us"],
-        "jitter_us": p["jitter_us"],
-        "compute_us": c["compute_us"],
-        "torque_timeout_periods": p["torque_timeout_periods"],
-        "brake_engagements": p["brake_engagements"],
-        "skipped_periods": p["skipped_periods"],
-        "stale_periods": c["stale_periods"],
-        "faults": fault_list,
-        "fault_episodes": p["fault_episodes"].as_u64().unwrap_or(0) + c["fault_episodes"].as_u64().unwrap_or(0),
-        "send_failures": c["send_failures"],
-        "restarts": restarts,
-    })
 }
 
 /// A CSV recording with its header.

@@ -1,0 +1,147 @@
+//! What `apdl up` reports when it ends (`--summary FILE`), typed at both ends: each child
+//! writes its own summary (`apdl_plant::PlantSummary`, `apdl_controller::ControllerSummary`);
+//! `up` reads the part it merges as a [`ChildReport`] and writes a [`StationSummary`],
+//! which the benchmarks and the soak read back.
+
+use std::path::Path;
+
+use apdl_runtime::PercentileSummary;
+use serde::{Deserialize, Serialize};
+
+/// The part of a child's summary that `up` merges; absent when the child wrote none.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct ChildReport {
+    pub cycles: Option<u64>,
+    pub deadline_misses: Option<u64>,
+    pub latency_us: Option<PercentileSummary>,
+    pub jitter_us: Option<PercentileSummary>,
+    pub compute_us: Option<PercentileSummary>,
+    pub torque_timeout_periods: Option<u64>,
+    pub brake_engagements: Option<u64>,
+    pub skipped_periods: Option<u64>,
+    pub stale_periods: Option<u64>,
+    pub send_failures: Option<u64>,
+    /// (fault, seconds since the child started), the newest kept.
+    pub faults: Vec<(String, f64)>,
+    pub fault_episodes: u64,
+}
+
+impl ChildReport {
+    /// The summary the child wrote at `path`, or an empty one if it wrote none (it died).
+    pub fn read(path: &Path) -> Self {
+        std::fs::read(path).ok().and_then(|b| serde_json::from_slice(&b).ok()).unwrap_or_default()
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FaultEpisode {
+    /// `plant` or `controller`.
+    pub source: String,
+    pub fault: String,
+    pub at_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Restarts {
+    pub plant: u64,
+    pub controller: u64,
+    pub bridge: u64,
+}
+
+/// The station's run: the plant's loop figures, the controller's compute time, the fault
+/// episodes of both, and the restarts `up` made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StationSummary {
+    pub rate_hz: f64,
+    pub cycles: Option<u64>,
+    pub deadline_misses: Option<u64>,
+    pub latency_us: Option<PercentileSummary>,
+    pub jitter_us: Option<PercentileSummary>,
+    pub compute_us: Option<PercentileSummary>,
+    pub torque_timeout_periods: Option<u64>,
+    pub brake_engagements: Option<u64>,
+    pub skipped_periods: Option<u64>,
+    pub stale_periods: Option<u64>,
+    pub faults: Vec<FaultEpisode>,
+    pub fault_episodes: u64,
+    pub send_failures: Option<u64>,
+    pub restarts: Restarts,
+}
+
+impl StationSummary {
+    pub fn merged(rate_hz: f64, plant: ChildReport, controller: ChildReport, restarts: Restarts) -> Self {
+        let episodes = |source: &str, r: &ChildReport| -> Vec<FaultEpisode> {
+            r.faults.iter().map(|(fault, at_s)| FaultEpisode { source: source.to_owned(), fault: fault.clone(), at_s: *at_s }).collect()
+        };
+        let faults = [episodes("plant", &plant), episodes("controller", &controller)].concat();
+        Self {
+            rate_hz,
+            cycles: plant.cycles,
+            deadline_misses: plant.deadline_misses,
+            latency_us: plant.latency_us,
+            jitter_us: plant.jitter_us,
+            compute_us: controller.compute_us,
+            torque_timeout_periods: plant.torque_timeout_periods,
+            brake_engagements: plant.brake_engagements,
+            skipped_periods: plant.skipped_periods,
+            stale_periods: controller.stale_periods,
+            faults,
+            fault_episodes: plant.fault_episodes + controller.fault_episodes,
+            send_failures: controller.send_failures,
+            restarts,
+        }
+    }
+
+    /// From the file `apdl up --summary` wrote.
+    pub fn read(path: &Path) -> anyhow::Result<Self> {
+        let bytes = std::fs::read(path).map_err(|e| anyhow::anyhow!("reading {}: {e}", path.display()))?;
+        serde_json::from_slice(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    }
+
+    /// How many of `source`'s episodes were `fault`.
+    pub fn episodes(&self, source: &str, fault: &str) -> usize {
+        self.faults.iter().filter(|e| e.source == source && e.fault == fault).count()
+    }
+
+    /// The line `up` prints at its end.
+    pub fn line(&self) -> String {
+        let n = |v: Option<u64>| v.map_or_else(|| "?".to_owned(), |v| v.to_string());
+        let us = |v: Option<PercentileSummary>, f: fn(&PercentileSummary) -> f64| v.map_or_else(|| "?".to_owned(), |p| format!("{:.1}", f(&p)));
+        format!(
+            "cycles {} | deadline misses {} | latency p50/p99 {}/{} us | jitter p99 {} us | compute p99 {} us",
+            n(self.cycles),
+            n(self.deadline_misses),
+            us(self.latency_us, |p| p.p50),
+            us(self.latency_us, |p| p.p99),
+            us(self.jitter_us, |p| p.p99),
+            us(self.compute_us, |p| p.p99)
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What the children write is what `up` merges, and its summary reads back the same.
+    #[test]
+    fn the_childrens_summaries_merge_and_read_back() {
+        let plant: ChildReport = serde_json::from_str(
+            r#"{ "rate_hz": 1000.0, "cycles": 6000, "deadline_misses": 3, "latency_us": { "p50": 8.5, "p99": 30.0, "p999": 90.0, "max": 500.0 },
+                 "faults": [["plant-stalled", 1.5]], "fault_episodes": 1, "skipped_periods": 2 }"#,
+        )
+        .unwrap();
+        let controller: ChildReport = serde_json::from_str(r#"{ "cycles": 5999, "stale_periods": 4, "faults": [["stale-state", 1.6]], "fault_episodes": 1, "send_failures": 0 }"#).unwrap();
+        let s = StationSummary::merged(1000.0, plant, controller, Restarts { plant: 1, ..Restarts::default() });
+        assert_eq!((s.cycles, s.deadline_misses, s.stale_periods, s.fault_episodes), (Some(6000), Some(3), Some(4), 2));
+        assert_eq!((s.episodes("plant", "plant-stalled"), s.episodes("controller", "stale-state"), s.episodes("plant", "stale-state")), (1, 1, 0));
+        let back: StationSummary = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(back, s);
+        assert!(s.line().starts_with("cycles 6000 | deadline misses 3 | latency p50/p99 8.5/30.0 us"), "{}", s.line());
+        // A child that wrote nothing (it was killed) leaves its figures unknown, never zero.
+        let none = StationSummary::merged(1000.0, ChildReport::default(), ChildReport::default(), Restarts::default());
+        assert_eq!(none.cycles, None);
+        assert!(serde_json::to_string(&none).unwrap().contains("\"cycles\":null"));
+    }
+}
