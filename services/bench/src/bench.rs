@@ -156,14 +156,14 @@ fn link(rate: f64, duration: Duration, pings: u64, wait: WaitMode) -> anyhow::Re
     let s = StationSummary::read(&summary).context("the pair's summary")?;
     let _ = std::fs::remove_file(&summary);
     let nan = PercentileSummary { p50: f64::NAN, p99: f64::NAN, p999: f64::NAN, max: f64::NAN };
-    let pair = s.latency_us.unwrap_or(nan);
+    let pair = s.figures.latency_us.unwrap_or(nan);
     let b = bare.summary();
     println!("round trip, microseconds ({} wait, {} Hz)", wait_word(wait), rate);
     println!("  {:<26} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");
     println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("bare ping-pong ({pings})"), b.p50, b.p99, b.p999, b.max);
-    println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("plant-controller ({})", count(s.cycles)), pair.p50, pair.p99, pair.p999, pair.max);
+    println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("plant-controller ({})", count(s.figures.cycles)), pair.p50, pair.p99, pair.p999, pair.max);
     println!("  {:<26} {:>9.2} {:>9.2} {:>9.2} {:>9.2}", "ratio", pair.p50 / b.p50, pair.p99 / b.p99, pair.p999 / b.p999, pair.max / b.max);
-    println!("  pair deadline misses: {} of {} cycles", count(s.deadline_misses), count(s.cycles));
+    println!("  pair deadline misses: {} of {} cycles", count(s.figures.deadline_misses), count(s.figures.cycles));
     Ok(())
 }
 
@@ -248,10 +248,10 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     );
     println!(
         "  deadline misses: {} of {} with a {rate} Hz telemetry subscriber, {} of {} with 1 Hz telemetry and none",
-        count(with_sub.deadline_misses),
-        count(with_sub.cycles),
-        count(without.deadline_misses),
-        count(without.cycles)
+        count(with_sub.figures.deadline_misses),
+        count(with_sub.figures.cycles),
+        count(without.figures.deadline_misses),
+        count(without.figures.cycles)
     );
     Ok(())
 }

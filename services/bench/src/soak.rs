@@ -272,9 +272,9 @@ pub fn soak(duration: Duration, quiet: Duration) -> anyhow::Result<()> {
         let r = s.restarts;
         println!(
             "drive: {} brake engagements, {} torque-timeout episodes ({} periods held by its quick stop), {} plant stalls; restarts {}\n  floor: {} wake-ups of the bare sleep loop came {STALL_PERIODS} periods or more late (the timeout's own length)",
-            n(s.brake_engagements),
+            n(s.figures.brake_engagements),
             s.episodes("plant", "torque-timeout"),
-            n(s.torque_timeout_periods),
+            n(s.figures.torque_timeout_periods),
             s.episodes("plant", "plant-stalled"),
             format_args!("plant {}, controller {}, bridge {}", r.plant, r.controller, r.bridge),
             floor_stalls.load(Ordering::Relaxed)

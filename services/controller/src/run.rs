@@ -288,7 +288,8 @@ pub fn run_observed(
         }
         // Update.
         let t0 = monotonic_ns();
-        let cycle = sup.cycle(&state.measurement());
+        let measurement = state.measurement();
+        let cycle = sup.cycle(&measurement);
         let compute_ns = monotonic_ns() - t0;
         compute.record_ns(compute_ns);
         // Write: the torque first, telemetry after it (it never delays the plant).
@@ -303,7 +304,6 @@ pub fn run_observed(
         let bits = cycle.faults | state.faults;
         note_faults(&mut summary, last_bits, bits, (monotonic_ns() - started_ns) as f64 * 1e-9);
         last_bits = bits;
-        let measurement = state.measurement();
         telemetry.set_sample(&LoopSample { step: state.seq, measurement, theta_true_rad: measurement.theta_rad, reference: cycle.reference, output: cycle.output, faults: bits });
         // The mode now: a command taken after this cycle's torque already shows, and so
         // does its `estop` bit (set exactly while the mode is ESTOP), or a sample would say

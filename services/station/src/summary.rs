@@ -8,10 +8,10 @@ use std::path::Path;
 use apdl_runtime::PercentileSummary;
 use serde::{Deserialize, Serialize};
 
-/// The part of a child's summary that `up` merges; absent when the child wrote none.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(default)]
-pub struct ChildReport {
+/// The loop's figures, from the plant (cycles, misses, latency, drive) and the controller
+/// (compute, staleness, failed sends); each absent when its child wrote no summary.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LoopFigures {
     pub cycles: Option<u64>,
     pub deadline_misses: Option<u64>,
     pub latency_us: Option<PercentileSummary>,
@@ -22,6 +22,14 @@ pub struct ChildReport {
     pub skipped_periods: Option<u64>,
     pub stale_periods: Option<u64>,
     pub send_failures: Option<u64>,
+}
+
+/// The part of a child's summary that `up` merges; empty when the child wrote none.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default)]
+pub struct ChildReport {
+    #[serde(flatten)]
+    pub figures: LoopFigures,
     /// (fault, seconds since the child started), the newest kept.
     pub faults: Vec<(String, f64)>,
     pub fault_episodes: u64,
@@ -54,18 +62,10 @@ pub struct Restarts {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StationSummary {
     pub rate_hz: f64,
-    pub cycles: Option<u64>,
-    pub deadline_misses: Option<u64>,
-    pub latency_us: Option<PercentileSummary>,
-    pub jitter_us: Option<PercentileSummary>,
-    pub compute_us: Option<PercentileSummary>,
-    pub torque_timeout_periods: Option<u64>,
-    pub brake_engagements: Option<u64>,
-    pub skipped_periods: Option<u64>,
-    pub stale_periods: Option<u64>,
+    #[serde(flatten)]
+    pub figures: LoopFigures,
     pub faults: Vec<FaultEpisode>,
     pub fault_episodes: u64,
-    pub send_failures: Option<u64>,
     pub restarts: Restarts,
 }
 
@@ -75,22 +75,10 @@ impl StationSummary {
             r.faults.iter().map(|(fault, at_s)| FaultEpisode { source: source.to_owned(), fault: fault.clone(), at_s: *at_s }).collect()
         };
         let faults = [episodes("plant", &plant), episodes("controller", &controller)].concat();
-        Self {
-            rate_hz,
-            cycles: plant.cycles,
-            deadline_misses: plant.deadline_misses,
-            latency_us: plant.latency_us,
-            jitter_us: plant.jitter_us,
-            compute_us: controller.compute_us,
-            torque_timeout_periods: plant.torque_timeout_periods,
-            brake_engagements: plant.brake_engagements,
-            skipped_periods: plant.skipped_periods,
-            stale_periods: controller.stale_periods,
-            faults,
-            fault_episodes: plant.fault_episodes + controller.fault_episodes,
-            send_failures: controller.send_failures,
-            restarts,
-        }
+        // The controller's own figures from the controller, all others from the plant.
+        let c = controller.figures;
+        let figures = LoopFigures { compute_us: c.compute_us, stale_periods: c.stale_periods, send_failures: c.send_failures, ..plant.figures };
+        Self { rate_hz, figures, faults, fault_episodes: plant.fault_episodes + controller.fault_episodes, restarts }
     }
 
     /// From the file `apdl up --summary` wrote.
@@ -108,14 +96,15 @@ impl StationSummary {
     pub fn line(&self) -> String {
         let n = |v: Option<u64>| v.map_or_else(|| "?".to_owned(), |v| v.to_string());
         let us = |v: Option<PercentileSummary>, f: fn(&PercentileSummary) -> f64| v.map_or_else(|| "?".to_owned(), |p| format!("{:.1}", f(&p)));
+        let f = &self.figures;
         format!(
             "cycles {} | deadline misses {} | latency p50/p99 {}/{} us | jitter p99 {} us | compute p99 {} us",
-            n(self.cycles),
-            n(self.deadline_misses),
-            us(self.latency_us, |p| p.p50),
-            us(self.latency_us, |p| p.p99),
-            us(self.jitter_us, |p| p.p99),
-            us(self.compute_us, |p| p.p99)
+            n(f.cycles),
+            n(f.deadline_misses),
+            us(f.latency_us, |p| p.p50),
+            us(f.latency_us, |p| p.p99),
+            us(f.jitter_us, |p| p.p99),
+            us(f.compute_us, |p| p.p99)
         )
     }
 }
@@ -134,14 +123,15 @@ mod tests {
         .unwrap();
         let controller: ChildReport = serde_json::from_str(r#"{ "cycles": 5999, "stale_periods": 4, "faults": [["stale-state", 1.6]], "fault_episodes": 1, "send_failures": 0 }"#).unwrap();
         let s = StationSummary::merged(1000.0, plant, controller, Restarts { plant: 1, ..Restarts::default() });
-        assert_eq!((s.cycles, s.deadline_misses, s.stale_periods, s.fault_episodes), (Some(6000), Some(3), Some(4), 2));
+        let f = s.figures;
+        assert_eq!((f.cycles, f.deadline_misses, f.stale_periods, f.skipped_periods, f.send_failures, s.fault_episodes), (Some(6000), Some(3), Some(4), Some(2), Some(0), 2));
         assert_eq!((s.episodes("plant", "plant-stalled"), s.episodes("controller", "stale-state"), s.episodes("plant", "stale-state")), (1, 1, 0));
         let back: StationSummary = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
         assert_eq!(back, s);
         assert!(s.line().starts_with("cycles 6000 | deadline misses 3 | latency p50/p99 8.5/30.0 us"), "{}", s.line());
         // A child that wrote nothing (it was killed) leaves its figures unknown, never zero.
         let none = StationSummary::merged(1000.0, ChildReport::default(), ChildReport::default(), Restarts::default());
-        assert_eq!(none.cycles, None);
+        assert_eq!(none.figures, LoopFigures::default());
         assert!(serde_json::to_string(&none).unwrap().contains("\"cycles\":null"));
     }
 }
