@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use apdl_api::{Message, keys, v1};
 use zenoh::Wait;
-use kit::{HUNG, Procs, Station, Sub, angles, apdl, free_endpoint, free_port, next, pair, ready, telemetry, unit, up_with};
+use kit::{HUNG, Procs, Station, Sub, angles, free_port, next, pair, telemetry, up_from_file, up_with};
 
 #[test]
 fn an_angles_setpoint_is_reached_smoothly() {
@@ -132,17 +132,8 @@ stiction_nm = [6.0, 6.0]
 viscous_nm_s = [2.0, 2.0]
 ";
 
-/// `apdl up --config FILE` with the unit, the endpoint and `sections` (TOML).
 fn station_from_file(name: &str, sections: &str) -> (Station, PathBuf) {
-    let unit = unit(name);
-    let endpoint = free_endpoint();
-    let dir = std::env::temp_dir().join(format!("apdl-test-{unit}"));
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("station.toml");
-    std::fs::write(&file, format!("unit = \"{unit}\"\n{sections}\n[network]\nendpoint = \"{endpoint}\"\n")).unwrap();
-    let procs = Procs(vec![apdl(&["up", "--config", file.to_str().unwrap()])]);
-    let client = ready(&unit, &endpoint);
-    (Station { procs, client, unit, endpoint }, dir)
+    up_from_file(name, "", sections, "")
 }
 
 #[test]

@@ -15,7 +15,11 @@ fuzz_target!(|data: &[u8]| {
     let station = apdl_core::geodesy::Geodetic { latitude_deg: 53.54, longitude_deg: 9.97, height_m: 12.0 };
     let edge = Edge { limits: JointLimits::default(), geometry: Geometry::default(), station: Some(station) };
     let checked = match which % 4 {
-        0 => edge.setpoint(Some(payload)),
+        0 => match edge.setpoint(Some(payload)) {
+            // A ship to follow by MMSI: no controller command yet.
+            Ok(apdl_bridge::checks::Checked::Follow { .. }) => return,
+            other => other.map(|c| c.command().expect("a command")),
+        },
         1 => Edge::gains(payload, Some(ControllerKind::Rnfttsm)),
         2 => Edge::gains(payload, None),
         _ => Edge::mode(Some(payload)),

@@ -111,6 +111,21 @@ pub fn up(name: &str) -> Station {
     up_with(name, &[])
 }
 
+/// `apdl up --config FILE` with the unit, `top` (keys before any table), `sections` (TOML
+/// tables) and `network` (keys of its `[network]` besides the endpoint), once it answers;
+/// and the file's folder.
+pub fn up_from_file(name: &str, top: &str, sections: &str, network: &str) -> (Station, PathBuf) {
+    let unit = unit(name);
+    let endpoint = free_endpoint();
+    let dir = std::env::temp_dir().join(format!("apdl-test-{unit}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("station.toml");
+    std::fs::write(&file, format!("unit = \"{unit}\"\n{top}\n{sections}\n[network]\nendpoint = \"{endpoint}\"\n{network}\n")).unwrap();
+    let procs = Procs(vec![apdl(&["up", "--config", file.to_str().unwrap()])]);
+    let client = ready(&unit, &endpoint);
+    (Station { procs, client, unit, endpoint }, dir)
+}
+
 /// The pid of `parent`'s child running `apdl <role>`, once it has started.
 pub fn started_child(parent: u32, role: &str) -> u32 {
     let deadline = Instant::now() + HUNG;

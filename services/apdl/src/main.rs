@@ -28,8 +28,13 @@ enum Command {
     Bench(apdl_bench::bench::Args),
     /// Run the Zenoh bridge process.
     Bridge(apdl_station::bridge::BridgeArgs),
-    /// Point the scanner: hold angles, or track a ship target.
+    /// Point the scanner: hold angles, or track a ship target (by position, or by MMSI
+    /// from the AIS feed).
     Target(apdl_console::remote::TargetArgs),
+    /// The ships of the site's AIS feed as a station sees them, nearest first.
+    Ships(apdl_console::ships::ShipsArgs),
+    /// Run the site's AIS node: NMEA 0183 AIS from UDP, TCP or a file, published on Zenoh.
+    Ais(commands::ais::Args),
     /// Read or change the running controller's gains.
     Tune(apdl_console::remote::TuneArgs),
     /// Switch the mode: run, hold or estop.
@@ -92,7 +97,7 @@ fn main() -> std::process::ExitCode {
     // Commands that print and end; long-running ones keep Rust's default (a closed pipe is an error).
     if matches!(
         cli.command,
-        Command::Status(_) | Command::Tune(_) | Command::Target(_) | Command::Mode(_) | Command::Bounds(_) | Command::Completions(_) | Command::Site(_)
+        Command::Status(_) | Command::Ships(_) | Command::Tune(_) | Command::Target(_) | Command::Mode(_) | Command::Bounds(_) | Command::Completions(_) | Command::Site(_)
     ) {
         apdl_runtime::process::default_sigpipe();
     }
@@ -105,6 +110,8 @@ fn main() -> std::process::ExitCode {
         Command::Bench(a) => apdl_bench::bench::run(a),
         Command::Bridge(a) => apdl_station::bridge::bridge(a),
         Command::Target(a) => apdl_console::remote::target(a),
+        Command::Ships(a) => apdl_console::ships::ships(a),
+        Command::Ais(a) => commands::ais::ais(a),
         Command::Tune(a) => apdl_console::remote::tune(a),
         Command::Mode(a) => apdl_console::remote::mode(a),
         Command::Status(a) => apdl_console::remote::status(a),

@@ -30,6 +30,23 @@ pub fn journal(unit: &str) -> String {
     format!("apdl/{unit}/journal")
 }
 
+pub fn ships(unit: &str) -> String {
+    format!("apdl/{unit}/ships")
+}
+
+/// The site's AIS node: every key it publishes, and one vessel's (`*`: every vessel's).
+pub const AIS: &str = "apdl/ais/**";
+pub fn vessel(mmsi: &str) -> String {
+    format!("apdl/ais/vessels/{mmsi}")
+}
+/// The name no station may take: `apdl/ais/` is the AIS node's.
+pub const RESERVED_UNIT: &str = "ais";
+
+/// The MMSI of a vessel's key.
+pub fn mmsi_of(key: &str) -> Option<u32> {
+    key.strip_prefix("apdl/ais/vessels/")?.parse().ok()
+}
+
 /// The unit of a key under `apdl/<unit>/`.
 pub fn unit_of(key: &str) -> Option<&str> {
     key.strip_prefix("apdl/")?.split('/').next()
@@ -47,5 +64,8 @@ mod tests {
             assert_eq!(unit_of(&key), Some("u"));
         }
         assert!(EVERYTHING.starts_with("apdl/") && telemetry("*").starts_with("apdl/"));
+        assert_eq!(mmsi_of(&vessel("211234560")), Some(211234560));
+        assert_eq!(unit_of(&vessel("1")), Some(RESERVED_UNIT));
+        assert!(vessel("1").starts_with(AIS.trim_end_matches("**")));
     }
 }

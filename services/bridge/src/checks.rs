@@ -70,9 +70,29 @@ fn sized<'a>(what: &str, payload: Option<&'a [u8]>) -> Result<&'a [u8], Refused>
     Ok(bytes)
 }
 
+/// A checked setpoint: a command for the controller, or a ship to follow from the AIS feed
+/// (which the bridge turns into commands as the ship reports).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(clippy::large_enum_variant)] // Command is the common case, and goes on by value.
+pub enum Checked {
+    Command(ControllerCommand),
+    Follow { mmsi: u32, aim_height_m: Option<f64> },
+}
+
+impl Checked {
+    /// The controller's command, unless it is a ship to follow.
+    pub fn command(self) -> Option<ControllerCommand> {
+        match self {
+            Self::Command(c) => Some(c),
+            Self::Follow { .. } => None,
+        }
+    }
+}
+
 impl Edge {
-    /// A `Setpoint`: angles within the joint limits, or a target the scanner can point at.
-    pub fn setpoint(&self, payload: Option<&[u8]>) -> Result<ControllerCommand, Refused> {
+    /// A `Setpoint`: angles within the joint limits, a target the scanner can point at, or
+    /// a ship by its MMSI.
+    pub fn setpoint(&self, payload: Option<&[u8]>) -> Result<Checked, Refused> {
         let sp = v1::Setpoint::decode(sized("setpoint", payload)?).map_err(|e| malformed(format!("malformed Setpoint: {e}")))?;
         let mut c = ControllerCommand::default();
         match sp.kind {
@@ -96,13 +116,27 @@ impl Edge {
                 let (p, v) = ship.in_station_frame(&station);
                 self.target(&mut c, p.into(), v.into())?;
             }
-            None => return Err(malformed("setpoint: one of angles or target is required")),
+            Some(v1::setpoint::Kind::Mmsi(m)) => {
+                if self.station.is_none() {
+                    return Err(Refused::new(RefusalCode::NoStationPosition, "mmsi: this station has no surveyed position (start it with --station-position LAT,LON,HEIGHT)"));
+                }
+                if !apdl_core::vessel::is_ship_mmsi(m.mmsi) {
+                    return Err(malformed(format!("mmsi: {} is not a ship's MMSI (nine digits, not 00..., 111... or 99...)", m.mmsi)));
+                }
+                if let Some(h) = m.aim_height_m
+                    && !(h.is_finite() && (0.0..=200.0).contains(&h))
+                {
+                    return Err(malformed(format!("aim_height_m: {h} must be within [0, 200] m above the waterline")));
+                }
+                return Ok(Checked::Follow { mmsi: m.mmsi, aim_height_m: m.aim_height_m });
+            }
+            None => return Err(malformed("setpoint: one of angles, target, geo or mmsi is required")),
         }
-        Ok(c)
+        Ok(Checked::Command(c))
     }
 
     /// A target at `position_m` moving at `velocity_mps` in the station's ENU frame.
-    fn target(&self, c: &mut ControllerCommand, position_m: [f64; 3], velocity_mps: [f64; 3]) -> Result<(), Refused> {
+    pub fn target(&self, c: &mut ControllerCommand, position_m: [f64; 3], velocity_mps: [f64; 3]) -> Result<(), Refused> {
         let track = TargetTrack { geometry: self.geometry, t0_s: 0.0, position_m: position_m.into(), velocity_mps: velocity_mps.into() };
         track.validate(&self.limits)?;
         c.kind = CommandKind::Target as u32;

@@ -149,6 +149,13 @@ impl Client {
         v1::Journal::decode(bytes.as_slice()).map_err(|source| ClientError::MalformedReply { key, source })
     }
 
+    /// The AIS vessels as the station sees them, nearest first (`within_m` 0: all).
+    pub fn ships(&self, within_m: f64) -> Result<v1::Ships, ClientError> {
+        let key = keys::ships(&self.unit);
+        let bytes = self.query(&key, Some(v1::ShipsRequest { within_m }.encode_to_vec()))?;
+        v1::Ships::decode(bytes.as_slice()).map_err(|source| ClientError::MalformedReply { key, source })
+    }
+
     /// Waits until the station can take a motion command, or `within` has passed: it
     /// answers `tune get` (its bridge is up, its controller has reported its gains), and its
     /// status says the controller cycles (the plant is there and its drive enabled; until

@@ -20,6 +20,8 @@ pub struct BridgeConfig {
     pub geometry: Geometry,
     /// The station's surveyed WGS84 position (needed for geodetic targets).
     pub station: Option<apdl_core::geodesy::Geodetic>,
+    /// Ships from the AIS feed: aim height, the water, silence.
+    pub ships: apdl_core::vessel::ShipsConfig,
     /// The command journal's file (JSON lines, appended); None: in memory only.
     pub journal: Option<std::path::PathBuf>,
 }

@@ -87,6 +87,10 @@ pub fn describe_payload(key: &str, payload: Option<&[u8]>) -> String {
                 "ship at {:.6} N {:.6} E, {:.1} m, {:.1} kn course {:.1} deg",
                 g.latitude_deg, g.longitude_deg, g.height_m, g.speed_over_ground_kn, g.course_over_ground_deg
             ),
+            Some(v1::setpoint::Kind::Mmsi(m)) => match m.aim_height_m {
+                Some(h) => format!("ship MMSI {} from the AIS feed, aim {h:.1} m above the waterline", m.mmsi),
+                None => format!("ship MMSI {} from the AIS feed", m.mmsi),
+            },
             None => "setpoint with neither angles nor target".to_owned(),
         }
     } else if key.ends_with("/cmd/mode") {

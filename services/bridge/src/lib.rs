@@ -6,6 +6,7 @@
 pub mod checks;
 pub mod client;
 pub mod config;
+pub mod follow;
 pub mod journal;
 pub mod run;
 

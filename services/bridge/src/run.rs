@@ -21,7 +21,8 @@ use zenoh::Wait;
 use zenoh::query::Query;
 
 use crate::BridgeConfig;
-use crate::checks;
+use crate::checks::{self, Checked};
+use crate::follow::{Following, Sky, Step, Vessels};
 use crate::journal::{self, Journal};
 
 /// The bridge could not start or lost a port.
@@ -155,11 +156,12 @@ impl RecentFaults {
     }
 }
 
-fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaults) -> v1::Status {
+fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaults, follower: &Follower) -> v1::Status {
+    let faults = t.faults | follower.fault_bits();
     v1::Status {
         mode: mode_to_proto(t.mode),
-        faults: convert::fault_names(t.faults),
-        fault_codes: convert::fault_codes(t.faults),
+        faults: convert::fault_names(faults),
+        fault_codes: convert::fault_codes(faults),
         controller: controller.to_owned(),
         gains_version: t.gains_version,
         cycles: t.cycles,
@@ -175,6 +177,7 @@ fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaul
         recent_faults: recent.to_proto(),
         error: ax(t.e1_rad),
         target_range_m: t.target_range_m,
+        following: follower.to_proto(),
     }
 }
 
@@ -208,11 +211,66 @@ struct Forward {
     query: Query,
     command: ControllerCommand,
     path: Path,
+    /// The ship to follow once the controller takes the command (`target --mmsi`).
+    follow: Option<Box<Following>>,
+}
+
+/// A command with the controller: who waits for its answer (None: the bridge's own, to
+/// keep a followed ship), its deadline (ns), its path, and the ship it starts following.
+struct Pending {
+    query: Option<Query>,
+    deadline_ns: u64,
+    path: Path,
+    command: ControllerCommand,
+    follow: Option<Box<Following>>,
+}
+
+/// The ship the station follows, if any, and why the last one ended.
+#[derive(Default)]
+struct Follower {
+    current: Option<Box<Following>>,
+    /// A client's setpoint or mode command with the controller: the following sends
+    /// nothing until it is answered (it then ends, or resumes if it was refused).
+    paused_by: Option<u64>,
+    ended: Option<(u32, String, String)>,
+    now_s: f64,
+}
+
+impl Follower {
+    fn end(&mut self, why: impl Into<String>) {
+        if let Some(f) = self.current.take() {
+            self.ended = Some((f.mmsi, f.name.clone(), why.into()));
+        }
+        self.paused_by = None;
+    }
+
+    fn fault_bits(&self) -> u32 {
+        if self.current.as_ref().is_some_and(|f| f.stale) { apdl_core::faults::TARGET_STALE } else { 0 }
+    }
+
+    fn to_proto(&self) -> Option<v1::Following> {
+        match (&self.current, &self.ended) {
+            (Some(f), _) => Some(f.to_proto(self.now_s)),
+            (None, Some((mmsi, name, why))) => Some(v1::Following { mmsi: *mmsi, name: name.clone(), ended: why.clone(), ..Default::default() }),
+            (None, None) => None,
+        }
+    }
+}
+
+/// Unix time, s: the clock of the AIS node's report times.
+fn unix_now_s() -> f64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
 }
 
 /// What the queryables share with the loop.
 struct Edge {
     checks: checks::Edge,
+    /// None without a surveyed position (no ship can be followed or listed).
+    sky: Option<Sky>,
+    /// The ships of the site's AIS feed, as its node last published them.
+    vessels: std::sync::Mutex<Vessels>,
+    /// The followed ship's MMSI, 0 for none (for `apdl ships`).
+    following: std::sync::atomic::AtomicU32,
     /// The controller's active gains, as it last reported them.
     active: std::sync::Mutex<Option<ActiveGains>>,
     pending: [AtomicUsize; 2],
@@ -263,7 +321,12 @@ impl Edge {
             counter.fetch_sub(1, Ordering::SeqCst);
             return self.answer(&q, Some(&command), &busy(if path == Path::Mode { "mode requests" } else { "commands" }));
         }
-        let sent = self.tx.lock().expect("bridge queue").send(Forward { query: q, command, path });
+        self.forward_following(q, command, path, None);
+    }
+
+    fn forward_following(&self, q: Query, command: ControllerCommand, path: Path, follow: Option<Box<Following>>) {
+        let counter = &self.pending[path as usize];
+        let sent = self.tx.lock().expect("bridge queue").send(Forward { query: q, command, path, follow });
         match sent {
             Ok(()) => self.wakeup.notify(),
             Err(mpsc::SendError(f)) => {
@@ -285,8 +348,78 @@ impl Edge {
 
     fn setpoint(&self, q: Query) {
         match Self::payload(&q, "setpoint").and_then(|bytes| self.checks.setpoint(bytes.as_deref())) {
-            Ok(c) => self.forward(q, c, Path::Command),
+            Ok(Checked::Command(c)) => self.forward(q, c, Path::Command),
+            Ok(Checked::Follow { mmsi, aim_height_m }) => match self.start_following(mmsi, aim_height_m) {
+                Ok((c, f)) => {
+                    let counter = &self.pending[Path::Command as usize];
+                    if counter.fetch_add(1, Ordering::SeqCst) >= MAX_PENDING {
+                        counter.fetch_sub(1, Ordering::SeqCst);
+                        return self.answer(&q, None, &busy("commands"));
+                    }
+                    self.forward_following(q, c, Path::Command, Some(f));
+                }
+                Err(e) => self.answer(&q, None, &refused_at_edge(e)),
+            },
             Err(e) => self.answer(&q, None, &refused_at_edge(e)),
+        }
+    }
+
+    /// The first target of a ship to follow, from the feed's last word of it.
+    fn start_following(&self, mmsi: u32, aim_height_m: Option<f64>) -> Result<(ControllerCommand, Box<Following>), checks::Refused> {
+        let sky = self.sky.as_ref().ok_or_else(|| checks::Refused::new(RefusalCode::NoStationPosition, "mmsi: this station has no surveyed position"))?;
+        let now = unix_now_s();
+        let f = sky.start(self.vessels.lock().expect("vessels").get(mmsi), mmsi, aim_height_m, now)?;
+        let t = f.track(now);
+        let mut c = ControllerCommand::default();
+        self.checks.target(&mut c, [t[0], t[1], t[2]], [t[3], t[4], t[5]])?;
+        Ok((c, Box::new(f)))
+    }
+
+    /// `get(ShipsRequest)`: the vessels as this station sees them.
+    fn ships(&self, q: Query) {
+        let request = match Self::payload(&q, "ships").map(|p| p.map(|b| v1::ShipsRequest::decode(b.as_slice()))) {
+            Ok(None) => v1::ShipsRequest::default(),
+            Ok(Some(Ok(r))) if r.within_m.is_finite() && r.within_m >= 0.0 => r,
+            Ok(Some(Ok(r))) => {
+                let _ = q.reply_err(format!("within_m: {} must be a finite range >= 0 m", r.within_m)).wait();
+                return;
+            }
+            Ok(Some(Err(e))) => {
+                let _ = q.reply_err(format!("malformed ShipsRequest: {e}")).wait();
+                return;
+            }
+            Err(e) => {
+                let _ = q.reply_err(e.text).wait();
+                return;
+            }
+        };
+        let Some(sky) = &self.sky else {
+            let _ = q.reply_err("this station has no surveyed position (start it with --station-position LAT,LON,HEIGHT): it cannot place ships").wait();
+            return;
+        };
+        let following = self.following.load(Ordering::SeqCst);
+        let ships = sky.ships(&self.vessels.lock().expect("vessels"), request.within_m, following, unix_now_s());
+        let _ = q.reply(q.key_expr().clone(), ships.encode_to_vec()).wait();
+    }
+
+    /// A vessel the AIS node published (or deleted: it dropped the ship).
+    fn vessel(&self, sample: &zenoh::sample::Sample) {
+        let mut vessels = self.vessels.lock().expect("vessels");
+        match sample.kind() {
+            zenoh::sample::SampleKind::Delete => {
+                if let Some(m) = keys::mmsi_of(sample.key_expr().as_str()) {
+                    vessels.remove(m);
+                }
+            }
+            zenoh::sample::SampleKind::Put => {
+                // A key and its vessel must agree: nothing else is taken for a ship.
+                if let Ok(v) = v1::Vessel::decode(&*sample.payload().to_bytes())
+                    && keys::mmsi_of(sample.key_expr().as_str()) == Some(v.mmsi)
+                    && apdl_core::vessel::is_ship_mmsi(v.mmsi)
+                {
+                    vessels.put(v);
+                }
+            }
         }
     }
 
@@ -358,10 +491,36 @@ fn estop_command() -> ControllerCommand {
     ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Estop as u32, ..ControllerCommand::default() }
 }
 
-/// Commands with the controller, by id: the query, its deadline, its path, the command.
-type Waiting = HashMap<u64, (Query, u64, Path, ControllerCommand)>;
+/// Commands with the controller, by id.
+type Waiting = HashMap<u64, Pending>;
 /// The ESTOP sent for a group of queries: its id, the queries, when it went out, its deadline.
 type EstopGroups = Vec<(u64, Vec<Query>, Instant, u64)>;
+
+/// Whether an accepted command of a client ends the following (a new setpoint, HOLD or
+/// ESTOP does; RUN and gains do not).
+fn replaces_following(c: &ControllerCommand) -> bool {
+    c.kind == CommandKind::HoldAngles as u32 || c.kind == CommandKind::Target as u32 || (c.kind == CommandKind::Mode as u32 && c.mode != Mode::Run as u32)
+}
+
+/// What the following makes of the controller's answer to `p`.
+fn followed_reply(follower: &mut Follower, edge: &Edge, id: u64, p: Pending, accepted: bool, text: &str) {
+    if p.query.is_none() {
+        // The bridge's own: a refused one ends the following (the controller says why).
+        if !accepted && follower.current.is_some() {
+            let name = follower.current.as_ref().map(|f| f.mmsi).unwrap_or_default();
+            follower.end(format!("MMSI {name}: the controller refused the next target: {text}"));
+        }
+    } else if follower.paused_by == Some(id) || p.follow.is_some() || replaces_following(&p.command) {
+        follower.paused_by = None;
+        if accepted && (p.follow.is_some() || replaces_following(&p.command)) {
+            let by = if p.follow.is_some() { "another ship".to_owned() } else { journal::describe(&p.command) };
+            follower.end(format!("replaced by a command: {by}"));
+            follower.ended = if p.follow.is_some() { None } else { follower.ended.take() };
+            follower.current = p.follow;
+        }
+    }
+    edge.following.store(follower.current.as_ref().map_or(0, |f| f.mmsi), Ordering::SeqCst);
+}
 
 /// Answers what the controller replied, and what can no longer be applied: past its
 /// deadline the controller drops a command unapplied, so "timed out" is the whole truth.
@@ -371,6 +530,7 @@ fn settle(
     gains_rx: &services::Receiver<ActiveGains>,
     waiting: &mut Waiting,
     estop_groups: &mut EstopGroups,
+    follower: &mut Follower,
 ) -> Result<(), BridgeError> {
     let estop = estop_command();
     while let Some(r) = reply_rx.try_next()? {
@@ -378,13 +538,22 @@ fn settle(
         while let Some(a) = gains_rx.try_next()? {
             *edge.active.lock().expect("active gains") = Some(a);
         }
-        if let Some((q, _, path, command)) = waiting.remove(&r.id) {
-            edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
-            edge.answer(&q, Some(&command), &reply_of(&r));
+        if let Some(p) = waiting.remove(&r.id) {
+            let reply = reply_of(&r);
+            if let Some(q) = &p.query {
+                edge.pending[p.path as usize].fetch_sub(1, Ordering::SeqCst);
+                edge.answer(q, if p.follow.is_some() { None } else { Some(&p.command) }, &reply);
+            }
+            let text = if reply.accepted { reply.message.clone() } else { reply.error.clone() };
+            followed_reply(follower, edge, r.id, p, reply.accepted, &text);
         } else if let Some(k) = estop_groups.iter().position(|(id, _, _, _)| *id == r.id) {
             let (_, queries, _, _) = estop_groups.remove(k);
             let reply = reply_of(&r);
             queries.iter().for_each(|q| edge.answer(q, Some(&estop), &reply));
+            if reply.accepted {
+                follower.end("replaced by ESTOP");
+                edge.following.store(0, Ordering::SeqCst);
+            }
         }
     }
     let now = monotonic_ns();
@@ -393,15 +562,63 @@ fn settle(
         let why = refused(RefusalCode::TimedOut, format!("timed out: no answer from the controller within {} s (is it running?); the ESTOP expired unapplied", REPLY_TIMEOUT.as_secs()));
         queries.iter().for_each(|q| edge.answer(q, Some(&estop), &why));
     }
-    let expired: Vec<u64> = waiting.iter().filter(|(_, (_, d, _, _))| now >= answer_by(*d)).map(|(id, _)| *id).collect();
+    let expired: Vec<u64> = waiting.iter().filter(|(_, p)| now >= answer_by(p.deadline_ns)).map(|(id, _)| *id).collect();
     for id in expired {
-        if let Some((q, _, path, command)) = waiting.remove(&id) {
-            edge.pending[path as usize].fetch_sub(1, Ordering::SeqCst);
+        if let Some(p) = waiting.remove(&id) {
             let why = format!("timed out: no answer from the controller within {} s (is it running?); the command expired unapplied", REPLY_TIMEOUT.as_secs());
-            edge.answer(&q, Some(&command), &refused(RefusalCode::TimedOut, why));
+            if let Some(q) = &p.query {
+                edge.pending[p.path as usize].fetch_sub(1, Ordering::SeqCst);
+                edge.answer(q, if p.follow.is_some() { None } else { Some(&p.command) }, &refused(RefusalCode::TimedOut, why.clone()));
+            }
+            followed_reply(follower, edge, id, p, false, &why);
         }
     }
     Ok(())
+}
+
+/// One step of the following: a new report, a correction's end, a silence. Sends the
+/// bridge's own commands (never waiting: the controller takes them between cycles).
+fn keep_following(
+    edge: &Edge,
+    follower: &mut Follower,
+    waiting: &mut Waiting,
+    next_id: &mut u64,
+    command_tx: &services::Sender<ControllerCommand>,
+    mode_tx: &services::Sender<ControllerCommand>,
+) {
+    follower.now_s = unix_now_s();
+    let (Some(sky), Some(f)) = (edge.sky.as_ref(), follower.current.as_mut()) else { return };
+    if follower.paused_by.is_some() {
+        return;
+    }
+    let latest = edge.vessels.lock().expect("vessels").get(f.mmsi).cloned();
+    let step = f.step(sky, latest.as_ref(), follower.now_s);
+    let mut send = |command: ControllerCommand, path: Path, port: &services::Sender<ControllerCommand>| {
+        *next_id += 1;
+        let command = ControllerCommand { id: *next_id, deadline_ns: monotonic_ns() + REPLY_TIMEOUT.as_nanos() as u64, ..command };
+        if port.send(command, true).is_ok() {
+            waiting.insert(*next_id, Pending { query: None, deadline_ns: command.deadline_ns, path, command, follow: None });
+        }
+    };
+    match step {
+        Step::Nothing => {}
+        Step::Send(t) => {
+            let mut c = ControllerCommand::default();
+            match edge.checks.target(&mut c, [t[0], t[1], t[2]], [t[3], t[4], t[5]]) {
+                Ok(()) => send(c, Path::Command, command_tx),
+                Err(e) => {
+                    let why = format!("MMSI {}: {}; no longer followed, holding where it is", f.mmsi, e.text);
+                    send(ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Hold as u32, ..Default::default() }, Path::Mode, mode_tx);
+                    follower.end(why);
+                }
+            }
+        }
+        Step::Hold(why) => {
+            send(ControllerCommand { kind: CommandKind::Mode as u32, mode: Mode::Hold as u32, ..Default::default() }, Path::Mode, mode_tx);
+            follower.end(why);
+        }
+    }
+    edge.following.store(follower.current.as_ref().map_or(0, |f| f.mmsi), Ordering::SeqCst);
 }
 
 /// Runs until a signal.
@@ -428,6 +645,9 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let (tx, rx) = mpsc::channel::<Forward>();
     let edge = Arc::new(Edge {
         checks: checks::Edge { limits: config.limits, geometry: config.geometry, station: config.station },
+        sky: config.station.map(|station| Sky { station, config: config.ships, geometry: config.geometry, limits: config.limits }),
+        vessels: std::sync::Mutex::new(Vessels::default()),
+        following: std::sync::atomic::AtomicU32::new(0),
         active: std::sync::Mutex::new(None),
         pending: [AtomicUsize::new(0), AtomicUsize::new(0)],
         tx: std::sync::Mutex::new(tx),
@@ -443,6 +663,20 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let _gains = declare(keys::gains(unit), Edge::gains)?;
     let _mode = declare(keys::mode(unit), Edge::mode)?;
     let _journal = declare(keys::journal(unit), Edge::journal)?;
+    let _ships = declare(keys::ships(unit), Edge::ships)?;
+    let fleet = Arc::clone(&edge);
+    let _vessels = session
+        .declare_subscriber(keys::vessel("*"))
+        .callback(move |sample| fleet.vessel(&sample))
+        .wait()
+        .map_err(zenoh_error("subscribing to the AIS vessels"))?;
+    // The table as the AIS node has it now, rather than after each ship's next report.
+    let fleet = Arc::clone(&edge);
+    let _ = session.get(keys::vessel("*")).callback(move |reply| {
+        if let Ok(sample) = reply.result() {
+            fleet.vessel(sample);
+        }
+    }).wait();
     let telemetry_pub = session.declare_publisher(keys::telemetry(unit)).wait().map_err(zenoh_error("declaring telemetry"))?;
     let status_pub = session.declare_publisher(keys::status(unit)).wait().map_err(zenoh_error("declaring status"))?;
     let _alive = session.liveliness().declare_token(keys::alive(unit)).wait().map_err(zenoh_error("declaring the liveliness token"))?;
@@ -458,6 +692,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let mut latest: Option<(Telemetry, Instant)> = None;
     let mut recent = RecentFaults::default();
     let mut estop_groups: EstopGroups = Vec::with_capacity(MAX_ESTOP_GROUPS);
+    let mut follower = Follower::default();
     let estop = estop_command();
     // Under systemd: ready once it serves, and the watchdog fed by this loop.
     let mut systemd = apdl_runtime::notify::Notifier::from_env();
@@ -476,7 +711,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             // broken. It wakes the controller: the command waits for no cycle.
             match port.send(f.command, true) {
                 Ok(()) => {
-                    waiting.insert(next_id, (f.query, f.command.deadline_ns, f.path, f.command));
+                    // A client's setpoint or mode: the following waits for its answer.
+                    if f.follow.is_some() || replaces_following(&f.command) {
+                        follower.paused_by = Some(next_id);
+                    }
+                    waiting.insert(next_id, Pending { query: Some(f.query), deadline_ns: f.command.deadline_ns, path: f.path, command: f.command, follow: f.follow });
                 }
                 Err(e) => {
                     edge.pending[f.path as usize].fetch_sub(1, Ordering::SeqCst);
@@ -493,12 +732,16 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
                 next_id += 1;
                 let command = ControllerCommand { id: next_id, deadline_ns: deadline(), ..estop };
                 match mode_tx.send(command, true) {
-                    Ok(()) => estop_groups.push((next_id, queries, Instant::now(), command.deadline_ns)),
+                    Ok(()) => {
+                        follower.paused_by = Some(next_id);
+                        estop_groups.push((next_id, queries, Instant::now(), command.deadline_ns));
+                    }
                     Err(e) => queries.iter().for_each(|q| edge.answer(q, Some(&estop), &refused(RefusalCode::Unavailable, format!("could not forward the ESTOP to the controller: {}", crate::error_chain(&e))))),
                 }
             }
         }
-        settle(&edge, &reply_rx, &gains_rx, &mut waiting, &mut estop_groups)?;
+        settle(&edge, &reply_rx, &gains_rx, &mut waiting, &mut estop_groups, &mut follower)?;
+        keep_following(&edge, &mut follower, &mut waiting, &mut next_id, &command_tx, &mode_tx);
         while let Some(t) = telemetry_rx.try_next()? {
             let now = Instant::now();
             recent.observe(t.faults, t.t_s, now);
@@ -517,11 +760,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             None => (Telemetry { mode: u32::MAX, ..Telemetry::default() }, Duration::MAX),
         };
         let stale = age > STALE_AFTER;
-        let key = (t.mode, t.faults, t.gains_version, stale);
+        let key = (t.mode, t.faults | follower.fault_bits(), t.gains_version, stale);
         if key != last_key || last_status.elapsed() >= Duration::from_secs(1) {
             let controller = edge.active_kind().map_or("unknown", |(_, k)| k.name());
             let age = if latest.is_some() { age } else { Duration::from_secs(u32::MAX as u64) };
-            let _ = status_pub.put(status_of(&t, controller, age, &recent).encode_to_vec()).wait();
+            let _ = status_pub.put(status_of(&t, controller, age, &recent, &follower).encode_to_vec()).wait();
             last_key = key;
             last_status = Instant::now();
         }
@@ -535,7 +778,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     // `timed out ... expired unapplied` once it can no longer be applied (within
     // REPLY_TIMEOUT + REPLY_GRACE). None is told it was refused while it may still apply.
     while !(waiting.is_empty() && estop_groups.is_empty()) {
-        settle(&edge, &reply_rx, &gains_rx, &mut waiting, &mut estop_groups)?;
+        settle(&edge, &reply_rx, &gains_rx, &mut waiting, &mut estop_groups, &mut follower)?;
         std::thread::sleep(Duration::from_millis(1));
     }
     // Never forwarded, so never applied.

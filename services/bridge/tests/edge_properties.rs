@@ -149,9 +149,12 @@ proptest! {
 
     #[test]
     fn random_bytes_are_refused_or_valid(bytes in prop::collection::vec(any::<u8>(), 0..300)) {
-        for result in [edge().setpoint(Some(&bytes)), Edge::gains(&bytes, Some(ControllerKind::Rnfttsm)), Edge::mode(Some(&bytes))] {
+        let setpoint = edge().setpoint(Some(&bytes)).map(|c| c.command());
+        for result in [setpoint, Edge::gains(&bytes, Some(ControllerKind::Rnfttsm)).map(Some), Edge::mode(Some(&bytes)).map(Some)] {
             match result {
-                Ok(c) => apply(&c)?,
+                // A ship to follow: the bridge's, checked against the feed (tests/ais.rs).
+                Ok(None) => {}
+                Ok(Some(c)) => apply(&c)?,
                 Err(e) => prop_assert!(!e.text.is_empty() && e.code != RefusalCode::Unspecified, "{:?}", e),
             }
         }
@@ -167,7 +170,8 @@ proptest! {
     #[test]
     fn random_setpoints_never_drive_the_scanner_out_of_its_limits(sp in setpoint()) {
         match edge().setpoint(Some(&sp.encode_to_vec())) {
-            Ok(c) => {
+            Ok(checked) => {
+                let Some(c) = checked.command() else { return Ok(()) };
                 let cmd = c.decode().unwrap();
                 let (mut sup, mut plant) = station();
                 run(&mut sup, &mut plant, 0, 20)?;

@@ -4,5 +4,6 @@
 
 pub mod recording;
 pub mod remote;
+pub mod ships;
 pub mod tune_search;
 pub mod view;

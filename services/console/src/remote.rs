@@ -52,9 +52,21 @@ pub struct TargetArgs {
     /// With --geo: course over ground, degrees clockwise from true north, [0, 360).
     #[arg(long, requires = "geo", conflicts_with_all = ["enu", "azimuth"])]
     pub cog: Option<f64>,
+    /// A ship by its MMSI, followed from the site's AIS feed (`apdl ais`; `apdl ships`
+    /// lists them): predicted between its reports, aimed at its centre line midships.
+    #[arg(long, conflicts_with_all = ["enu", "azimuth", "velocity", "geo"])]
+    pub mmsi: Option<u32>,
+    /// With --mmsi: the aim point's height above the waterline, m (default: the station
+    /// file's ships.aim_height_m, 30 m).
+    #[arg(long, requires = "mmsi")]
+    pub aim_height: Option<f64>,
 }
 
 pub fn target(a: TargetArgs) -> anyhow::Result<()> {
+    if let Some(mmsi) = a.mmsi {
+        let kind = v1::setpoint::Kind::Mmsi(v1::MmsiTarget { mmsi, aim_height_m: a.aim_height });
+        return show(&a.remote.client()?.setpoint(&v1::Setpoint { kind: Some(kind) })?);
+    }
     if let Some(g) = &a.geo {
         let geo = v1::GeoTarget {
             latitude_deg: g[0],
@@ -71,7 +83,7 @@ pub fn target(a: TargetArgs) -> anyhow::Result<()> {
             let v = a.velocity.clone().unwrap_or(vec![0.0; 3]);
             v1::setpoint::Kind::Target(v1::Target { east_m: e[0], north_m: e[1], up_m: e[2], east_mps: v[0], north_mps: v[1], up_mps: v[2] })
         }
-        _ => anyhow::bail!("give --azimuth and --pitch, or --enu E N U [--velocity VE VN VU], or --geo LAT LON [HEIGHT] [--sog KN --cog DEG]"),
+        _ => anyhow::bail!("give --azimuth and --pitch, or --enu E N U [--velocity VE VN VU], or --geo LAT LON [HEIGHT] [--sog KN --cog DEG], or --mmsi N"),
     };
     show(&a.remote.client()?.setpoint(&v1::Setpoint { kind: Some(kind) })?)
 }
@@ -278,6 +290,20 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
     if !s.recent_faults.is_empty() {
         let recent: Vec<String> = s.recent_faults.iter().map(|f| format!("{} {:.1} s ago (t {:.3} s)", f.fault, f.age_s, f.t_s)).collect();
         println!("recent faults (last minute, newest first): {}", recent.join(", "));
+    }
+    if let Some(f) = &s.following {
+        let who = if f.name.is_empty() { format!("MMSI {}", f.mmsi) } else { format!("MMSI {} {}", f.mmsi, f.name) };
+        if f.ended.is_empty() {
+            println!(
+                "following {who} from the AIS feed: last report {:.1} s ago{}, {} reports, last correction {:.1} m",
+                f.report_age_s,
+                if f.stale { " (STALE: dead-reckoning)" } else { "" },
+                f.reports,
+                f.last_correction_m
+            );
+        } else {
+            println!("no longer following {who}: {}", f.ended);
+        }
     }
     Ok(())
 }

@@ -35,8 +35,11 @@ pub const END_STOP: u32 = 1 << 14;
 /// Controller: a stop began too fast to end inside the travel even at the feasible
 /// deceleration; it brakes at that.
 pub const CANNOT_STOP_IN_TRAVEL: u32 = 1 << 15;
+/// Bridge: the ship followed from the AIS feed has not reported within its class's
+/// interval plus the margin; the station dead-reckons it, then holds.
+pub const TARGET_STALE: u32 = 1 << 16;
 
-const NAMES: [(u32, &str); 16] = [
+const NAMES: [(u32, &str); 17] = [
     (TORQUE_TIMEOUT, "torque-timeout"),
     (STALE_STATE, "stale-state"),
     (BAD_STATE, "bad-state"),
@@ -53,6 +56,7 @@ const NAMES: [(u32, &str); 16] = [
     (BRAKE, "brake"),
     (END_STOP, "end-stop"),
     (CANNOT_STOP_IN_TRAVEL, "cannot-stop-in-travel"),
+    (TARGET_STALE, "target-stale"),
 ];
 
 /// Names of the bits set in `bits`.

@@ -11,6 +11,7 @@
 //! * [`bounds`]: the fixed-time settling bounds of Theorems 1 and 2.
 //! * [`supervisor`]: modes, commands, references, limits and stops around a controller.
 //! * [`closed_loop`]: the supervisor and plant sampled together under zero-order hold.
+//! * [`vessel`]: ships from AIS: prediction between reports, the aim point, visibility.
 
 pub mod bounds;
 pub mod closed_loop;
@@ -28,6 +29,7 @@ pub mod reference;
 pub mod refusal;
 pub mod station;
 pub mod supervisor;
+pub mod vessel;
 
 /// Two-axis vector: index 0 is azimuth (theta1, ARP), index 1 is pitch (theta2, PRP).
 pub type Axes = nalgebra::Vector2<f64>;

@@ -44,10 +44,14 @@ pub enum RefusalCode {
     Unavailable = 19,
     /// A mode other than RUN, HOLD or ESTOP.
     InvalidMode = 20,
+    /// An MMSI the AIS feed has not reported (or not its position).
+    UnknownVessel = 21,
+    /// An MMSI whose ship the station cannot track now.
+    VesselNotTrackable = 22,
 }
 
 impl RefusalCode {
-    pub const ALL: [Self; 21] = [
+    pub const ALL: [Self; 23] = [
         Self::Unspecified,
         Self::Malformed,
         Self::PayloadTooLarge,
@@ -69,6 +73,8 @@ impl RefusalCode {
         Self::TimedOut,
         Self::Unavailable,
         Self::InvalidMode,
+        Self::UnknownVessel,
+        Self::VesselNotTrackable,
     ];
 
     /// The code of value `v`; an unknown value is [`RefusalCode::Unspecified`].

@@ -31,6 +31,9 @@ pub struct StationConfig {
     /// The surveyed WGS84 position, for ships given by their AIS position.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub position: Option<Geodetic>,
+    /// Ships followed from the AIS feed: where to aim on them, the water, their silence.
+    #[serde(default)]
+    pub ships: crate::vessel::ShipsConfig,
     /// The drive between the controller's torque and the mechanism, as the controller knows
     /// it (and as the simulated plant applies it).
     #[serde(default)]
@@ -227,6 +230,7 @@ impl StationConfig {
             limits: Limits::default(),
             geometry: Geometry::default(),
             position: None,
+            ships: crate::vessel::ShipsConfig::default(),
             actuator: ActuatorConfig::default(),
             differentiator: None,
             supervision: Supervision::default(),
@@ -238,6 +242,7 @@ impl StationConfig {
     /// Every rule, naming the field as the file spells it.
     pub fn validate(&self) -> Result<(), ConfigError> {
         ensure(!self.unit.is_empty(), "unit", "must not be empty")?;
+        self.ships.validate()?;
         ensure(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100_000.0, "rate_hz", "must be in (0, 100000]")?;
         self.gains.check().map_err(|e| ConfigError { field: format!("gains.{}", e.field).into(), ..e })?;
         let l = &self.limits;

@@ -68,7 +68,7 @@ pub struct LinkWaitError(#[source] pub ListenerWaitError);
 
 /// A unit name that breaks its rule.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unit: `{0}` must be 1-48 of a-z 0-9 - _")]
+#[error("unit: `{0}` must be 1-48 of a-z 0-9 - _, and not `ais` (the site's AIS node has apdl/ais/)")]
 pub struct UnitNameError(pub String);
 
 /// Any of the link's errors, for a loop that ends on the first.
@@ -91,9 +91,10 @@ pub enum LinkError {
 pub struct Unit(String);
 
 impl Unit {
-    /// 1 to 48 characters of `a-z`, `0-9`, `-` and `_`.
+    /// 1 to 48 characters of `a-z`, `0-9`, `-` and `_`; not `ais`, whose keys are the AIS node's.
     pub fn new(name: &str) -> Result<Self, UnitNameError> {
         let ok = !name.is_empty()
+            && name != "ais"
             && name.len() <= 48
             && name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'_');
         if ok { Ok(Self(name.to_owned())) } else { Err(UnitNameError(name.to_owned())) }

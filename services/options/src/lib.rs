@@ -56,6 +56,25 @@ pub fn parse_angle(s: &str) -> Result<Angle, String> {
     Ok(Angle(v * to_rad))
 }
 
+/// A distance with its unit, `20km`, `500m` or `5nm` (nautical miles). Metres.
+pub fn parse_distance(s: &str) -> Result<f64, String> {
+    let t = s.trim();
+    let split = t.find(|c: char| !(c.is_ascii_digit() || matches!(c, '.' | '+' | 'e' | 'E'))).unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let to_m = match unit.trim().to_ascii_lowercase().as_str() {
+        "m" => 1.0,
+        "km" => 1000.0,
+        "nm" | "nmi" => 1852.0,
+        "" => return Err(format!("`{s}` has no unit: write it with one, e.g. {t}km or {t}m")),
+        other => return Err(format!("`{s}`: `{other}` is not a unit of distance; write m, km or nm (nautical miles), e.g. 20km")),
+    };
+    let v: f64 = number.parse().map_err(|_| format!("`{s}`: `{number}` is not a number"))?;
+    if !(v.is_finite() && v > 0.0) {
+        return Err(format!("`{s}` must be a distance > 0"));
+    }
+    Ok(v * to_m)
+}
+
 /// Checks that `s` is a Zenoh endpoint such as `tcp/127.0.0.1:7447`, before Zenoh does.
 pub fn check_endpoint(s: &str) -> anyhow::Result<()> {
     let ok = s.split_once('/').is_some_and(|(proto, addr)| {

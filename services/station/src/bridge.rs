@@ -51,6 +51,7 @@ pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
         limits: station.joint_limits(),
         geometry: station.geometry,
         station: station.position,
+        ships: station.ships,
         journal: n.journal.clone(),
     };
     let shutdown = Shutdown::on_signals()?;

@@ -1,3 +1,4 @@
+pub mod ais;
 pub mod bounds;
 pub mod docs;
 pub mod simulate;

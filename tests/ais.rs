@@ -1,0 +1,223 @@
+//! Ships from the port's AIS feed, end to end: a feed replayed over UDP into `apdl ais`, a
+//! station with a surveyed position, `apdl ships`, `apdl target --mmsi`, the ship's
+//! silence and its return. The feeds are tests/data/ais/*.nmea (make_feeds.py, pyais's
+//! encoder).
+
+mod kit;
+
+use std::net::UdpSocket;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use apdl_api::{Message, keys, v1};
+use kit::{HUNG, Proc, Station, free_port, up_from_file};
+use zenoh::Wait;
+
+const POSITION: &str = "position = { latitude_deg = 53.54, longitude_deg = 9.97, height_m = 12.0 }";
+/// Silence is quick here: stale 3 s past the interval, held after 20 s.
+const SHIPS: &str = "[ships]\naim_height_m = 30.0\nstale_margin_s = 3.0\nhold_after_s = 20.0\n";
+const NORDIC: u32 = 211_234_560;
+
+fn feed(name: &str) -> Vec<String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/ais").join(name);
+    std::fs::read_to_string(path).unwrap().lines().map(str::to_owned).collect()
+}
+
+fn tag_time(line: &str) -> f64 {
+    let tag = line.strip_prefix('\\').and_then(|r| r.split('\\').next()).expect("a tag block");
+    tag.split(['*', ',']).find_map(|f| f.strip_prefix("c:")).unwrap().parse().unwrap()
+}
+
+/// Sends `lines` to `port` in their own time (tag blocks), one datagram per line, as a
+/// receiver does.
+fn send_paced(port: u16, lines: &[String]) {
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let start = Instant::now();
+    let t0 = tag_time(&lines[0]);
+    for line in lines {
+        let due = start + Duration::from_secs_f64(tag_time(line) - t0);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        socket.send_to(format!("{line}\r\n").as_bytes(), ("127.0.0.1", port)).unwrap();
+    }
+}
+
+fn ais_node(port: u16, s: &Station, log: &Path) -> Proc {
+    let udp = format!("127.0.0.1:{port}");
+    let err = std::fs::File::create(log).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["ais", "--udp", &udp, "--endpoint", &s.endpoint, "--report-every", "1s"])
+        .stdout(Stdio::null())
+        .stderr(err)
+        .spawn()
+        .unwrap();
+    // Datagrams sent before it listens are lost, as they would be on a real port.
+    let deadline = Instant::now() + HUNG;
+    while !std::fs::read_to_string(log).unwrap_or_default().contains("ready: udp") {
+        assert!(Instant::now() < deadline, "apdl ais did not start listening");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Proc(child)
+}
+
+fn cli(s: &Station, args: &[&str]) -> (bool, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_apdl")).args(args).args(["--unit", &s.unit, "--endpoint", &s.endpoint]).output().unwrap();
+    (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+}
+
+fn station(name: &str) -> (Station, PathBuf) {
+    up_from_file(name, POSITION, SHIPS, "telemetry_hz = 1000.0")
+}
+
+/// The next status the bridge publishes.
+fn status(sub: &kit::Sub) -> v1::Status {
+    loop {
+        let s = sub.recv_timeout(HUNG).unwrap().expect("status");
+        // The queue may hold older ones: the newest is what counts.
+        if sub.is_empty() {
+            return v1::Status::decode(s.payload().to_bytes().as_ref()).unwrap();
+        }
+    }
+}
+
+/// Waits until `what` holds of a status, up to `within`; the status and when it held.
+fn until(sub: &kit::Sub, within: Duration, what: impl Fn(&v1::Status) -> bool) -> (v1::Status, Instant) {
+    let deadline = Instant::now() + within;
+    loop {
+        let s = status(sub);
+        if what(&s) {
+            return (s, Instant::now());
+        }
+        assert!(Instant::now() < deadline, "not within {within:?}: {s:?}");
+    }
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+#[test]
+fn a_ship_from_the_feed_is_listed_followed_let_go_when_silent_and_followed_again() {
+    let (s, dir) = station("ais-follow");
+    let port = free_port();
+    let log = dir.join("ais.log");
+    let _node = ais_node(port, &s, &log);
+    let harbour = feed("harbour.nmea");
+    let sender = std::thread::spawn(move || send_paced(port, &harbour));
+    let c = &s.client;
+    let status_sub = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
+
+    // `apdl ships`: every ship with a position, nearest first, the far one below the horizon.
+    let deadline = Instant::now() + HUNG;
+    let ships = loop {
+        let ships = c.ships(0.0).unwrap();
+        if ships.vessels.len() >= 5 {
+            break ships;
+        }
+        assert!(Instant::now() < deadline, "{ships:?}\n{}", std::fs::read_to_string(&log).unwrap_or_default());
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let ranges: Vec<f64> = ships.vessels.iter().map(|v| v.range_m).collect();
+    assert!(ranges.windows(2).all(|w| w[0] <= w[1]), "{ranges:?}");
+    let (ok, table) = cli(&s, &["ships"]);
+    assert!(ok, "{table}");
+    for name in ["NORDIC STAR", "ELBE PILOT", "CONTAINER QUEEN", "FAR AWAY", "211234560", "244000001"] {
+        assert!(table.contains(name), "{name} missing:\n{table}");
+    }
+    let far = table.lines().find(|l| l.contains("FAR AWAY")).unwrap();
+    assert!(far.contains("no: below the horizon"), "{far}");
+    let (ok, json) = cli(&s, &["ships", "--json", "--within", "3km"]);
+    assert!(ok, "{json}");
+    let near: Vec<serde_json::Value> = json.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(near.iter().all(|v| v["range_m"].as_f64().unwrap() <= 3000.0) && near.len() == 3, "{json}");
+    let nordic = near.iter().find(|v| v["mmsi"] == NORDIC).unwrap();
+    // 2.0 km west and 1.5 km south of the station: compass 233 deg, the mechanism's -143.
+    assert!((nordic["bearing_deg"].as_f64().unwrap() - 233.0).abs() < 1.5, "{nordic}");
+    assert!((nordic["azimuth_rad"].as_f64().unwrap().to_degrees() + 143.0).abs() < 1.5, "{nordic}");
+    assert_eq!(nordic["name"], "NORDIC STAR");
+
+    // Follow it; measure the pointing error and every reference step while it reports.
+    let (ok, reply) = cli(&s, &["target", "--mmsi", "211234560"]);
+    assert!(ok, "{reply}");
+    let telemetry = kit::telemetry(c);
+    let limits = apdl_core::station::StationConfig::named("x").limits;
+    let dt = 1e-3;
+    let settle = Instant::now() + Duration::from_secs(4);
+    let (mut errors, mut worst_step, mut worst_rate_step) = (Vec::new(), [0.0f64; 2], [0.0f64; 2]);
+    let mut last: Option<v1::Telemetry> = None;
+    let mut corrections = Vec::new();
+    let mut reports_seen = 0;
+    while !sender.is_finished() {
+        let Some(t) = kit::next_within(&telemetry, Duration::from_millis(200)) else { continue };
+        if Instant::now() > settle {
+            let (e, theta) = (kit::pair(&t.error), kit::pair(&t.theta));
+            errors.push((e[0] * theta[1].cos()).hypot(e[1]));
+            if let Some(l) = last.as_ref().filter(|l| l.loop_seq + 1 == t.loop_seq) {
+                let (r0, r1) = (kit::pair(&l.theta_ref), kit::pair(&t.theta_ref));
+                let (v0, v1) = (kit::pair(&l.theta_dot_ref), kit::pair(&t.theta_dot_ref));
+                for i in 0..2 {
+                    worst_step[i] = worst_step[i].max((r1[i] - r0[i]).abs() / (limits.max_rate_rad_s[i] * dt));
+                    worst_rate_step[i] = worst_rate_step[i].max((v1[i] - v0[i]).abs() / (limits.max_accel_rad_s2[i] * dt));
+                }
+            }
+        }
+        last = Some(t);
+        while let Ok(Some(st)) = status_sub.try_recv() {
+            let st = v1::Status::decode(st.payload().to_bytes().as_ref()).unwrap();
+            if let Some(f) = st.following.filter(|f| f.ended.is_empty() && f.reports > reports_seen) {
+                reports_seen = f.reports;
+                corrections.push(f.last_correction_m);
+            }
+        }
+    }
+    sender.join().unwrap();
+    let last_report = Instant::now();
+    // Unread, its queue would fill and hold up the session's other subscribers.
+    drop(telemetry);
+    let (p50, p99, max) = (percentile(&mut errors, 0.5), percentile(&mut errors, 0.99), percentile(&mut errors, 1.0));
+    println!(
+        "following NORDIC STAR: {} samples, pointing error to the predicted aim point p50 {p50:.2e} p99 {p99:.2e} max {max:.2e} rad; {reports_seen} reports, corrections {corrections:.2?} m; largest reference step {:.3} x (rate limit x period), rate step {:.3} x (accel limit x period)",
+        errors.len(),
+        worst_step[0].max(worst_step[1]),
+        worst_rate_step[0].max(worst_rate_step[1])
+    );
+    assert!(errors.len() > 20_000, "{} samples", errors.len());
+    assert!(p99 < 1e-4, "p99 {p99} rad");
+    assert!(reports_seen >= 6 && corrections.iter().any(|&c| c > 0.1), "{reports_seen} reports, {corrections:?}");
+    assert!(worst_step.iter().chain(&worst_rate_step).all(|&w| w <= 1.0 + 1e-6), "{worst_step:?} {worst_rate_step:?}");
+
+    // Silent: stale past its interval (10 s at 12 kn) plus the margin (3 s), held at 20 s.
+    let (_, stale_at) = until(&status_sub, HUNG, |st| st.faults.iter().any(|f| f == "target-stale"));
+    let (held, held_at) = until(&status_sub, HUNG, |st| st.following.as_ref().is_some_and(|f| f.ended.contains("target-stale")));
+    let (stale_s, held_s) = ((stale_at - last_report).as_secs_f64(), (held_at - last_report).as_secs_f64());
+    println!("silent: target-stale {stale_s:.1} s after the feed's last report, held {held_s:.1} s after it: {}", held.following.as_ref().unwrap().ended);
+    // The feed's last NORDIC STAR report went out before the sender finished: up to its
+    // last line of other ships (2 s) earlier.
+    assert!((8.0..=15.5).contains(&stale_s), "stale after {stale_s} s");
+    assert!((17.0..=22.5).contains(&held_s), "held after {held_s} s");
+    let (held_mode, _) = until(&status_sub, Duration::from_secs(5), |st| st.mode == v1::Mode::Hold as i32);
+    assert!(!held_mode.faults.iter().any(|f| f == "target-stale"), "{held_mode:?}");
+
+    // The ship reports again: following it is accepted again.
+    let resume = feed("resume.nmea");
+    let sender = std::thread::spawn(move || send_paced(port, &resume));
+    let deadline = Instant::now() + HUNG;
+    loop {
+        let (ok, reply) = cli(&s, &["target", "--mmsi", "211234560"]);
+        if ok {
+            break;
+        }
+        assert!(reply.contains("silent") && Instant::now() < deadline, "{reply}");
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let (back, _) = until(&status_sub, HUNG, |st| st.following.as_ref().is_some_and(|f| f.ended.is_empty() && f.reports >= 2));
+    assert_eq!(back.mode, v1::Mode::Run as i32, "{back:?}");
+    let _ = sender.join();
+    let (ok, listed) = cli(&s, &["ships", "--within", "3km"]);
+    assert!(ok && listed.lines().any(|l| l.starts_with('*') && l.contains("NORDIC STAR")), "{listed}");
+    drop(s);
+    let _ = std::fs::remove_dir_all(dir);
+}
