@@ -21,7 +21,8 @@ const NORDIC: u32 = 211_234_560;
 
 fn feed(name: &str) -> Vec<String> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/ais").join(name);
-    std::fs::read_to_string(path).unwrap().lines().map(str::to_owned).collect()
+    // The noise feed holds binary noise: read as bytes.
+    String::from_utf8_lossy(&std::fs::read(path).unwrap()).lines().map(str::to_owned).collect()
 }
 
 fn tag_time(line: &str) -> f64 {
@@ -218,6 +219,164 @@ fn a_ship_from_the_feed_is_listed_followed_let_go_when_silent_and_followed_again
     let _ = sender.join();
     let (ok, listed) = cli(&s, &["ships", "--within", "3km"]);
     assert!(ok && listed.lines().any(|l| l.starts_with('*') && l.contains("NORDIC STAR")), "{listed}");
+    drop(s);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// A flood of 20 000 sentences a second, most of them noise, for three seconds: the node
+/// counts what it skips and why, lists no ship that was not in the feed, and the station
+/// goes on cycling.
+#[test]
+fn a_flood_of_noise_is_counted_and_lists_no_wrong_ship() {
+    let (s, dir) = station("ais-flood");
+    let port = free_port();
+    let log = dir.join("ais.log");
+    let mut node = ais_node(port, &s, &log);
+    let good: Vec<String> = feed("harbour.nmea");
+    let noise: Vec<String> = feed("noise.nmea").into_iter().filter(|l| !l.starts_with('#')).collect();
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let (per_ms, seconds) = (20, 3);
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        rng
+    };
+    let start = Instant::now();
+    let mut sent = 0u64;
+    for ms in 0..(seconds * 1000) {
+        for _ in 0..per_ms {
+            let r = next();
+            let line = match r % 10 {
+                0..=2 => good[(r >> 8) as usize % good.len()].clone(),
+                3..=5 => noise[(r >> 8) as usize % noise.len()].clone(),
+                // A good sentence with one byte changed: its checksum no longer holds.
+                6..=7 => {
+                    let mut b = good[(r >> 8) as usize % good.len()].clone().into_bytes();
+                    let i = (r >> 24) as usize % b.len();
+                    b[i] = b[i].wrapping_add(1 + (r >> 40) as u8 % 50);
+                    String::from_utf8_lossy(&b).into_owned()
+                }
+                _ => (0..(r >> 8) % 90).map(|k| ((r >> (k % 50)) as u8 % 94 + 33) as char).collect(),
+            };
+            let _ = socket.send_to(line.as_bytes(), ("127.0.0.1", port));
+            sent += 1;
+        }
+        let due = start + Duration::from_millis(ms as u64 + 1);
+        if let Some(w) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(w);
+        }
+    }
+    let rate = sent as f64 / start.elapsed().as_secs_f64();
+    std::thread::sleep(Duration::from_millis(500));
+    let ships = s.client.ships(0.0).unwrap();
+    let mut decoder = apdl_ais::decode::Decoder::new();
+    let mut genuine = std::collections::BTreeSet::new();
+    for l in &good {
+        if let Some(r) = decoder.line(l) {
+            genuine.insert(match r { apdl_ais::decode::Report::Position(p) => p.mmsi, apdl_ais::decode::Report::Static(s) => s.mmsi });
+        }
+    }
+    let listed: std::collections::BTreeSet<u32> = ships.vessels.iter().filter_map(|v| v.vessel.as_ref()).map(|v| v.mmsi).collect();
+    assert!(listed.is_subset(&genuine), "ships not in the feed were listed: {listed:?} vs {genuine:?}");
+    assert!(listed.len() >= 4, "{listed:?}");
+    // The station cycled through it.
+    let before = status_now(&s).cycles;
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(status_now(&s).cycles > before);
+    assert!(node.0.try_wait().unwrap().is_none(), "apdl ais died: {}", std::fs::read_to_string(&log).unwrap_or_default());
+    let status = std::mem::replace(&mut node, Proc(Command::new("true").spawn().unwrap())).sigterm();
+    let text = std::fs::read_to_string(&log).unwrap();
+    let last = text.lines().rev().find(|l| l.contains("stopped:")).unwrap_or_else(|| panic!("{text}"));
+    println!("flood: {sent} datagrams at {rate:.0}/s; apdl ais {last}");
+    assert!(status.success(), "{status:?}: {text}");
+    for why in ["bad checksum", "not an AIS sentence", "shorter than its message type"] {
+        assert!(last.contains(why), "no `{why}` in: {last}");
+    }
+    drop(s);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+fn status_now(s: &Station) -> v1::Status {
+    let sub = s.client.session().declare_subscriber(keys::status(s.client.unit())).wait().unwrap();
+    status(&sub)
+}
+
+/// `apdl view` puts the station and its ships on Foxglove's map: GeoJSON of the ships,
+/// LocationFix of the station, the topics the layout in deploy/foxglove colours.
+#[test]
+fn the_view_shows_the_ships_on_the_map() {
+    use tungstenite::client::IntoClientRequest;
+    let (s, dir) = station("ais-view");
+    let port = free_port();
+    let _node = ais_node(port, &s, &dir.join("ais.log"));
+    send_paced(port, &feed("harbour.nmea")[..12]);
+    let ws_port = free_port();
+    let _view = Proc(
+        Command::new(env!("CARGO_BIN_EXE_apdl"))
+            .args(["view", "--unit", s.client.unit(), "--endpoint", &s.endpoint, "--port", &ws_port.to_string()])
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let mut request = format!("ws://127.0.0.1:{ws_port}").into_client_request().unwrap();
+    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let deadline = Instant::now() + HUNG;
+    let (mut ws, _) = loop {
+        match tungstenite::connect(request.clone()) {
+            Ok(c) => break c,
+            Err(e) => {
+                assert!(Instant::now() < deadline, "apdl view did not listen: {e}");
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+    };
+    let map_topics = [apdl_console::view::MAP_SHIPS, apdl_console::view::MAP_STATION];
+    let mut ids = std::collections::HashMap::new();
+    let mut got = std::collections::HashMap::new();
+    while got.len() < 2 {
+        assert!(Instant::now() < deadline, "map topics: advertised {ids:?}, received {:?}", got.keys());
+        match ws.read().unwrap() {
+            tungstenite::Message::Text(text) => {
+                let m: serde_json::Value = serde_json::from_str(&text).unwrap();
+                if m["op"] == "advertise" {
+                    for c in m["channels"].as_array().unwrap() {
+                        let topic = c["topic"].as_str().unwrap();
+                        if map_topics.contains(&topic) {
+                            let id = c["id"].as_u64().unwrap();
+                            ids.insert(id, (topic.to_owned(), c["schemaName"].as_str().unwrap().to_owned()));
+                            let sub = serde_json::json!({ "op": "subscribe", "subscriptions": [{ "id": id, "channelId": id }] });
+                            ws.send(tungstenite::Message::Text(sub.to_string().into())).unwrap();
+                        }
+                    }
+                }
+            }
+            tungstenite::Message::Binary(b) => {
+                let sub = u32::from_le_bytes(b[1..5].try_into().unwrap()) as u64;
+                if let Some((topic, schema)) = ids.get(&sub) {
+                    got.insert(topic.clone(), (schema.clone(), b[13..].to_vec()));
+                }
+            }
+            _ => {}
+        }
+    }
+    let (schema, bytes) = &got[apdl_console::view::MAP_SHIPS];
+    assert_eq!(schema, "foxglove.GeoJSON");
+    let geo = foxglove::schemas::GeoJson::decode(bytes.as_slice()).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&geo.geojson).unwrap();
+    let names: Vec<&str> = json["features"].as_array().unwrap().iter().map(|f| f["properties"]["name"].as_str().unwrap()).collect();
+    assert!(names.contains(&"NORDIC STAR"), "{names:?}");
+    let (schema, bytes) = &got[apdl_console::view::MAP_STATION];
+    assert_eq!(schema, "foxglove.LocationFix");
+    let station = foxglove::schemas::LocationFix::decode(bytes.as_slice()).unwrap();
+    assert!((station.latitude - 53.54).abs() < 1e-9 && (station.longitude - 9.97).abs() < 1e-9, "{station:?}");
+    // The layout's map colours exactly the view's map topics.
+    let layout: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/foxglove/apdl-station.json")).unwrap()).unwrap();
+    let colored: Vec<&String> = layout["configById"]["map!ships"]["topicColors"].as_object().unwrap().keys().collect();
+    for t in [apdl_console::view::MAP_SHIPS, apdl_console::view::MAP_STATION, apdl_console::view::MAP_FOLLOWED] {
+        assert!(colored.iter().any(|c| *c == t), "{t} not in the layout's map: {colored:?}");
+    }
     drop(s);
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -582,3 +582,93 @@ fn an_edited_site_record_without_router_hosts_is_refused() {
         assert!(!site.file("carol.json5").exists(), "{bad}: a user was added");
     }
 }
+
+/// Only the AIS node speaks for ships: an operator, an observer and a station publishing
+/// or serving vessels reach nobody; the node's own reach the station and the observer.
+#[test]
+fn only_the_ais_node_publishes_ships() {
+    let a = unit("ais-a");
+    let site = Site::init("ais", &[&a], &["--ais"]);
+    let _router = site.router();
+    let _station = Procs(vec![apdl(&[
+        "up",
+        "--unit",
+        &a,
+        "--station-position",
+        "53.54,9.97,12",
+        "--zenoh-config",
+        site.file(&format!("station-{a}.json5")).to_str().unwrap(),
+    ])]);
+    let operator = site.client("operator", &a);
+    ready(&operator);
+    let observer = site.client("observer", &a);
+    let seen = observer.session().declare_subscriber(keys::vessel("*")).wait().unwrap();
+
+    // Impostors first, so a station that took their word would list them.
+    let impostors: Vec<zenoh::Session> = ["operator.json5", "observer.json5", &format!("station-{a}.json5")].iter().map(|f| zenoh::open(site.config(f)).wait().unwrap()).collect();
+    let forged = v1::Vessel {
+        mmsi: 211_234_560,
+        name: "FORGED".into(),
+        latitude_deg: Some(53.55),
+        longitude_deg: Some(9.98),
+        position_received_unix_s: 4e9,
+        ..Default::default()
+    }
+    .encode_to_vec();
+    let asked = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    let mut held = Vec::new();
+    for s in &impostors {
+        let (asked, forged) = (std::sync::Arc::clone(&asked), forged.clone());
+        held.push(s.declare_queryable(keys::vessel("*")).callback(move |q| {
+            asked.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            let _ = q.reply(keys::vessel("211234560"), forged.clone()).wait();
+        }).wait().unwrap());
+    }
+    let node_log = site.dir.join("ais.log");
+    let err = std::fs::File::create(&node_log).unwrap();
+    let feed = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/ais/harbour.nmea");
+    let _node = kit::Proc(
+        Command::new(env!("CARGO_BIN_EXE_apdl"))
+            .args(["ais", "--file", feed.to_str().unwrap(), "--zenoh-config", site.file("ais-node.json5").to_str().unwrap()])
+            .stdout(Stdio::null())
+            .stderr(err)
+            .spawn()
+            .unwrap(),
+    );
+    let deadline = Instant::now() + HUNG;
+    let (mut genuine, mut forged_seen) = (0, 0);
+    while Instant::now() < deadline && genuine < 5 {
+        for s in &impostors {
+            let _ = s.put(keys::vessel("211234560"), forged.clone()).wait();
+            let _ = s.put(keys::vessel("211234561"), forged.clone()).wait();
+        }
+        while let Ok(Some(sample)) = seen.try_recv() {
+            let v = v1::Vessel::decode(sample.payload().to_bytes().as_ref()).unwrap();
+            if v.name == "FORGED" { forged_seen += 1 } else { genuine += 1 }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(genuine >= 5, "the AIS node's vessels did not reach the observer ({genuine}): {}", std::fs::read_to_string(&node_log).unwrap_or_default());
+    assert_eq!(forged_seen, 0, "a forged vessel reached the observer");
+
+    // The station lists the node's ships, none forged; an observer may read the list.
+    let listed = |user: &str| {
+        let (ok, out) = cli(&["ships", "--unit", &a, "--zenoh-config", site.file(&format!("{user}.json5")).to_str().unwrap()]);
+        assert!(ok, "{user}: {out}");
+        out
+    };
+    let deadline = Instant::now() + HUNG;
+    let mut out = listed("operator");
+    while !out.contains("NORDIC STAR") && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(300));
+        out = listed("operator");
+    }
+    assert!(out.contains("NORDIC STAR") && out.contains("ELBE PILOT") && !out.contains("FORGED"), "{out}");
+    assert!(listed("observer").contains("NORDIC STAR"));
+    // And the operator follows the real one.
+    let (ok, reply) = cli(&["target", "--mmsi", "211234560", "--unit", &a, "--zenoh-config", site.file("operator.json5").to_str().unwrap()]);
+    assert!(ok, "{reply}");
+    let (ok, refused) = cli(&["target", "--mmsi", "211234560", "--unit", &a, "--zenoh-config", site.file("observer.json5").to_str().unwrap()]);
+    assert!(!ok, "an observer's target was answered: {refused}");
+    assert_eq!(asked.load(std::sync::atomic::Ordering::SeqCst), 0, "an impostor was asked for vessels");
+}

@@ -209,6 +209,37 @@ mod tests {
         assert_eq!(out[1], "ok");
     }
 
+    /// A TCP feed that closes after each line: every line arrives, and the reader
+    /// reconnects each time, until told to stop.
+    #[test]
+    fn a_tcp_feed_is_read_across_reconnections() {
+        use std::io::Write;
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let address = listener.local_addr().unwrap().to_string();
+        let server = std::thread::spawn(move || {
+            for i in 0..3 {
+                let (mut s, _) = listener.accept().unwrap();
+                s.write_all(format!("line {i}\r\n").as_bytes()).unwrap();
+            }
+        });
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        let (mut lines, mut connects) = (Vec::new(), 0);
+        read(&Source::Tcp(address), || stop.load(std::sync::atomic::Ordering::Relaxed), |e| match e {
+            Event::Line(l) => {
+                lines.push(l.to_owned());
+                if lines.len() == 3 {
+                    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+            Event::Connected(_) => connects += 1,
+            _ => {}
+        })
+        .unwrap();
+        server.join().unwrap();
+        assert_eq!(lines, ["line 0", "line 1", "line 2"]);
+        assert_eq!(connects, 3);
+    }
+
     #[test]
     fn the_pace_comes_from_the_tag_block() {
         assert_eq!(tag_time("\\s:r,c:1700000001*00\\!AIVDM"), Some(1_700_000_001.0));

@@ -93,7 +93,6 @@ pub fn run(config: &NodeConfig, shutdown: &Shutdown) -> Result<Counts, NodeError
         })
         .wait()
         .map_err(zerr("declaring the vessel table"))?;
-    eprintln!("apdl ais: reading {}", config.source);
     let source_name = config.source.to_string();
     let result = std::thread::scope(|scope| {
         // Drops old ships, sends held-back reports and the counts, whatever the feed does.

@@ -84,7 +84,7 @@ fn main() -> std::process::ExitCode {
     use clap::{CommandFactory, FromArgMatches};
     // `RUST_LOG=debug apdl ...` shows what Zenoh does (a refused handshake, say).
     zenoh::try_init_log_from_env();
-    let command = numbers_may_be_negative(Cli::command());
+    let command = commands::examples::attach(numbers_may_be_negative(Cli::command()));
     let matches = command.clone().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     if let Some((name, sub)) = matches.subcommand()
@@ -137,6 +137,26 @@ fn main() -> std::process::ExitCode {
 #[cfg(test)]
 mod tests {
     use clap::CommandFactory;
+
+    /// Every page has examples, and every example is a command the parser takes.
+    #[test]
+    fn every_command_has_examples_that_parse() {
+        let cli = super::commands::examples::attach(super::numbers_may_be_negative(super::Cli::command()));
+        let pages = super::commands::docs::pages(cli.clone());
+        let examples = super::commands::examples::EXAMPLES;
+        for (page, _) in &pages {
+            assert!(examples.iter().any(|(p, e)| p == page && !e.is_empty()), "{page} has no examples");
+        }
+        for (page, list) in examples {
+            assert!(pages.iter().any(|(p, _)| p == page), "examples for {page}, which is no command");
+            for (_, example) in *list {
+                let words: Vec<&str> = example.split_whitespace().take_while(|w| !matches!(*w, ">" | "|")).collect();
+                if let Err(e) = cli.clone().try_get_matches_from(&words) {
+                    panic!("{page}: `{example}` does not parse: {e}");
+                }
+            }
+        }
+    }
 
     /// Each option the station file replaces is a real option of a station's command.
     #[test]

@@ -65,6 +65,13 @@ enum What {
         #[arg(long, value_parser = humantime::parse_duration, default_value = "60s")]
         quiet: Duration,
     },
+    /// The AIS decoder's throughput, in this process: good sentences, noise, and the mix
+    /// of the flood test (lines a second, against the 20 000 a flood sends).
+    Ais {
+        /// Lines to decode of each kind.
+        #[arg(long, default_value_t = 1_000_000)]
+        lines: u64,
+    },
     /// The echo side of the bare ping-pong (started by `bench link`).
     #[command(hide = true)]
     Pong {
@@ -82,7 +89,27 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         What::Api { rate, queries, duration } => api(rate, queries, duration),
         What::Soak { duration, quiet } => crate::soak::soak(duration, quiet),
         What::Site { queries, samples } => site(queries, samples),
+        What::Ais { lines } => ais(lines),
     }
+}
+
+/// Decodes `n` lines of each feed (the test feeds, compiled in) and prints the rates.
+fn ais(n: u64) -> anyhow::Result<()> {
+    let lines = |bytes: &[u8]| -> Vec<String> { String::from_utf8_lossy(bytes).lines().filter(|l| !l.starts_with('#')).map(str::to_owned).collect() };
+    let good = lines(include_bytes!("../../../tests/data/ais/harbour.nmea"));
+    let noise = lines(include_bytes!("../../../tests/data/ais/noise.nmea"));
+    let mixed: Vec<String> = good.iter().chain(&noise).cloned().collect();
+    println!("{:<8} {:>12} {:>14} {:>10}", "feed", "lines", "lines/s", "ns/line");
+    for (name, feed) in [("good", &good), ("noise", &noise), ("mixed", &mixed)] {
+        let mut d = apdl_ais::decode::Decoder::new();
+        let start = std::time::Instant::now();
+        for i in 0..n {
+            std::hint::black_box(d.line(&feed[i as usize % feed.len()]));
+        }
+        let s = start.elapsed().as_secs_f64();
+        println!("{name:<8} {n:>12} {:>14.0} {:>10.0}", n as f64 / s, s * 1e9 / n as f64);
+    }
+    Ok(())
 }
 
 /// A count from a summary, `?` if its child wrote none.

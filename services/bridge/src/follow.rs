@@ -87,7 +87,13 @@ impl Sky {
 
     /// The ships with a position within `within_m` (0: all), nearest first.
     pub fn ships(&self, vessels: &Vessels, within_m: f64, following: u32, now: f64) -> v1::Ships {
-        let mut out = v1::Ships { following_mmsi: following, ..Default::default() };
+        let mut out = v1::Ships {
+            following_mmsi: following,
+            station_latitude_deg: self.station.latitude_deg,
+            station_longitude_deg: self.station.longitude_deg,
+            station_height_m: self.station.height_m,
+            ..Default::default()
+        };
         for v in vessels.by_mmsi.values() {
             let Some(ship) = self.predicted(v, now) else {
                 out.without_position += 1;

@@ -178,6 +178,7 @@ fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaul
         error: ax(t.e1_rad),
         target_range_m: t.target_range_m,
         following: follower.to_proto(),
+        theta: ax(t.theta_rad),
     }
 }
 

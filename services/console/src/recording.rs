@@ -27,6 +27,9 @@ pub struct RecordArgs {
     /// Stop after this long (default: Ctrl-C).
     #[arg(long = "for", value_parser = humantime::parse_duration)]
     pub duration: Option<Duration>,
+    /// Overwrite `--out` if it exists (without it, an existing file is refused).
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// How many samples the recorder holds while it is slow (a minute at 1 kHz): a pause
@@ -42,16 +45,44 @@ pub fn record(a: RecordArgs) -> anyhow::Result<()> {
         .with(zenoh::handlers::FifoChannel::new(RECORD_BUFFER))
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
+    // The site's ships too, each on its own key (apdl.v1.Vessel), stamped with the station
+    // time they arrived at.
+    let vessels = client
+        .session()
+        .declare_subscriber(keys::vessel("*"))
+        .with(zenoh::handlers::FifoChannel::new(10_000))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    anyhow::ensure!(a.force || !a.out.exists(), "{} exists: give another --out, or --force to overwrite it", a.out.display());
     let file = std::fs::File::create(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut w = mcap::Writer::new(BufWriter::new(file))?;
     let schema = w.add_schema("apdl.v1.Telemetry", "protobuf", FILE_DESCRIPTOR_SET)?;
     let channel = w.add_channel(schema, &keys::telemetry(&unit), "protobuf", &Default::default())?;
+    let vessel_schema = w.add_schema("apdl.v1.Vessel", "protobuf", FILE_DESCRIPTOR_SET)?;
+    let mut vessel_channels = std::collections::HashMap::new();
+    let (mut vessel_n, mut time_ns) = (0u32, 0u64);
     let shutdown = Shutdown::on_signals()?;
     let started = std::time::Instant::now();
     let mut quiet = Quiet::new(&unit);
     let mut seq = SequenceGaps::default();
     let mut n = 0u32;
     while !shutdown.requested() && a.duration.is_none_or(|d| started.elapsed() < d) {
+        while let Ok(Some(v)) = vessels.try_recv() {
+            if v.kind() != zenoh::sample::SampleKind::Put {
+                continue;
+            }
+            let key = v.key_expr().as_str().to_owned();
+            let id = match vessel_channels.get(&key) {
+                Some(id) => *id,
+                None => {
+                    let id = w.add_channel(vessel_schema, &key, "protobuf", &Default::default())?;
+                    vessel_channels.insert(key, id);
+                    id
+                }
+            };
+            w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: id, sequence: vessel_n, log_time: time_ns, publish_time: time_ns }, &v.payload().to_bytes())?;
+            vessel_n += 1;
+        }
         let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else {
             quiet.nothing();
             continue;
@@ -63,7 +94,7 @@ pub fn record(a: RecordArgs) -> anyhow::Result<()> {
         if lost > 0 {
             eprintln!("lost {lost} telemetry samples before seq {} (t = {:.3} s)", t.seq, t.t_s);
         }
-        let time_ns = (t.t_s * 1e9) as u64;
+        time_ns = (t.t_s * 1e9) as u64;
         w.write_to_known_channel(&mcap::records::MessageHeader { channel_id: channel, sequence: n, log_time: time_ns, publish_time: time_ns }, &bytes)?;
         n += 1;
     }
@@ -87,7 +118,8 @@ pub fn record(a: RecordArgs) -> anyhow::Result<()> {
         anyhow::bail!("nothing was recorded: no telemetry from unit {unit} arrived (is the station running?); {} not written", a.out.display());
     }
     eprintln!(
-        "recorded {n} telemetry samples to {}; lost {} in {} gaps (largest {}){}",
+        "recorded {n} telemetry samples{} to {}; lost {} in {} gaps (largest {}){}",
+        if vessel_n > 0 { format!(" and {vessel_n} reports of {} ships", vessel_channels.len()) } else { String::new() },
         a.out.display(),
         seq.lost,
         seq.gaps,

@@ -27,13 +27,16 @@ fn show(reply: &v1::CommandReply) -> anyhow::Result<()> {
 pub struct TargetArgs {
     #[command(flatten)]
     pub remote: Remote,
-    /// Go to and hold this azimuth, with its unit: `10deg` or `0.17rad`.
+    /// Go to and hold this azimuth, with its unit: `10deg` or `0.17rad`. The mechanism's
+    /// azimuth: 0 = east, counter-clockwise seen from above (90deg = north); a compass
+    /// bearing B (clockwise from true north) is azimuth 90deg - B.
     #[arg(long, requires = "pitch", conflicts_with = "enu", value_parser = parse_angle, allow_hyphen_values = true)]
     pub azimuth: Option<Angle>,
     /// ... and this pitch, with its unit: `35deg` or `0.61rad`.
     #[arg(long, requires = "azimuth", value_parser = parse_angle, allow_hyphen_values = true)]
     pub pitch: Option<Angle>,
-    /// A ship at east, north, up metres in the station's frame.
+    /// A ship at east, north, up metres in the station's frame (its local ENU: x east,
+    /// y north, z up, at the azimuth axis).
     #[arg(long, num_args = 3, value_names = ["E", "N", "U"], allow_negative_numbers = true)]
     pub enu: Option<Vec<f64>>,
     /// Its velocity, m/s.
@@ -272,6 +275,14 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
     }
     if s.send_failures > 0 {
         println!("controller send failures {} (replies, gains or telemetry it could not hand to the bridge)", s.send_failures);
+    }
+    if let Some(th) = s.theta.as_ref().filter(|_| !s.stale && s.cycles > 0) {
+        let az = th.azimuth.to_degrees();
+        println!(
+            "beam: azimuth {az:.3} deg (counter-clockwise from east; compass bearing {:.3} deg, clockwise from true north), pitch {:.3} deg",
+            (90.0 - az).rem_euclid(360.0),
+            th.pitch.to_degrees()
+        );
     }
     if let Some(e) = s.error.as_ref().filter(|_| !s.stale) {
         let (az, p) = (e.azimuth * 1e6, e.pitch * 1e6);

@@ -342,7 +342,7 @@ impl ShipsConfig {
 /// Why a station cannot track a ship now.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Untrackable {
-    #[error("below the horizon: {} km away, the horizon is {} km for an aim point {} m above the water", crate::numbers::num(*.0 / 1e3), crate::numbers::num(*.1 / 1e3), crate::numbers::num(*.2))]
+    #[error("below the horizon: {:.1} km away, the horizon is {:.1} km for an aim point {:.0} m above the water", *.0 / 1e3, *.1 / 1e3, *.2)]
     BelowHorizon(f64, f64, f64),
     #[error(transparent)]
     Pointing(#[from] crate::pointing::PointingError),

@@ -235,7 +235,7 @@ fn replies_say_what_happened() {
     s.run(0.1, |_, _| {});
     let r = s.sup.command(&Command::Angles(Axes::new(0.3, 0.7)));
     let text = r.outcome.unwrap().to_string();
-    assert!(text.contains("going to azimuth 0.3 rad (17.1887 deg), pitch 0.7 rad (40.107 deg)"), "{text}");
+    assert!(text.contains("going to azimuth 0.3 rad (17.1887 deg, compass 72.8113 deg), pitch 0.7 rad (40.107 deg)"), "{text}");
     assert!(text.contains("arrives in about"), "{text}");
     let text = s.sup.command(&Command::Mode(Mode::Hold)).outcome.unwrap().to_string();
     assert_eq!(text, "mode hold (was run)");

@@ -25,6 +25,9 @@ impl Role {
     }
 }
 
+/// The identity the site's AIS node connects with (`apdl site add-ais`).
+pub const AIS_IDENTITY: &str = "ais-node";
+
 /// The identity a station's bridge connects with: its username and its certificate's name.
 pub fn station_identity(unit: &str) -> String {
     format!("station-{unit}")
@@ -38,8 +41,11 @@ fn rule(id: &str, flow: &str, messages: &[&str], key_exprs: &[String]) -> Value 
 /// commands and holds its liveliness token; it is asked only its own commands.
 fn station_rules(unit: &str) -> Vec<Value> {
     let id = station_identity(unit);
-    let served = [keys::commands(unit), keys::journal(unit)];
+    let served = [keys::commands(unit), keys::journal(unit), keys::ships(unit)];
+    let vessels = [keys::vessel("*")];
     vec![
+        rule(&format!("{id}-hears-ships"), "ingress", &["declare_subscriber", "query"], &vessels),
+        rule(&format!("{id}-is-told-ships"), "egress", &["put", "delete", "reply", "declare_queryable"], &vessels),
         rule(&format!("{id}-publishes"), "ingress", &["put"], &[keys::telemetry(unit), keys::status(unit)]),
         rule(&format!("{id}-serves"), "ingress", &["declare_queryable", "reply"], &served),
         rule(&format!("{id}-is-alive"), "ingress", &["liveliness_token"], &[keys::alive(unit)]),
@@ -50,16 +56,29 @@ fn station_rules(unit: &str) -> Vec<Value> {
     ]
 }
 
+/// The AIS node alone publishes and serves the vessels (`apdl/ais/**`).
+fn ais_rules() -> Vec<Value> {
+    let id = AIS_IDENTITY;
+    let ais = [keys::AIS.to_owned()];
+    vec![
+        rule(&format!("{id}-publishes"), "ingress", &["put", "delete"], &ais),
+        rule(&format!("{id}-serves"), "ingress", &["declare_queryable", "reply"], &ais),
+        rule(&format!("{id}-is-asked"), "egress", &["query"], &ais),
+        rule(&format!("{id}-is-watched"), "egress", &["declare_subscriber"], &[keys::EVERYTHING.to_owned()]),
+    ]
+}
+
 /// What every observer may do, and so every operator too.
 fn watching_rules(role: &str) -> Vec<Value> {
-    let watched = [keys::telemetry("*"), keys::status("*")];
+    let watched = [keys::telemetry("*"), keys::status("*"), keys::AIS.to_owned()];
     let alive = [keys::alive("*")];
-    let journals = [keys::journal("*")];
+    // Read-only questions: answered from memory, changing nothing.
+    let reads = [keys::journal("*"), keys::ships("*"), keys::AIS.to_owned()];
     vec![
         rule(&format!("{role}-subscribes"), "ingress", &["declare_subscriber"], &watched),
-        rule(&format!("{role}-receives"), "egress", &["put"], &watched),
-        rule(&format!("{role}-reads-journals"), "ingress", &["query"], &journals),
-        rule(&format!("{role}-is-told-journals"), "egress", &["reply", "declare_queryable"], &journals),
+        rule(&format!("{role}-receives"), "egress", &["put", "delete"], &watched),
+        rule(&format!("{role}-reads"), "ingress", &["query"], &reads),
+        rule(&format!("{role}-is-told"), "egress", &["reply", "declare_queryable"], &reads),
         rule(&format!("{role}-asks-alive"), "ingress", &["liveliness_query", "declare_liveliness_subscriber"], &alive),
         rule(&format!("{role}-sees-alive"), "egress", &["liveliness_token"], &alive),
     ]
@@ -81,11 +100,17 @@ fn subject(id: &str) -> Value {
     json!({ "id": id, "usernames": [id], "cert_common_names": [id] })
 }
 
-/// The router's `access_control` section for these stations and users.
-pub fn access_control(stations: &[String], users: &[(String, Role)]) -> Value {
+/// The router's `access_control` section for these stations and users (and the AIS node).
+pub fn access_control(stations: &[String], users: &[(String, Role)], ais: bool) -> Value {
     let mut rules = Vec::new();
     let mut subjects = Vec::new();
     let mut policies = Vec::new();
+    if ais {
+        let own = ais_rules();
+        policies.push(json!({ "id": format!("{AIS_IDENTITY}-policy"), "rules": own.iter().map(|r| r["id"].clone()).collect::<Vec<_>>(), "subjects": [AIS_IDENTITY] }));
+        rules.extend(own);
+        subjects.push(subject(AIS_IDENTITY));
+    }
     for unit in stations {
         let id = station_identity(unit);
         let own = station_rules(unit);
@@ -119,7 +144,7 @@ mod tests {
 
     #[test]
     fn ids_are_unique_and_every_policy_names_known_rules_and_subjects() {
-        let acl = access_control(&["a".into(), "b".into()], &[("operator".into(), Role::Operator), ("observer".into(), Role::Observer)]);
+        let acl = access_control(&["a".into(), "b".into()], &[("operator".into(), Role::Operator), ("observer".into(), Role::Observer)], true);
         let ids = |k: &str| acl[k].as_array().unwrap().iter().map(|v| v["id"].as_str().unwrap().to_owned()).collect::<Vec<_>>();
         for k in ["rules", "subjects"] {
             let v = ids(k);
@@ -132,15 +157,23 @@ mod tests {
             assert!(p["subjects"].as_array().unwrap().iter().all(|s| subjects.contains(&s.as_str().unwrap().to_owned())));
         }
         // An observer's policy lets it send nothing but subscriptions, liveliness questions
-        // and questions to the journals (read-only: answered from memory, changing nothing).
+        // and read-only questions (journals, ships, vessels: answered from memory).
         let observer = acl["policies"].as_array().unwrap().iter().find(|p| p["id"] == "observers").unwrap();
         for r in observer["rules"].as_array().unwrap() {
             let rule = acl["rules"].as_array().unwrap().iter().find(|x| x["id"] == *r).unwrap();
             let m: Vec<&str> = rule["messages"].as_array().unwrap().iter().map(|m| m.as_str().unwrap()).collect();
             let keys: Vec<&str> = rule["key_exprs"].as_array().unwrap().iter().map(|k| k.as_str().unwrap()).collect();
-            let only_journals = m == ["query"] && keys == [apdl_api::keys::journal("*")];
+            let reads = [keys::journal("*"), keys::ships("*"), keys::AIS.to_owned()];
+            let only_reads = m == ["query"] && keys.iter().all(|k| reads.iter().any(|r| r == k));
             let sends = ["put", "delete", "query", "reply", "declare_queryable", "liveliness_token"];
-            assert!(only_journals || !(rule["flows"][0] == "ingress" && sends.iter().any(|s| m.contains(s))), "{rule}");
+            assert!(only_reads || !(rule["flows"][0] == "ingress" && sends.iter().any(|s| m.contains(s))), "{rule}");
+        }
+        // Only the AIS node sends anything under apdl/ais/ but questions and subscriptions.
+        for r in acl["rules"].as_array().unwrap() {
+            let keys: Vec<&str> = r["key_exprs"].as_array().unwrap().iter().map(|k| k.as_str().unwrap()).collect();
+            let m: Vec<&str> = r["messages"].as_array().unwrap().iter().map(|m| m.as_str().unwrap()).collect();
+            let sends_ships = r["flows"][0] == "ingress" && keys.iter().any(|k| k.starts_with("apdl/ais")) && m.iter().any(|x| ["put", "delete", "reply", "declare_queryable"].contains(x));
+            assert!(!sends_ships || r["id"].as_str().unwrap().starts_with(AIS_IDENTITY), "{r}");
         }
     }
 }

@@ -13,7 +13,7 @@ use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-pub use access::{Role, station_identity};
+pub use access::{AIS_IDENTITY, Role, station_identity};
 
 /// The site's own record (`site.toml`): everything the generated files are made from.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -24,6 +24,9 @@ struct Site {
     port: u16,
     stations: Vec<String>,
     users: Vec<User>,
+    /// Whether the site has its AIS node (`ais-node`).
+    #[serde(default)]
+    ais: bool,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -44,6 +47,12 @@ pub enum SiteCommand {
         dir: PathBuf,
         /// The station's unit name (as given to `apdl up --unit`).
         unit: String,
+    },
+    /// Adds the site's AIS node (certificate, password, ais-node.json5) to the site in DIR:
+    /// only it may publish ships (`apdl ais --zenoh-config DIR/ais-node.json5`).
+    AddAis {
+        /// The site's folder.
+        dir: PathBuf,
     },
     /// Adds a user (certificate, password, NAME.json5) to the site in DIR.
     AddUser {
@@ -84,6 +93,9 @@ pub struct InitArgs {
     /// The stations of the site, by unit name.
     #[arg(long = "station", default_value = "apdl-1")]
     pub stations: Vec<String>,
+    /// Also the site's AIS node (`ais-node.json5`), the one identity that publishes ships.
+    #[arg(long)]
+    pub ais: bool,
 }
 
 pub fn site(c: SiteCommand) -> anyhow::Result<()> {
@@ -96,6 +108,13 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             site.stations.push(unit.clone());
             add_station(&dir, &site, &unit)?;
             finish(&dir, &site, &format!("station `{unit}`: {}", config_file(&dir, &station_identity(&unit)).display()))
+        }
+        SiteCommand::AddAis { dir } => {
+            let (dir, mut site) = open(&dir)?;
+            anyhow::ensure!(!site.ais, "the site already has its AIS node ({})", config_file(&dir, AIS_IDENTITY).display());
+            site.ais = true;
+            add_user(&dir, &site, AIS_IDENTITY)?;
+            finish(&dir, &site, &format!("AIS node: {} (run `apdl ais --udp 0.0.0.0:10110 --zenoh-config` with it)", config_file(&dir, AIS_IDENTITY).display()))
         }
         SiteCommand::AddUser { dir, name, role } => {
             let (dir, mut site) = open(&dir)?;
@@ -110,7 +129,7 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
             let config = if let Some(unit) = name.strip_prefix("station-").filter(|u| site.stations.iter().any(|s| s == u)) {
                 let password = set_password(&dir, &name)?;
                 write_json(&config_file(&dir, &station_identity(unit)), &station_config(&dir, &site, unit, &password), true)?
-            } else if site.users.iter().any(|u| u.name == name) {
+            } else if site.users.iter().any(|u| u.name == name) || (site.ais && name == AIS_IDENTITY) {
                 let password = set_password(&dir, &name)?;
                 write_json(&config_file(&dir, &name), &client_config(&dir, &site, &name, &password), true)?
             } else {
@@ -126,10 +145,11 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
 /// Takes a user or a station out of the site: password, key, certificate, file, rules.
 fn remove(dir: &Path, name: &str) -> anyhow::Result<()> {
     let (dir, mut site) = open(dir)?;
-    let before = (site.users.len(), site.stations.len());
+    let before = (site.users.len(), site.stations.len(), site.ais);
     site.users.retain(|u| u.name != name);
     site.stations.retain(|s| station_identity(s) != name);
-    if (site.users.len(), site.stations.len()) == before {
+    site.ais &= name != AIS_IDENTITY;
+    if (site.users.len(), site.stations.len(), site.ais) == before {
         anyhow::bail!("the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
     }
     let kept: String = credentials_without(&dir, name)?.iter().map(|l| format!("{l}\n")).collect();
@@ -168,7 +188,11 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
         port: a.port,
         stations: a.stations,
         users: vec![User { name: "operator".into(), role: Role::Operator }, User { name: "observer".into(), role: Role::Observer }],
+        ais: a.ais,
     };
+    if site.ais {
+        add_user(&dir, &site, AIS_IDENTITY)?;
+    }
     for unit in &site.stations {
         add_station(&dir, &site, unit)?;
     }
@@ -178,18 +202,22 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
     let mut made = vec![format!("router: {}", dir.join("router.json5").display())];
     made.extend(site.stations.iter().map(|u| format!("station `{u}`: {}", config_file(&dir, &station_identity(u)).display())));
     made.extend(site.users.iter().map(|u| format!("user `{}` ({}): {}", u.name, u.role.name(), config_file(&dir, &u.name).display())));
+    if site.ais {
+        made.push(format!("AIS node: {}", config_file(&dir, AIS_IDENTITY).display()));
+    }
     finish(&dir, &site, &made.join("\n"))
 }
 
 fn known(site: &Site) -> Vec<String> {
-    site.users.iter().map(|u| u.name.clone()).chain(site.stations.iter().map(|s| station_identity(s))).collect()
+    let ais = site.ais.then(|| AIS_IDENTITY.to_owned());
+    site.users.iter().map(|u| u.name.clone()).chain(site.stations.iter().map(|s| station_identity(s))).chain(ais).collect()
 }
 
 fn check_user_name(name: &str, site: &Site) -> anyhow::Result<()> {
     let ok = !name.is_empty() && name.len() <= 64 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
     anyhow::ensure!(ok, "`{name}` is not a user name: use letters, digits, - and _ (at most 64)");
     // Certificates are tls/NAME.pem: the CA's and the router's names are taken.
-    anyhow::ensure!(!name.starts_with("station-") && !["router", "ca"].contains(&name), "`{name}` is reserved for the site's own identities");
+    anyhow::ensure!(!name.starts_with("station-") && !["router", "ca", AIS_IDENTITY].contains(&name), "`{name}` is reserved for the site's own identities");
     anyhow::ensure!(!site.users.iter().any(|u| u.name == name), "the site already has a user `{name}`");
     Ok(())
 }
@@ -302,7 +330,7 @@ fn router_config(dir: &Path, site: &Site) -> Value {
             },
             "auth": { "usrpwd": { "dictionary_file": path_of(dir.join("credentials.txt")) } },
         },
-        "access_control": access::access_control(&site.stations, &users),
+        "access_control": access::access_control(&site.stations, &users, site.ais),
     })
 }
 

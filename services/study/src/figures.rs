@@ -56,16 +56,19 @@ impl Panel {
 
 /// A tick label: as many decimals as the axis span needs, exponents for tiny or huge
 /// spans, and never `-0`.
+/// A tick's label: as many digits as it takes to tell ticks a twelfth of the span apart
+/// (an angle of -0.1697 rad over 5e-4 rad reads -1.6970e-1, not -1.7e-1 at every tick).
 fn tick(v: f64, span: f64) -> String {
     if v.abs() <= span * 1e-9 {
         return "0".into();
     }
+    let step = span / 12.0;
     let text = if span < 1e-2 || v.abs() >= 1e5 {
-        let t = format!("{v:.1e}");
+        let digits = (v.abs().log10().floor() - step.log10().floor()).clamp(1.0, 12.0) as usize;
+        let t = format!("{v:.digits$e}");
         t.replace(".0e", "e")
     } else {
-        // About a dozen ticks: enough decimals for their step.
-        let decimals = (-(span / 12.0).log10()).ceil().clamp(0.0, 6.0) as usize;
+        let decimals = (-step.log10()).ceil().clamp(0.0, 6.0) as usize;
         format!("{v:.decimals$}")
     };
     if text.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') { "0".into() } else { text }
@@ -392,4 +395,21 @@ pub fn compare_figure(dir: &Path, runs: &[Run]) -> Result<String, FigureError> {
     let until = runs.first().map_or(10.0, |r| r.samples.len() as f64 * r.period_s);
     draw(&dir.join(file), "Controllers under each condition: true angle error", "time (s)", (0.0, until), 2, &panels)?;
     Ok(file.to_owned())
+}
+
+#[cfg(test)]
+mod tick_tests {
+    use super::tick;
+
+    /// The console finding: every tick of a narrow range read the same.
+    #[test]
+    fn ticks_tell_neighbours_apart() {
+        for (lo, hi) in [(-0.1700, -0.1695), (0.5, 0.5001), (0.61, 0.6102), (-3e-6, 4e-6), (0.0, 20.0), (1.2e5, 1.2001e5)] {
+            let span: f64 = hi - lo;
+            let labels: Vec<String> = (0..=12).map(|k| tick(lo + span * k as f64 / 12.0, span)).collect();
+            for w in labels.windows(2) {
+                assert_ne!(w[0], w[1], "{lo}..{hi}: {labels:?}");
+            }
+        }
+    }
 }

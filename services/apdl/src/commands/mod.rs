@@ -1,4 +1,5 @@
 pub mod ais;
 pub mod bounds;
 pub mod docs;
+pub mod examples;
 pub mod simulate;

@@ -102,13 +102,16 @@ impl std::fmt::Display for Applied {
     }
 }
 
-/// `azimuth 0.3 rad (17.1887 deg), pitch 0.7 rad (40.107 deg)`.
+/// `azimuth 0.3 rad (17.1887 deg, compass 72.8113 deg), pitch 0.7 rad (40.107 deg)`: the
+/// mechanism's azimuth is counter-clockwise from east; a person reads a compass bearing,
+/// clockwise from true north (90 deg - azimuth).
 struct InBothUnits(Axes);
 
 impl std::fmt::Display for InBothUnits {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let [az, pitch] = [self.0[0], self.0[1]];
-        write!(f, "azimuth {} rad ({} deg), pitch {} rad ({} deg)", num(az), num(az.to_degrees()), num(pitch), num(pitch.to_degrees()))
+        let compass = (90.0 - az.to_degrees()).rem_euclid(360.0);
+        write!(f, "azimuth {} rad ({} deg, compass {} deg), pitch {} rad ({} deg)", num(az), num(az.to_degrees()), num(compass), num(pitch), num(pitch.to_degrees()))
     }
 }
 
