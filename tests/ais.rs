@@ -371,6 +371,37 @@ fn the_view_shows_the_ships_on_the_map() {
     assert_eq!(schema, "foxglove.LocationFix");
     let station = foxglove::schemas::LocationFix::decode(bytes.as_slice()).unwrap();
     assert!((station.latitude - 53.54).abs() < 1e-9 && (station.longitude - 9.97).abs() < 1e-9, "{station:?}");
+    // A recording holds the ships beside the telemetry, and is not overwritten unasked.
+    let mcap = dir.join("ships.mcap");
+    let record = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_apdl"))
+            .args(["record", "--unit", s.client.unit(), "--endpoint", &s.endpoint, "--for", "4s", "--out", mcap.to_str().unwrap()])
+            .args(extra)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let recorder = record(&[]);
+    // Once it listens, the ships report again.
+    std::thread::sleep(Duration::from_millis(1500));
+    send_paced(port, &feed("harbour.nmea")[8..12]);
+    let out = recorder.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let bytes = std::fs::read(&mcap).unwrap();
+    let vessels: Vec<v1::Vessel> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(Result::unwrap)
+        .filter(|m| m.channel.schema.as_ref().is_some_and(|s| s.name == "apdl.v1.Vessel"))
+        .map(|m| {
+            assert_eq!(keys::mmsi_of(&m.channel.topic), v1::Vessel::decode(&m.data[..]).ok().map(|v| v.mmsi));
+            v1::Vessel::decode(&m.data[..]).unwrap()
+        })
+        .collect();
+    assert!(vessels.iter().any(|v| v.name == "NORDIC STAR" || v.mmsi == NORDIC), "{vessels:?}");
+    let again = record(&[]).wait_with_output().unwrap();
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("--force"), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(std::fs::read(&mcap).unwrap(), bytes, "refused, yet the file changed");
     // The layout's map colours exactly the view's map topics.
     let layout: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/foxglove/apdl-station.json")).unwrap()).unwrap();
     let colored: Vec<&String> = layout["configById"]["map!ships"]["topicColors"].as_object().unwrap().keys().collect();

@@ -162,7 +162,7 @@ fn bad_input_is_refused_with_its_reason_and_changes_nothing() {
     refused(c.setpoint(&angles(f64::NAN, 0.5)).unwrap(), "azimuth_rad: must be a finite number", R::NotFinite);
     refused(c.setpoint(&angles(0.0, f64::INFINITY)).unwrap(), "pitch_rad: must be a finite number", R::NotFinite);
     refused(c.setpoint(&angles(0.0, 4.0)).unwrap(), "pitch 4 rad (229.183 deg) is outside the joint limits [-0.1, 3.2] rad", R::OutOfLimits);
-    refused(c.setpoint(&v1::Setpoint { kind: None }).unwrap(), "one of angles or target", R::Malformed);
+    refused(c.setpoint(&v1::Setpoint { kind: None }).unwrap(), "one of angles, target, geo or mmsi", R::Malformed);
     let under = v1::Target { east_m: 50.0, north_m: 0.0, up_m: -400.0, ..v1::Target::default() };
     refused(c.setpoint(&v1::Setpoint { kind: Some(v1::setpoint::Kind::Target(under)) }).unwrap(), "under the station", R::TargetOutsidePitch);
     let near = v1::Target { east_m: 3.0, ..v1::Target::default() };

@@ -180,8 +180,8 @@ impl Following {
         expected_interval_s(self.class, self.sog_kn, self.status)
     }
 
-    /// Takes the bridge's last word of the ship (`latest`, None once the AIS node dropped
-    /// it) and says what to send.
+    /// Takes the ship's newest word if it brings a new report (`latest`; None: nothing
+    /// new, or the AIS node dropped it) and says what to send.
     pub fn step(&mut self, sky: &Sky, latest: Option<&v1::Vessel>, now: f64) -> Step {
         if let Some(v) = latest.filter(|v| v.position_received_unix_s > self.last_received)
             && let Some(fix) = fix_of(v)

@@ -592,8 +592,9 @@ fn keep_following(
     if follower.paused_by.is_some() {
         return;
     }
-    let latest = edge.vessels.lock().expect("vessels").get(f.mmsi).cloned();
-    let step = f.step(sky, latest.as_ref(), follower.now_s);
+    // Copied only when it brings a new report (this runs every wake-up of the loop).
+    let fresh = edge.vessels.lock().expect("vessels").get(f.mmsi).filter(|v| v.position_received_unix_s > f.last_received).cloned();
+    let step = f.step(sky, fresh.as_ref(), follower.now_s);
     let mut send = |command: ControllerCommand, path: Path, port: &services::Sender<ControllerCommand>| {
         *next_id += 1;
         let command = ControllerCommand { id: *next_id, deadline_ns: monotonic_ns() + REPLY_TIMEOUT.as_nanos() as u64, ..command };

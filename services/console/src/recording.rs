@@ -37,6 +37,7 @@ pub struct RecordArgs {
 const RECORD_BUFFER: usize = 60_000;
 
 pub fn record(a: RecordArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.force || !a.out.exists(), "{} exists: give another --out, or --force to overwrite it", a.out.display());
     let client = a.remote.client()?;
     let unit = client.unit().to_owned();
     let sub = client
@@ -53,7 +54,6 @@ pub fn record(a: RecordArgs) -> anyhow::Result<()> {
         .with(zenoh::handlers::FifoChannel::new(10_000))
         .wait()
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    anyhow::ensure!(a.force || !a.out.exists(), "{} exists: give another --out, or --force to overwrite it", a.out.display());
     let file = std::fs::File::create(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut w = mcap::Writer::new(BufWriter::new(file))?;
     let schema = w.add_schema("apdl.v1.Telemetry", "protobuf", FILE_DESCRIPTOR_SET)?;

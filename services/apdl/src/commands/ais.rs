@@ -58,6 +58,11 @@ pub fn ais(a: Args) -> anyhow::Result<()> {
         let list = serde_json::to_string(&a.endpoint)?;
         zenoh.insert_json5("connect/endpoints", &list).map_err(|e| anyhow::anyhow!("{e}"))?;
     }
+    if a.zenoh_config.is_none() {
+        // Peers pass on no one else's samples: a client of the station (`apdl record`, say)
+        // reaches the node itself, at the address gossip tells it of.
+        zenoh.insert_json5("listen/endpoints", "[\"tcp/127.0.0.1:0\"]").map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
     // Up before the stations, and still up when one goes: keep trying to reach them.
     zenoh.insert_json5("connect/exit_on_failure", "false").map_err(|e| anyhow::anyhow!("{e}"))?;
     let config = NodeConfig { zenoh, source, drop_after_s: a.drop_after.as_secs_f64(), report_every: Some(a.report_every) };

@@ -91,7 +91,7 @@ pub fn text(page: &str) -> Option<String> {
 pub fn attach(cmd: clap::Command) -> clap::Command {
     fn walk(cmd: clap::Command, page: String) -> clap::Command {
         let mut cmd = match text(&page) {
-            Some(t) => cmd.after_long_help(format!("Examples:\n{t}")),
+            Some(t) => cmd.after_help(format!("Examples:\n{t}")),
             None => cmd,
         };
         let names: Vec<String> = cmd.get_subcommands().map(|s| s.get_name().to_owned()).collect();
