@@ -53,7 +53,18 @@ impl Site {
     }
 
     fn router(&self) -> Procs {
-        let router = apdl(&["router", "--zenoh-config", self.file("router.json5").to_str().unwrap()]);
+        self.router_with(apdl(&["router", "--zenoh-config", self.file("router.json5").to_str().unwrap()]))
+    }
+
+    /// The router, its standard error into `log`.
+    fn router_logged(&self, log: &std::path::Path) -> Procs {
+        let err = std::fs::File::create(log).unwrap();
+        let config = self.file("router.json5");
+        let router = Command::new(env!("CARGO_BIN_EXE_apdl")).args(["router", "--zenoh-config", config.to_str().unwrap()]).stdout(Stdio::null()).stderr(err).spawn().unwrap();
+        self.router_with(router)
+    }
+
+    fn router_with(&self, router: std::process::Child) -> Procs {
         // Ready once the operator can open a session through it.
         let deadline = Instant::now() + HUNG;
         while zenoh::open(self.config("operator.json5")).wait().is_err() {
@@ -589,7 +600,8 @@ fn an_edited_site_record_without_router_hosts_is_refused() {
 fn only_the_ais_node_publishes_ships() {
     let a = unit("ais-a");
     let site = Site::init("ais", &[&a], &["--ais"]);
-    let _router = site.router();
+    let router_log = site.dir.join("router.log");
+    let _router = site.router_logged(&router_log);
     let _station = Procs(vec![apdl(&[
         "up",
         "--unit",
@@ -671,4 +683,17 @@ fn only_the_ais_node_publishes_ships() {
     let (ok, refused) = cli(&["target", "--mmsi", "211234560", "--unit", &a, "--zenoh-config", site.file("observer.json5").to_str().unwrap()]);
     assert!(!ok, "an observer's target was answered: {refused}");
     assert_eq!(asked.load(std::sync::atomic::Ordering::SeqCst), 0, "an impostor was asked for vessels");
+    // The router logged the denials, naming who and what, a few a second at most: a
+    // burst of forged puts, and one more a second later to close the count.
+    for _ in 0..200 {
+        impostors[1].put(keys::vessel("211234560"), forged.clone()).wait().unwrap();
+    }
+    std::thread::sleep(Duration::from_millis(1100));
+    impostors[1].put(keys::vessel("211234560"), forged.clone()).wait().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let log = std::fs::read_to_string(&router_log).unwrap();
+    let denied: Vec<&str> = log.lines().filter(|l| l.starts_with("apdl router: denied: ")).collect();
+    assert!(denied.iter().any(|l| l.contains("observer") && l.contains("apdl/ais/vessels/211234560")), "{log}");
+    assert!(denied.iter().any(|l| l.contains(&format!("station-{a}")) && l.contains("apdl/ais/vessels")), "{log}");
+    assert!(log.contains("more denied in that second"), "the flood of forged puts was not rate-limited:\n{log}");
 }

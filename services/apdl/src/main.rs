@@ -82,11 +82,16 @@ fn numbers_may_be_negative(cmd: clap::Command) -> clap::Command {
 
 fn main() -> std::process::ExitCode {
     use clap::{CommandFactory, FromArgMatches};
-    // `RUST_LOG=debug apdl ...` shows what Zenoh does (a refused handshake, say).
-    zenoh::try_init_log_from_env();
     let command = commands::examples::attach(numbers_may_be_negative(Cli::command()));
     let matches = command.clone().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    // `RUST_LOG=debug apdl ...` shows what Zenoh does (a refused handshake, say); the
+    // router logs what its access control denies as well.
+    if matches!(cli.command, Command::Router(_)) {
+        apdl_site::router::init_logging();
+    } else {
+        zenoh::try_init_log_from_env();
+    }
     if let Some((name, sub)) = matches.subcommand()
         && matches!(name, "up" | "plant" | "controller" | "bridge")
         && let Err(e) = apdl_station::station_file::refuse_options_beside_file(sub)
