@@ -307,7 +307,6 @@ fn status_now(s: &Station) -> v1::Status {
 /// LocationFix of the station, the topics the layout in deploy/foxglove colours.
 #[test]
 fn the_view_shows_the_ships_on_the_map() {
-    use tungstenite::client::IntoClientRequest;
     let (s, dir) = station("ais-view");
     let port = free_port();
     let _node = ais_node(port, &s, &dir.join("ais.log"));
@@ -320,18 +319,8 @@ fn the_view_shows_the_ships_on_the_map() {
             .spawn()
             .unwrap(),
     );
-    let mut request = format!("ws://127.0.0.1:{ws_port}").into_client_request().unwrap();
-    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let mut ws = kit::foxglove(ws_port);
     let deadline = Instant::now() + HUNG;
-    let (mut ws, _) = loop {
-        match tungstenite::connect(request.clone()) {
-            Ok(c) => break c,
-            Err(e) => {
-                assert!(Instant::now() < deadline, "apdl view did not listen: {e}");
-                std::thread::sleep(Duration::from_millis(100));
-            }
-        }
-    };
     let map_topics = [apdl_console::view::MAP_SHIPS, apdl_console::view::MAP_STATION];
     let mut ids = std::collections::HashMap::new();
     let mut got = std::collections::HashMap::new();

@@ -5,7 +5,7 @@ mod kit;
 
 use std::path::PathBuf;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use apdl_api::{Message, keys, v1};
 use zenoh::Wait;
@@ -380,7 +380,6 @@ fn the_shipped_zenoh_configuration_loads() {
 /// and gets messages that decode as `apdl.v1.Telemetry`.
 #[test]
 fn foxglove_sees_the_telemetry_with_its_schema() {
-    use tungstenite::client::IntoClientRequest;
     let s = up_with("foxglove", &[]);
     let ws_port = free_port();
     let view = Command::new(env!("CARGO_BIN_EXE_apdl"))
@@ -389,21 +388,8 @@ fn foxglove_sees_the_telemetry_with_its_schema() {
         .spawn()
         .unwrap();
     let mut view = Procs(vec![view]);
-    let mut request = format!("ws://127.0.0.1:{ws_port}").into_client_request().unwrap();
-    // The foxglove SDK's subprotocol (what the Foxglove app asks for).
-    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let mut ws = kit::foxglove(ws_port);
     let deadline = Instant::now() + HUNG;
-    let (mut ws, _) = loop {
-        match tungstenite::connect(request.clone()) {
-            Ok(c) => break c,
-            Err(tungstenite::Error::Http(r)) => panic!("the Foxglove handshake was refused: {}", r.status()),
-            Err(e) => {
-                // Not listening yet.
-                assert!(Instant::now() < deadline, "apdl view did not listen: {e}");
-                std::thread::sleep(Duration::from_millis(100));
-            }
-        }
-    };
     let topic = keys::telemetry(s.client.unit());
     let mut channel_id = None;
     let mut subscribed = false;

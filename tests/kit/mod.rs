@@ -198,3 +198,22 @@ pub fn with_beta(g: &v1::Gains, beta: [f64; 2]) -> v1::Gains {
 }
 
 pub const LIMIT: [f64; 2] = apdl_core::config::SCANNER_TORQUE_LIMIT_NM;
+
+/// A Foxglove WebSocket client of `apdl view` on `port`, once it listens (the SDK's
+/// subprotocol, as the Foxglove app asks for it).
+pub fn foxglove(port: u16) -> tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>> {
+    use tungstenite::client::IntoClientRequest;
+    let mut request = format!("ws://127.0.0.1:{port}").into_client_request().unwrap();
+    request.headers_mut().insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+    let deadline = Instant::now() + HUNG;
+    loop {
+        match tungstenite::connect(request.clone()) {
+            Ok((ws, _)) => return ws,
+            Err(tungstenite::Error::Http(r)) => panic!("the Foxglove handshake was refused: {}", r.status()),
+            Err(e) => {
+                assert!(Instant::now() < deadline, "apdl view did not listen: {e}");
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+    }
+}

@@ -297,20 +297,27 @@ impl Edge {
         self.journal.lock().expect("journal").record(key, what, &origin, r);
     }
 
-    /// `get(JournalRequest)`: the newest entries.
-    fn journal(&self, q: Query) {
-        let request = match Self::payload(&q, "journal").map(|p| p.map(|b| v1::JournalRequest::decode(b.as_slice()))) {
-            Ok(None) => v1::JournalRequest::default(),
-            Ok(Some(Ok(r))) => r,
+    /// A read-only question's request (none: its default), or None once `q` has been
+    /// answered with why it is malformed.
+    fn request<T: Message + Default>(q: &Query, what: &str) -> Option<T> {
+        match Self::payload(q, what).map(|p| p.map(|b| T::decode(b.as_slice()))) {
+            Ok(None) => Some(T::default()),
+            Ok(Some(Ok(r))) => Some(r),
             Ok(Some(Err(e))) => {
-                let _ = q.reply_err(format!("malformed JournalRequest: {e}")).wait();
-                return;
+                let name = std::any::type_name::<T>().rsplit("::").next().unwrap_or(what);
+                let _ = q.reply_err(format!("malformed {name}: {e}")).wait();
+                None
             }
             Err(e) => {
                 let _ = q.reply_err(e.text).wait();
-                return;
+                None
             }
-        };
+        }
+    }
+
+    /// `get(JournalRequest)`: the newest entries.
+    fn journal(&self, q: Query) {
+        let Some(request) = Self::request::<v1::JournalRequest>(&q, "journal") else { return };
         let entries = self.journal.lock().expect("journal").last(request.last as usize);
         let _ = q.reply(q.key_expr().clone(), entries.encode_to_vec()).wait();
     }
@@ -378,22 +385,11 @@ impl Edge {
 
     /// `get(ShipsRequest)`: the vessels as this station sees them.
     fn ships(&self, q: Query) {
-        let request = match Self::payload(&q, "ships").map(|p| p.map(|b| v1::ShipsRequest::decode(b.as_slice()))) {
-            Ok(None) => v1::ShipsRequest::default(),
-            Ok(Some(Ok(r))) if r.within_m.is_finite() && r.within_m >= 0.0 => r,
-            Ok(Some(Ok(r))) => {
-                let _ = q.reply_err(format!("within_m: {} must be a finite range >= 0 m", r.within_m)).wait();
-                return;
-            }
-            Ok(Some(Err(e))) => {
-                let _ = q.reply_err(format!("malformed ShipsRequest: {e}")).wait();
-                return;
-            }
-            Err(e) => {
-                let _ = q.reply_err(e.text).wait();
-                return;
-            }
-        };
+        let Some(request) = Self::request::<v1::ShipsRequest>(&q, "ships") else { return };
+        if !(request.within_m.is_finite() && request.within_m >= 0.0) {
+            let _ = q.reply_err(format!("within_m: {} must be a finite range >= 0 m", request.within_m)).wait();
+            return;
+        }
         let Some(sky) = &self.sky else {
             let _ = q.reply_err("this station has no surveyed position (start it with --station-position LAT,LON,HEIGHT): it cannot place ships").wait();
             return;
