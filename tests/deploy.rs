@@ -39,7 +39,9 @@ fn the_units_pass_systemd_analyze_verify() {
 #[test]
 fn every_exec_start_is_a_command_apdl_accepts() {
     let mut seen = 0;
-    for u in units() {
+    // The units, and the drop-ins that change a unit's command (the 10 kHz station's).
+    let drop_ins = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../../deploy/systemd/10khz")).unwrap().map(|e| e.unwrap().path());
+    for u in units().into_iter().chain(drop_ins) {
         for line in std::fs::read_to_string(&u).unwrap().lines() {
             let Some(cmd) = line.strip_prefix("ExecStart=/usr/local/bin/apdl ") else { continue };
             // Clap reads the words in order, so an unknown option fails before --help.
@@ -49,5 +51,5 @@ fn every_exec_start_is_a_command_apdl_accepts() {
             seen += 1;
         }
     }
-    assert_eq!(seen, 4);
+    assert_eq!(seen, 6);
 }

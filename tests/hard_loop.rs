@@ -366,3 +366,48 @@ fn systemd_sees_ready_and_a_watchdog_fed_by_the_loop() {
     assert!(plant.sigterm().success());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A run's summary says where each cycle's time went, stage by stage in the order they
+/// happen, and the round trip's stages add up to it; the bridge wakes at the telemetry
+/// rate (and on commands), not at every cycle of the loop.
+#[test]
+fn the_summary_breaks_the_cycle_into_stages_and_the_bridge_keeps_off_the_loop() {
+    use apdl_station::summary::{STAGE_ORDER, StationSummary};
+    let dir = scratch("stages");
+    let path = dir.join("s.json");
+    let u = unit("stages");
+    let up = Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["up", "--rate", "1000", "--for", "3s", "--telemetry-hz", "50", "--unit", &u, "--endpoint", &kit::free_endpoint(), "--summary"])
+        .arg(&path)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&up.stderr);
+    assert!(up.status.success(), "{stderr}");
+    let s = StationSummary::read(&path).unwrap();
+    let names: Vec<&str> = s.stages.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, STAGE_ORDER, "{stderr}");
+    let cycles = s.figures.cycles.unwrap();
+    for st in &s.stages {
+        assert!(st.count > 0 && st.us.p50 <= st.us.p99 && st.us.p99 <= st.us.max && st.us.mean > 0.0, "{st:?}");
+        if st.name.starts_with("bridge") {
+            // One a telemetry period (50 Hz for 3 s), not one a cycle.
+            assert!((100..=200).contains(&st.count), "{st:?}");
+        } else {
+            // One a cycle (less the periods a loaded machine made the plant skip).
+            assert!(st.count * 2 >= cycles, "{st:?} in {cycles} cycles");
+        }
+    }
+    // Each computed cycle's round trip is exactly its four stages; the round trip also
+    // holds the few cycles before the drive enabled.
+    let mean = |name: &str| s.stages.iter().find(|st| st.name == name).unwrap().us.mean;
+    let sum = mean("state to controller") + mean("controller read") + mean("step") + mean("torque to plant");
+    let round_trip = s.figures.latency_us.unwrap().mean;
+    assert!((sum - round_trip).abs() <= 0.15 * round_trip + 5.0, "stages add to {sum} us, the round trip is {round_trip} us\n{}", s.stages_table());
+    // Its wake-ups: the telemetry's 50 a second, its idle timer and the status, far fewer
+    // than the loop's 1000 (it woke on every cycle before).
+    let woke = s.bridge_wakeups.unwrap();
+    assert!(woke * 3 < cycles, "the bridge woke {woke} times in {cycles} cycles");
+    assert!(stderr.contains("state to controller"), "the table is printed with --summary: {stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -24,14 +24,15 @@ enum What {
         /// Control rate of the pair, Hz.
         #[arg(long, default_value_t = 1000.0)]
         rate: f64,
-        /// How long the pair runs.
+        /// How long each bare ping-pong and each pair runs.
         #[arg(long = "for", value_parser = humantime::parse_duration, default_value = "10s")]
         duration: Duration,
-        /// Round trips of the bare ping-pong.
-        #[arg(long, default_value_t = 20_000)]
-        pings: u64,
-        /// `spin` (both sides busy-poll: the fastest) or `event` (both sleep on events).
-        #[arg(long, default_value = "spin")]
+        /// Bare ping-pong and pair in turn this many times (the ratios' median is printed).
+        #[arg(long, default_value_t = 3)]
+        runs: u32,
+        /// `event` (both sides sleep on iceoryx2 events, as a station runs by default) or
+        /// `spin` (both busy-poll: the fastest, each owning a core).
+        #[arg(long, default_value = "event")]
         wait: WaitMode,
     },
     /// Zenoh command round trip and telemetry latency; deadline misses with and without a
@@ -84,7 +85,7 @@ enum What {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     match a.what {
-        What::Link { rate, duration, pings, wait } => link(rate, duration, pings, wait),
+        What::Link { rate, duration, runs, wait } => link(rate, duration, runs, wait),
         What::Pong { unit, wait } => pong(&Unit::new(&unit)?, wait),
         What::Api { rate, queries, duration } => api(rate, queries, duration),
         What::Soak { duration, quiet } => crate::soak::soak(duration, quiet),
@@ -124,16 +125,58 @@ fn wait_word(w: WaitMode) -> &'static str {
     }
 }
 
-fn link(rate: f64, duration: Duration, pings: u64, wait: WaitMode) -> anyhow::Result<()> {
+/// The pair against the bare transport, `runs` times in turn: each run a bare ping-pong of
+/// `duration`, then the pair (with its bridge) for as long; the ratios of each run, and
+/// their median.
+fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode) -> anyhow::Result<()> {
+    anyhow::ensure!(runs >= 1, "--runs must be at least 1");
+    anyhow::ensure!(rate.is_finite() && rate > 0.0, "--rate must be a rate in Hz > 0");
+    let pings = (duration.as_secs_f64() * rate).round() as u64;
+    let mut ratios = Vec::new();
+    println!("round trip, microseconds ({} wait, {rate} Hz, {runs} runs of {:?} each)", wait_word(wait), duration);
+    println!("  {:<30} {:>9} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max", "misses");
+    let mut last = None;
+    for run in 1..=runs {
+        let (b, bare_misses) = bare_ping_pong(rate, pings, wait)?;
+        let s = pair(rate, duration, wait)?;
+        let nan = PercentileSummary { p50: f64::NAN, p99: f64::NAN, p999: f64::NAN, max: f64::NAN, mean: f64::NAN };
+        let p = s.figures.latency_us.unwrap_or(nan);
+        let row = |name: String, x: &PercentileSummary, misses: String| println!("  {name:<30} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {misses:>9}", x.p50, x.p99, x.p999, x.max);
+        row(format!("{run}: bare ping-pong ({pings})"), &b, bare_misses.to_string());
+        row(format!("{run}: plant-controller ({})", count(s.figures.cycles)), &p, count(s.figures.deadline_misses));
+        println!("  {:<30} {:>9.2} {:>9.2} {:>9.2} {:>9.2}", format!("{run}: ratio"), p.p50 / b.p50, p.p99 / b.p99, p.p999 / b.p999, p.max / b.max);
+        ratios.push((p.p50 / b.p50, p.p99 / b.p99));
+        last = Some(s);
+    }
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    println!(
+        "  median ratio of {runs}: p50 {:.2}x, p99 {:.2}x (misses: the bare side's are its replies later than half a period)",
+        median(ratios.iter().map(|r| r.0).collect()),
+        median(ratios.iter().map(|r| r.1).collect())
+    );
+    if let Some(s) = last {
+        println!("where the pair's time goes (run {runs}):");
+        print!("{}", s.stages_table());
+    }
+    Ok(())
+}
+
+/// The bare transport with the pair's pacing: this process publishes a [`PlantState`] at
+/// each period's deadline (sleeping to it with the plant's timer slack, or spinning) and
+/// waits for a [`TorqueCommand`] from an echo process, nothing else. Returns the round
+/// trips and how many came later than half a period (the plant's budget).
+fn bare_ping_pong(rate: f64, pings: u64, wait: WaitMode) -> anyhow::Result<(PercentileSummary, u64)> {
     let exe = std::env::current_exe()?;
     let pid = std::process::id();
-    // 1. Bare ping-pong: this process publishes a PlantState and waits for a
-    //    TorqueCommand from an echo process, nothing else.
     let unit = Unit::new(&format!("bench-pp-{pid}"))?;
     let mut echo = Command::new(&exe).args(["bench", "pong", "--unit", unit.as_str(), "--wait", wait_word(wait)]).spawn()?;
     let node = services::node(&format!("bench-ping-{pid}"))?;
     let tx = services::state_sender(&node, &unit)?;
     let rx = services::torque_receiver(&node, &unit)?;
+    apdl_runtime::clock::set_timer_slack_ns(1);
     let wake = wait == WaitMode::Event;
     let mut bare = Histogram::new();
     let mut seq = 0u64;
@@ -146,7 +189,19 @@ fn link(rate: f64, duration: Duration, pings: u64, wait: WaitMode) -> anyhow::Re
         }
         seq += 1;
     }
-    for _ in 0..pings {
+    let period_ns = (1e9 / rate).round() as u64;
+    let start = monotonic_ns() + period_ns;
+    let mut late = 0;
+    for k in 0..pings {
+        let deadline = start + k * period_ns;
+        match wait {
+            WaitMode::Spin => {
+                while monotonic_ns() < deadline {
+                    std::hint::spin_loop();
+                }
+            }
+            WaitMode::Event => apdl_runtime::sleep_until_ns(deadline),
+        }
         seq += 1;
         let t0 = monotonic_ns();
         tx.send(PlantState { seq, published_ns: t0, ..PlantState::default() }, wake)?;
@@ -161,37 +216,33 @@ fn link(rate: f64, duration: Duration, pings: u64, wait: WaitMode) -> anyhow::Re
                 WaitMode::Event => rx.wait(Duration::from_millis(10))?,
             }
         }
-        bare.record_ns(monotonic_ns() - t0);
-        // Pace like a loop would, so the two measurements see the same machine.
-        let until = t0 + (1e9 / rate) as u64;
-        while monotonic_ns() < until {
-            std::hint::spin_loop();
-        }
+        let now = monotonic_ns();
+        bare.record_ns(now - t0);
+        late += u64::from(now > deadline + period_ns / 2);
     }
     apdl_runtime::process::terminate(echo.id());
     let _ = echo.wait();
+    Ok((bare.summary(), late))
+}
 
-    // 2. The pair, through `apdl up`.
+/// The pair, through `apdl up` (with its bridge), and the summary it wrote.
+fn pair(rate: f64, duration: Duration, wait: WaitMode) -> anyhow::Result<StationSummary> {
+    let exe = std::env::current_exe()?;
+    let pid = std::process::id();
     let summary = std::env::temp_dir().join(format!("apdl-bench-{pid}.json"));
     let spin = if wait == WaitMode::Spin { "both" } else { "none" };
-    let status = Command::new(&exe)
+    // A port nothing listens on, so a station running beside the bench is not disturbed.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    let out = Command::new(&exe)
         .args(["up", "--rate", &rate.to_string(), "--for", &format!("{}ms", duration.as_millis()), "--spin", spin])
-        .args(["--unit", &format!("bench-up-{pid}"), "--summary"])
+        .args(["--unit", &format!("bench-up-{pid}"), "--endpoint", &format!("tcp/127.0.0.1:{port}"), "--summary"])
         .arg(&summary)
-        .status()?;
-    anyhow::ensure!(status.success(), "apdl up failed: {status}");
+        .stdin(std::process::Stdio::null())
+        .output()?;
+    anyhow::ensure!(out.status.success(), "apdl up failed: {}\n{}", out.status, String::from_utf8_lossy(&out.stderr));
     let s = StationSummary::read(&summary).context("the pair's summary")?;
     let _ = std::fs::remove_file(&summary);
-    let nan = PercentileSummary { p50: f64::NAN, p99: f64::NAN, p999: f64::NAN, max: f64::NAN };
-    let pair = s.figures.latency_us.unwrap_or(nan);
-    let b = bare.summary();
-    println!("round trip, microseconds ({} wait, {} Hz)", wait_word(wait), rate);
-    println!("  {:<26} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");
-    println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("bare ping-pong ({pings})"), b.p50, b.p99, b.p999, b.max);
-    println!("  {:<26} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", format!("plant-controller ({})", count(s.figures.cycles)), pair.p50, pair.p99, pair.p999, pair.max);
-    println!("  {:<26} {:>9.2} {:>9.2} {:>9.2} {:>9.2}", "ratio", pair.p50 / b.p50, pair.p99 / b.p99, pair.p999 / b.p999, pair.max / b.max);
-    println!("  pair deadline misses: {} of {} cycles", count(s.figures.deadline_misses), count(s.figures.cycles));
-    Ok(())
+    Ok(s)
 }
 
 fn pong(unit: &Unit, wait: WaitMode) -> anyhow::Result<()> {

@@ -12,11 +12,11 @@ use apdl_api::{Message, convert, keys};
 use apdl_core::config::ControllerKind;
 use apdl_core::refusal::RefusalCode;
 use apdl_link::bridge_to_controller::{CommandKind, ControllerCommand, Mode, controller_of_code};
-use apdl_link::controller_to_bridge::{ActiveGains, CommandReply, Telemetry};
+use apdl_link::controller_to_bridge::{ActiveGains, CommandReply, Decimator, Telemetry};
 use apdl_link::services::MAX_PENDING;
 use apdl_link::{LinkOpenError, LinkReceiveError, LinkWaitError};
 use apdl_link::{faults, services};
-use apdl_runtime::{Shutdown, monotonic_ns};
+use apdl_runtime::{Histogram, Shutdown, Stage, monotonic_ns};
 use zenoh::Wait;
 use zenoh::query::Query;
 
@@ -68,36 +68,6 @@ fn mode_to_proto(m: u32) -> i32 {
 
 fn ax(v: [f64; 2]) -> Option<v1::Axes> {
     Some(v1::Axes { azimuth: v[0], pitch: v[1] })
-}
-
-/// Picks the samples published at `telemetry_hz` out of the loop's, by plant time.
-struct Decimator {
-    period_s: f64,
-    next_t: Option<f64>,
-    run: u64,
-}
-
-impl Decimator {
-    fn new(telemetry_hz: f64) -> Self {
-        Self { period_s: 1.0 / telemetry_hz, next_t: None, run: 0 }
-    }
-
-    /// Whether the sample at plant time `t_s` of plant run `run` is published.
-    fn admit(&mut self, run: u64, t_s: f64) -> bool {
-        // A restarted plant (a new run) counts time from 0 again. Before, a restart was
-        // inferred from time stepping back more than 1 s, and a plant killed at 1.05 s
-        // published nothing until its successor reached 1.05 s.
-        if run != self.run {
-            self.next_t = None;
-            self.run = run;
-        }
-        if self.next_t.is_some_and(|n| t_s < n - 1e-9) {
-            return false;
-        }
-        let n = self.next_t.map_or(t_s, |n| n) + self.period_s;
-        self.next_t = Some(if n < t_s { t_s + self.period_s } else { n });
-        true
-    }
 }
 
 /// The published form of one telemetry sample.
@@ -619,8 +589,17 @@ fn keep_following(
     edge.following.store(follower.current.as_ref().map_or(0, |f| f.mmsi), Ordering::SeqCst);
 }
 
+/// What the bridge measured, written as JSON at exit (`apdl bridge --summary`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BridgeSummary {
+    pub telemetry_published: u64,
+    /// Times its loop woke (at the telemetry rate, on commands and replies; not per cycle).
+    pub wakeups: u64,
+    pub stages: Vec<Stage>,
+}
+
 /// Runs until a signal.
-pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError> {
+pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, BridgeError> {
     let unit = config.unit.as_str();
     let node = services::node(&format!("apdl-bridge-{unit}"))?;
     let telemetry_rx = services::telemetry_receiver(&node, &config.unit)?;
@@ -692,6 +671,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     let mut estop_groups: EstopGroups = Vec::with_capacity(MAX_ESTOP_GROUPS);
     let mut follower = Follower::default();
     let estop = estop_command();
+    let idle = Duration::from_secs_f64(1.0 / config.telemetry_hz).clamp(Duration::from_millis(1), Duration::from_millis(10));
+    // Where its time goes, for the station's summary: from a sample's publication to the
+    // bridge reading it, and its encoding and put.
+    let (mut wake, mut publish) = (Histogram::new(), Histogram::new());
+    let mut wakeups = 0u64;
     // Under systemd: ready once it serves, and the watchdog fed by this loop.
     let mut systemd = apdl_runtime::notify::Notifier::from_env();
     systemd.as_ref().inspect(|n| n.ready());
@@ -749,7 +733,10 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             }
             if decimator.admit(t.plant_run, t.t_s) {
                 published += 1;
+                let woken = monotonic_ns();
+                wake.record_ns(woken.saturating_sub(t.published_ns));
                 let _ = telemetry_pub.put(telemetry_to_proto(&t, published).encode_to_vec()).wait();
+                publish.record_ns(monotonic_ns() - woken);
             }
             latest = Some((t, now));
         }
@@ -766,10 +753,12 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
             last_key = key;
             last_status = Instant::now();
         }
-        // Woken by the controller (a telemetry sample or a reply: either goes out at once),
-        // by a command Zenoh's callbacks queued (it goes to the controller at once), or
-        // after a millisecond for the ESTOP resends and timeouts.
-        edge.wakeup.wait_with(telemetry_rx.raw_fd(), Duration::from_millis(1));
+        // Woken by the controller (a sample due at the telemetry rate, a change of mode or
+        // faults, or a reply: each goes out at once), by a command Zenoh's callbacks queued
+        // (it goes to the controller at once), or at the telemetry rate (at least every
+        // 10 ms) for the ESTOP resends, the timeouts and the following: never every cycle.
+        edge.wakeup.wait_with(telemetry_rx.raw_fd(), idle);
+        wakeups += 1;
         telemetry_rx.wait(Duration::ZERO)?;
     }
     // Shutting down: a command already with the controller gets its real answer, or
@@ -786,34 +775,5 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<(), BridgeError
     }
     let estop = estop_command();
     std::mem::take(&mut *edge.estops.lock().expect("estops")).iter().for_each(|q| edge.answer(q, Some(&estop), &closing));
-    Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::Decimator;
-
-    fn admitted(d: &mut Decimator, run: u64, from_s: f64, to_s: f64) -> Vec<f64> {
-        let n = ((to_s - from_s) * 1000.0).round() as usize;
-        (0..=n).map(|i| from_s + i as f64 * 1e-3).filter(|&t| d.admit(run, t)).collect()
-    }
-
-    #[test]
-    fn publishes_at_the_telemetry_rate() {
-        let mut d = Decimator::new(100.0);
-        let out = admitted(&mut d, 7, 0.0, 0.999);
-        assert_eq!(out.len(), 100, "{out:?}");
-        assert!(out.windows(2).all(|w| (w[1] - w[0] - 0.01).abs() < 1.5e-3));
-    }
-
-    /// The CI failure of 2026-12-16: a plant killed at 1.05 s, its successor's first
-    /// sample at 0.07 s (a slow enable) was not taken for a restart.
-    #[test]
-    fn a_restarted_plant_is_published_from_its_first_sample() {
-        let mut d = Decimator::new(100.0);
-        admitted(&mut d, 7, 0.0, 1.05);
-        let out = admitted(&mut d, 8, 0.07, 0.6);
-        assert!((out[0] - 0.07).abs() < 1e-9, "{out:?}");
-        assert!(out.len() >= 50, "{out:?}");
-    }
+    Ok(BridgeSummary { telemetry_published: published, wakeups, stages: vec![wake.stage("bridge wake"), publish.stage("bridge publish")] })
 }

@@ -7,13 +7,13 @@ use apdl_core::closed_loop::LoopSample;
 use apdl_core::refusal::RefusalCode;
 use apdl_core::supervisor::{Mode, Supervisor, SupervisorConfig};
 use apdl_link::bridge_to_controller::{ControllerCommand, GainsPayload, controller_code};
-use apdl_link::controller_to_bridge::{ActiveGains, CommandReply, Percentiles, Telemetry};
+use apdl_link::controller_to_bridge::{ActiveGains, CommandReply, Decimator, Percentiles, Telemetry};
 use apdl_link::controller_to_plant::TorqueCommand;
 use apdl_link::faults;
 use apdl_link::plant_to_controller::PlantState;
 use apdl_core::config::ConfigError;
 use apdl_link::services::{self, LinkError, LinkSendError, Sender, Unit};
-use apdl_runtime::{EpisodeLog, Histogram, PercentileSummary, Shutdown, WaitMode, monotonic_ns};
+use apdl_runtime::{EpisodeLog, Histogram, PercentileSummary, Shutdown, Stage, WaitMode, monotonic_ns};
 use serde::Serialize;
 
 #[derive(Debug, Clone)]
@@ -29,6 +29,9 @@ pub struct ControllerLoopConfig {
     pub cycles: Option<u64>,
     /// The version of the first gain set (1, or a predecessor's count when restarted).
     pub first_gains_version: u64,
+    /// The bridge's telemetry rate, Hz: a sample wakes it only when it is one the bridge
+    /// publishes (or brings a change of mode or faults), never every cycle.
+    pub telemetry_hz: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -46,6 +49,10 @@ pub struct ControllerSummary {
     pub faults: EpisodeLog,
     /// Fault episodes in all, kept or not.
     pub fault_episodes: u64,
+    /// The controller's stages of a computed cycle: from the state's publication to the
+    /// controller holding it (the plant's send, the wake-up), to the step, the step, the
+    /// torque's send; then, after the torque, commands taken and telemetry published.
+    pub stages: Vec<Stage>,
 }
 
 impl ControllerSummary {
@@ -138,7 +145,21 @@ pub fn run_observed(
     let mut next_gains_ns = 0u64;
 
     let mut compute = Histogram::new();
-    let mut summary = ControllerSummary { cycles: 0, compute_us: PercentileSummary::default(), stale_periods: 0, commands_rejected: 0, commands_expired: 0, gains_version: 1, send_failures: 0, faults: EpisodeLog::new(), fault_episodes: 0 };
+    let mut summary = ControllerSummary {
+        cycles: 0,
+        compute_us: PercentileSummary::default(),
+        stale_periods: 0,
+        commands_rejected: 0,
+        commands_expired: 0,
+        gains_version: 1,
+        send_failures: 0,
+        faults: EpisodeLog::new(),
+        fault_episodes: 0,
+        stages: Vec::new(),
+    };
+    // Where a cycle's time goes (fixed-size histograms, recorded every cycle).
+    let mut stages = Stages::new();
+    let mut readers = Readers { due: Decimator::new(config.telemetry_hz), told: None };
     let mut last: Option<(PlantState, TorqueCommand)> = None;
     let mut next_silent_ns = u64::MAX;
     // Silence counts only while a plant is there: before its first state, or after it
@@ -223,7 +244,7 @@ pub fn run_observed(
                 // nothing else changes.
                 next_silent_ns = now + period_ns;
                 telemetry.repeats_last = 1;
-                publish(&telemetry_tx, &mut telemetry, &mut summary);
+                publish(&telemetry_tx, &mut telemetry, &mut summary, &mut readers);
             } else if plant_present && now >= next_silent_ns {
                 next_silent_ns = now + period_ns;
                 let bits = sup.silent();
@@ -235,7 +256,7 @@ pub fn run_observed(
                     telemetry.mode = sup.mode() as u32;
                     telemetry.stale_periods = summary.stale_periods;
                     telemetry.repeats_last = 1;
-                    publish(&telemetry_tx, &mut telemetry, &mut summary);
+                    publish(&telemetry_tx, &mut telemetry, &mut summary, &mut readers);
                 }
             } else if config.wait == WaitMode::Spin {
                 std::hint::spin_loop();
@@ -278,7 +299,7 @@ pub fn run_observed(
                 telemetry.theta_rad = state.theta_rad;
                 telemetry.faults = state.faults;
                 telemetry.mode = sup.mode() as u32;
-                publish(&telemetry_tx, &mut telemetry, &mut summary);
+                publish(&telemetry_tx, &mut telemetry, &mut summary, &mut readers);
             }
             continue;
         }
@@ -288,18 +309,25 @@ pub fn run_observed(
         }
         // Update.
         let t0 = monotonic_ns();
+        stages.woken.record_ns(now.saturating_sub(state.published_ns));
+        stages.read.record_ns(t0 - now);
         let measurement = state.measurement();
         let cycle = sup.cycle(&measurement);
-        let compute_ns = monotonic_ns() - t0;
+        let t1 = monotonic_ns();
+        let compute_ns = t1 - t0;
         compute.record_ns(compute_ns);
         // Write: the torque first, telemetry after it (it never delays the plant).
-        let answer = TorqueCommand { seq: state.seq, torque_nm: cycle.output.torque_nm.into(), faults: cycle.faults, _pad: 0 };
+        let answer = TorqueCommand { seq: state.seq, torque_nm: cycle.output.torque_nm.into(), faults: cycle.faults, _pad: 0, published_ns: t1 };
         torque_tx.send(answer, wake)?;
+        let t2 = monotonic_ns();
+        stages.torque.record_ns(t2 - t1);
         last = Some((state, answer));
         summary.cycles += 1;
         // Commands that came while this cycle waited for its state: taken now, after the
         // torque (never delaying it), so they wait at most one period.
         take_commands(&mut sup, &mut summary, &mut telemetry)?;
+        let t3 = monotonic_ns();
+        stages.commands.record_ns(t3 - t2);
 
         let bits = cycle.faults | state.faults;
         note_faults(&mut summary, last_bits, bits, (monotonic_ns() - started_ns) as f64 * 1e-9);
@@ -321,20 +349,66 @@ pub fn run_observed(
         if summary.cycles % 256 == 1 {
             telemetry.compute = percentiles(compute.summary());
         }
-        publish(&telemetry_tx, &mut telemetry, &mut summary);
+        publish(&telemetry_tx, &mut telemetry, &mut summary, &mut readers);
+        stages.telemetry.record_ns(monotonic_ns() - t3);
         after_cycle(summary.cycles);
     }
     summary.compute_us = compute.summary();
+    summary.stages = vec![
+        stages.woken.stage("state to controller"),
+        stages.read.stage("controller read"),
+        compute.stage("step"),
+        stages.torque.stage("torque publish"),
+        stages.commands.stage("commands after the torque"),
+        stages.telemetry.stage("telemetry after the torque"),
+    ];
     summary.gains_version = sup.gains_version();
     summary.fault_episodes = summary.faults.total();
     Ok(summary)
 }
 
-/// Telemetry is best effort: a failed send is counted, never the loop's end. It wakes the
-/// bridge (a non-blocking notification), so the sample leaves without a polling delay.
-fn publish(tx: &Sender<Telemetry>, t: &mut Telemetry, summary: &mut ControllerSummary) {
+/// The stages of a computed cycle the controller times (the step is `compute`).
+struct Stages {
+    woken: Histogram,
+    read: Histogram,
+    torque: Histogram,
+    commands: Histogram,
+    telemetry: Histogram,
+}
+
+impl Stages {
+    fn new() -> Self {
+        Self { woken: Histogram::new(), read: Histogram::new(), torque: Histogram::new(), commands: Histogram::new(), telemetry: Histogram::new() }
+    }
+}
+
+/// Which samples wake the telemetry's readers: those the bridge publishes, and any that
+/// changes the mode or faults (the status goes out at once). The others wait in the
+/// readers' buffer for their next wake-up.
+struct Readers {
+    due: Decimator,
+    /// (mode, faults) of the last sample that woke them.
+    told: Option<(u32, u32)>,
+}
+
+impl Readers {
+    fn wake_for(&mut self, t: &Telemetry) -> bool {
+        let due = t.repeats_last == 0 && self.due.admit(t.plant_run, t.t_s);
+        let key = (t.mode, t.faults & !faults::TORQUE_LIMITED);
+        let changed = self.told != Some(key);
+        if due || changed {
+            self.told = Some(key);
+        }
+        due || changed
+    }
+}
+
+/// Telemetry is best effort: a failed send is counted, never the loop's end. A sample the
+/// bridge publishes wakes it (a non-blocking notification), so it leaves at once.
+fn publish(tx: &Sender<Telemetry>, t: &mut Telemetry, summary: &mut ControllerSummary, readers: &mut Readers) {
     t.published_ns = monotonic_ns();
     t.send_failures = summary.send_failures.min(u64::from(u32::MAX)) as u32;
-    summary.counted(tx.send(*t, true));
+    let wake = readers.wake_for(t);
+    summary.counted(tx.send(*t, wake));
 }
 

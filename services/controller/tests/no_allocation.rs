@@ -190,6 +190,7 @@ fn controller_loop_allocations() -> usize {
         peer_waits_on_events: true,
         cycles: Some(CYCLES),
         first_gains_version: 1,
+        telemetry_hz: 100.0,
     };
     // Under a systemd watchdog of 2 ms: the loop pings every millisecond, and that must
     // allocate nothing either.

@@ -205,6 +205,34 @@ pub struct ActiveGains {
     pub gains: crate::bridge_to_controller::GainsPayload,
 }
 
+/// Picks the samples published at `telemetry_hz` out of the loop's, by plant time: the
+/// first of each telemetry period on a grid fixed in plant time, so the controller (which
+/// wakes the bridge for these only) and a bridge started at any time pick the same ones.
+#[derive(Debug, Clone)]
+pub struct Decimator {
+    period_s: f64,
+    last: Option<(u64, i64)>,
+}
+
+impl Decimator {
+    pub fn new(telemetry_hz: f64) -> Self {
+        Self { period_s: 1.0 / telemetry_hz, last: None }
+    }
+
+    /// Whether the sample at plant time `t_s` of plant run `run` is published.
+    pub fn admit(&mut self, run: u64, t_s: f64) -> bool {
+        // A restarted plant (a new run) counts time from 0 again. Before, a restart was
+        // inferred from time stepping back more than 1 s, and a plant killed at 1.05 s
+        // published nothing until its successor reached 1.05 s.
+        let slot = (t_s / self.period_s + 1e-6).floor() as i64;
+        if self.last.is_some_and(|(r, s)| r == run && slot == s) {
+            return false;
+        }
+        self.last = Some((run, slot));
+        true
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,5 +251,40 @@ mod tests {
         t.set_sample(&sample);
         assert_eq!(t.sample(), sample);
         assert_eq!((t.seq, t.t_s, t.e1_rad, t.faults), (14, 12.5, [7.0, -7.5], 0b1010));
+    }
+
+    fn admitted(d: &mut Decimator, run: u64, from_s: f64, to_s: f64) -> Vec<f64> {
+        let n = ((to_s - from_s) * 1000.0).round() as usize;
+        (0..=n).map(|i| from_s + i as f64 * 1e-3).filter(|&t| d.admit(run, t)).collect()
+    }
+
+    #[test]
+    fn publishes_at_the_telemetry_rate() {
+        let mut d = Decimator::new(100.0);
+        let out = admitted(&mut d, 7, 0.0, 0.999);
+        assert_eq!(out.len(), 100, "{out:?}");
+        assert!(out.windows(2).all(|w| (w[1] - w[0] - 0.01).abs() < 1.5e-3));
+    }
+
+    /// The CI failure of 2026-12-16: a plant killed at 1.05 s, its successor's first
+    /// sample at 0.07 s (a slow enable) was not taken for a restart.
+    #[test]
+    fn a_restarted_plant_is_published_from_its_first_sample() {
+        let mut d = Decimator::new(100.0);
+        admitted(&mut d, 7, 0.0, 1.05);
+        let out = admitted(&mut d, 8, 0.07, 0.6);
+        assert!((out[0] - 0.07).abs() < 1e-9, "{out:?}");
+        assert!(out.len() >= 50, "{out:?}");
+    }
+
+    /// Two that start at different times pick the same samples from then on.
+    #[test]
+    fn the_grid_is_fixed_in_plant_time() {
+        let (mut early, mut late) = (Decimator::new(100.0), Decimator::new(100.0));
+        admitted(&mut early, 3, 0.0, 0.2347);
+        let a = admitted(&mut early, 3, 0.2348, 0.6);
+        let b = admitted(&mut late, 3, 0.2348, 0.6);
+        assert_eq!(a[..], b[1..]);
+        assert!((b[1] - 0.2408).abs() < 1e-9, "{b:?}");
     }
 }

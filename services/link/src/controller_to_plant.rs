@@ -3,7 +3,7 @@
 use iceoryx2::prelude::*;
 
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.TorqueCommand.v1")]
+#[type_name("apdl.TorqueCommand.v2")]
 #[repr(C)]
 pub struct TorqueCommand {
     /// The `seq` of the state this torque answers.
@@ -12,4 +12,6 @@ pub struct TorqueCommand {
     /// [`crate::faults`] bits of the controller.
     pub faults: u32,
     pub _pad: u32,
+    /// When the controller published it (monotonic ns): the plant times its wake-up.
+    pub published_ns: u64,
 }

@@ -7,7 +7,7 @@ use apdl_link::controller_to_plant::TorqueCommand;
 use apdl_link::plant_to_controller::PlantState;
 use apdl_link::services::{self, LinkError, Receiver, Sender, Unit};
 use apdl_link::faults;
-use apdl_runtime::{EpisodeLog, Histogram, PercentileSummary, Shutdown, WaitMode, monotonic_ns, sleep_until_ns};
+use apdl_runtime::{EpisodeLog, Histogram, PercentileSummary, Shutdown, Stage, WaitMode, monotonic_ns, sleep_until_ns};
 use serde::Serialize;
 
 use crate::PlantDriver;
@@ -72,6 +72,10 @@ pub struct PlantSummary {
     pub faults: EpisodeLog,
     /// Fault episodes in all, kept or not.
     pub fault_episodes: u64,
+    /// The plant's stages of a cycle: its publication of the state (the send, with the
+    /// notification), and from the controller's publication of the torque to the plant
+    /// holding it (the controller's send, the wake-up).
+    pub stages: Vec<Stage>,
 }
 
 struct Ports {
@@ -103,7 +107,9 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         skipped_periods: 0,
         faults: EpisodeLog::new(),
         fault_episodes: 0,
+        stages: Vec::new(),
     };
+    let (mut publish, mut woken) = (Histogram::new(), Histogram::new());
     let mut command = Axes::zeros();
     let mut drive = Drive::new(config);
     let mut last_latency_ns = 0u64;
@@ -172,6 +178,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         };
         state.published_ns = monotonic_ns();
         ports.state.send(state, wake)?;
+        publish.record_ns(monotonic_ns() - state.published_ns);
         let answer = if config.lockstep {
             wait_lockstep(&ports, &mut state, config.wait, wake, shutdown)?
         } else {
@@ -180,8 +187,14 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         let answered = answer.is_some();
         match answer {
             Some(cmd) => {
-                last_latency_ns = monotonic_ns().saturating_sub(state.published_ns);
+                let now = monotonic_ns();
+                last_latency_ns = now.saturating_sub(state.published_ns);
                 latency.record_ns(last_latency_ns);
+                // Only the controller's computed torques (a disabled drive's answers are
+                // not timed).
+                if drive.enabled && cmd.published_ns != 0 {
+                    woken.record_ns(now.saturating_sub(cmd.published_ns));
+                }
                 command = Axes::from(cmd.torque_nm);
             }
             None if !shutdown.requested() => {
@@ -211,6 +224,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
     summary.fault_episodes = summary.faults.total();
     summary.latency_us = latency.summary();
     summary.jitter_us = jitter.summary();
+    summary.stages = vec![publish.stage("plant publish"), woken.stage("torque to plant")];
     Ok(summary)
 }
 

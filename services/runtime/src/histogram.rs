@@ -10,6 +10,7 @@ const COARSE_BUCKETS: usize = 9900; // 1 µs each, 100 µs to 10 ms
 pub struct Histogram {
     counts: Box<[u64]>,
     total: u64,
+    sum_ns: u64,
     max_ns: u64,
 }
 
@@ -26,6 +27,18 @@ pub struct PercentileSummary {
     pub p99: f64,
     pub p999: f64,
     pub max: f64,
+    /// Means add up where percentiles do not: the stages of a cycle sum to its round trip.
+    #[serde(default)]
+    pub mean: f64,
+}
+
+/// One stage of a cycle and how long it took, as in `--summary` files.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stage {
+    pub name: String,
+    pub count: u64,
+    #[serde(flatten)]
+    pub us: PercentileSummary,
 }
 
 impl Default for Histogram {
@@ -36,7 +49,7 @@ impl Default for Histogram {
 
 impl Histogram {
     pub fn new() -> Self {
-        Self { counts: vec![0; FINE_BUCKETS + COARSE_BUCKETS + 1].into_boxed_slice(), total: 0, max_ns: 0 }
+        Self { counts: vec![0; FINE_BUCKETS + COARSE_BUCKETS + 1].into_boxed_slice(), total: 0, sum_ns: 0, max_ns: 0 }
     }
 
     #[inline]
@@ -50,6 +63,7 @@ impl Histogram {
         };
         self.counts[i] += 1;
         self.total += 1;
+        self.sum_ns = self.sum_ns.saturating_add(ns);
         self.max_ns = self.max_ns.max(ns);
     }
 
@@ -59,6 +73,7 @@ impl Histogram {
             *a += b;
         }
         self.total += other.total;
+        self.sum_ns = self.sum_ns.saturating_add(other.sum_ns);
         self.max_ns = self.max_ns.max(other.max_ns);
     }
 
@@ -95,7 +110,13 @@ impl Histogram {
             p99: self.quantile_us(0.99),
             p999: self.quantile_us(0.999),
             max: self.max_ns as f64 / 1000.0,
+            mean: if self.total == 0 { 0.0 } else { self.sum_ns as f64 / self.total as f64 / 1000.0 },
         }
+    }
+
+    /// This histogram as the stage `name`.
+    pub fn stage(&self, name: &str) -> Stage {
+        Stage { name: name.to_owned(), count: self.total, us: self.summary() }
     }
 }
 
@@ -113,6 +134,7 @@ mod tests {
         assert!((s.p50 - 500.0).abs() <= 1.0, "{s:?}");
         assert!((s.p99 - 990.0).abs() <= 1.0, "{s:?}");
         assert_eq!(s.max, 1000.0);
+        assert!((s.mean - 500.5).abs() < 1e-9, "{s:?}");
         h.record_ns(50_000_000);
         assert_eq!(h.summary().max, 50_000.0);
     }

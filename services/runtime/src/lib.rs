@@ -12,7 +12,7 @@ pub mod wakeup;
 
 pub use clock::{monotonic_ns, sleep_until_ns};
 pub use episodes::EpisodeLog;
-pub use histogram::{Histogram, PercentileSummary};
+pub use histogram::{Histogram, PercentileSummary, Stage};
 pub use shutdown::Shutdown;
 pub use wait::WaitMode;
 pub use wakeup::Wakeup;

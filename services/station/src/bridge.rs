@@ -27,6 +27,10 @@ pub struct BridgeArgs {
     /// The station file (TOML): unit, limits, geometry, position and network, instead of their options.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Write what the bridge measured (telemetry published, its stages' times) to this
+    /// JSON file at exit.
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
 }
 
 pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
@@ -55,6 +59,6 @@ pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
         journal: n.journal.clone(),
     };
     let shutdown = Shutdown::on_signals()?;
-    apdl_bridge::run(&config, &shutdown)?;
-    Ok(())
+    let summary = apdl_bridge::run(&config, &shutdown)?;
+    crate::loop_args::write_summary(&a.summary, &summary)
 }

@@ -103,6 +103,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
         cycles: None,
         first_gains_version: resume.unwrap_or(1),
+        telemetry_hz: station.network.telemetry_hz,
     };
     let summary = apdl_controller::run(&config, &shutdown)?;
     write_summary(&a.common.summary, &summary)

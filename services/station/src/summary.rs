@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use apdl_runtime::PercentileSummary;
+use apdl_runtime::{PercentileSummary, Stage};
 use serde::{Deserialize, Serialize};
 
 /// The loop's figures, from the plant (cycles, misses, latency, drive) and the controller
@@ -33,6 +33,9 @@ pub struct ChildReport {
     /// (fault, seconds since the child started), the newest kept.
     pub faults: Vec<(String, f64)>,
     pub fault_episodes: u64,
+    pub stages: Vec<Stage>,
+    /// The bridge's: how often its loop woke.
+    pub wakeups: Option<u64>,
 }
 
 impl ChildReport {
@@ -67,10 +70,36 @@ pub struct StationSummary {
     pub faults: Vec<FaultEpisode>,
     pub fault_episodes: u64,
     pub restarts: Restarts,
+    /// Where a cycle's time goes, in [`STAGE_ORDER`]: the plant's, the controller's and the
+    /// bridge's stages (each absent when its child wrote no summary).
+    #[serde(default)]
+    pub stages: Vec<Stage>,
+    /// How often the bridge woke (absent without a bridge summary).
+    #[serde(default)]
+    pub bridge_wakeups: Option<u64>,
 }
 
+/// The stages of one cycle in the order they happen. The round trip (the plant's latency)
+/// is exactly `state to controller` + `controller read` + `step` + `torque to plant`; the
+/// two publishes are within the stage after them, and the rest come after the torque.
+pub const STAGE_ORDER: [&str; 10] = [
+    "plant publish",
+    "state to controller",
+    "controller read",
+    "step",
+    "torque publish",
+    "torque to plant",
+    "commands after the torque",
+    "telemetry after the torque",
+    "bridge wake",
+    "bridge publish",
+];
+
+/// The stages whose means add up to the round trip's.
+const ROUND_TRIP: [&str; 4] = ["state to controller", "controller read", "step", "torque to plant"];
+
 impl StationSummary {
-    pub fn merged(rate_hz: f64, plant: ChildReport, controller: ChildReport, restarts: Restarts) -> Self {
+    pub fn merged(rate_hz: f64, plant: ChildReport, controller: ChildReport, bridge: ChildReport, restarts: Restarts) -> Self {
         let episodes = |source: &str, r: &ChildReport| -> Vec<FaultEpisode> {
             r.faults.iter().map(|(fault, at_s)| FaultEpisode { source: source.to_owned(), fault: fault.clone(), at_s: *at_s }).collect()
         };
@@ -78,7 +107,33 @@ impl StationSummary {
         // The controller's own figures from the controller, all others from the plant.
         let c = controller.figures;
         let figures = LoopFigures { compute_us: c.compute_us, stale_periods: c.stale_periods, send_failures: c.send_failures, ..plant.figures };
-        Self { rate_hz, figures, faults, fault_episodes: plant.fault_episodes + controller.fault_episodes, restarts }
+        let bridge_wakeups = bridge.wakeups;
+        let all: Vec<Stage> = [plant.stages, controller.stages, bridge.stages].concat();
+        let stages = STAGE_ORDER.iter().filter_map(|name| all.iter().find(|s| s.name == *name).cloned()).collect();
+        Self { rate_hz, figures, faults, fault_episodes: plant.fault_episodes + controller.fault_episodes, restarts, stages, bridge_wakeups }
+    }
+
+    /// The stages as a table (µs), with the round trip they add up to.
+    pub fn stages_table(&self) -> String {
+        use std::fmt::Write;
+        let mut out = format!("  {:<28} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}\n", "stage, us", "p50", "p99", "p99.9", "max", "mean", "count");
+        let row = |out: &mut String, name: &str, n: u64, p: &PercentileSummary| {
+            let _ = writeln!(out, "  {name:<28} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.2} {n:>9}", p.p50, p.p99, p.p999, p.max, p.mean);
+        };
+        for s in &self.stages {
+            row(&mut out, &s.name, s.count, &s.us);
+            if s.name == "torque to plant"
+                && let Some(l) = self.figures.latency_us
+            {
+                row(&mut out, "= round trip", self.figures.cycles.unwrap_or(0), &l);
+                let sum: f64 = self.stages.iter().filter(|s| ROUND_TRIP.contains(&s.name.as_str())).map(|s| s.us.mean).sum();
+                let _ = writeln!(out, "  {:<28} {sum:>59.2}", "  (sum of its stages' means)");
+            }
+        }
+        if let (Some(w), Some(n)) = (self.bridge_wakeups, self.figures.cycles) {
+            let _ = writeln!(out, "  the bridge woke {w} times in {n} cycles ({:.0} a second)", w as f64 * self.rate_hz / n.max(1) as f64);
+        }
+        out
     }
 
     /// From the file `apdl up --summary` wrote.
@@ -122,7 +177,8 @@ mod tests {
         )
         .unwrap();
         let controller: ChildReport = serde_json::from_str(r#"{ "cycles": 5999, "stale_periods": 4, "faults": [["stale-state", 1.6]], "fault_episodes": 1, "send_failures": 0 }"#).unwrap();
-        let s = StationSummary::merged(1000.0, plant, controller, Restarts { plant: 1, ..Restarts::default() });
+        let bridge: ChildReport = serde_json::from_str(r#"{ "stages": [{ "name": "bridge wake", "count": 10, "p50": 20.0, "p99": 30.0, "p999": 31.0, "max": 32.0, "mean": 21.0 }] }"#).unwrap();
+        let s = StationSummary::merged(1000.0, plant, controller, bridge, Restarts { plant: 1, ..Restarts::default() });
         let f = s.figures;
         assert_eq!((f.cycles, f.deadline_misses, f.stale_periods, f.skipped_periods, f.send_failures, s.fault_episodes), (Some(6000), Some(3), Some(4), Some(2), Some(0), 2));
         assert_eq!((s.episodes("plant", "plant-stalled"), s.episodes("controller", "stale-state"), s.episodes("plant", "stale-state")), (1, 1, 0));
@@ -130,7 +186,9 @@ mod tests {
         assert_eq!(back, s);
         assert!(s.line().starts_with("cycles 6000 | deadline misses 3 | latency p50/p99 8.5/30.0 us"), "{}", s.line());
         // A child that wrote nothing (it was killed) leaves its figures unknown, never zero.
-        let none = StationSummary::merged(1000.0, ChildReport::default(), ChildReport::default(), Restarts::default());
+        assert_eq!(s.stages.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(), ["bridge wake"]);
+        assert!(s.stages_table().contains("bridge wake"), "{}", s.stages_table());
+        let none = StationSummary::merged(1000.0, ChildReport::default(), ChildReport::default(), ChildReport::default(), Restarts::default());
         assert_eq!(none.figures, LoopFigures::default());
         assert!(serde_json::to_string(&none).unwrap().contains("\"cycles\":null"));
     }

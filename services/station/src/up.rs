@@ -117,6 +117,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     station_file::write(&station, &station_path)?;
     let plant_summary = scratch.join("plant.json");
     let controller_summary = scratch.join("controller.json");
+    let bridge_summary = scratch.join("bridge.json");
 
     // Subscribe before anything runs, so the recording misses nothing.
     let node = services::node(&format!("apdl-up-{}-{}", a.common.unit.as_str(), std::process::id()))?;
@@ -140,7 +141,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     };
     let bridge_cmd = || {
         let mut b = Command::new(&exe);
-        b.arg("bridge").arg("--config").arg(&station_path);
+        b.arg("bridge").arg("--config").arg(&station_path).arg("--summary").arg(&bridge_summary);
         b
     };
     let active_gains = services::gains_receiver(&node, &a.common.unit)?;
@@ -161,7 +162,9 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     let mut failed: Option<String> = None;
     let mut watchdog = Watchdog::new(station.supervision.hang_after_s);
     while !shutdown.requested() {
-        std::thread::sleep(Duration::from_millis(1));
+        // The console, the recording and the watchdogs need no more: it keeps off the
+        // loop's cores (the telemetry's buffer holds a second of samples at 1 kHz).
+        std::thread::sleep(Duration::from_millis(10));
         let seq_before = last.seq;
         let n = drain(&telemetry, &mut recorder, &mut line, &mut last, (!drawing).then_some(&mut logged))?;
         seen_since += n;
@@ -249,9 +252,10 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     }
 
     let restarts = Restarts { plant: plant.restart_count(), controller: controller.restart_count(), bridge: bridge.as_ref().map_or(0, |b| b.restart_count()) };
-    let merged = StationSummary::merged(a.common.rate, ChildReport::read(&plant_summary), ChildReport::read(&controller_summary), restarts);
+    let merged = StationSummary::merged(a.common.rate, ChildReport::read(&plant_summary), ChildReport::read(&controller_summary), ChildReport::read(&bridge_summary), restarts);
     eprintln!("{}", merged.line());
     if let Some(path) = &a.common.summary {
+        eprint!("{}", merged.stages_table());
         std::fs::write(path, serde_json::to_string_pretty(&merged)? + "\n").with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
