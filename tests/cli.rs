@@ -119,6 +119,10 @@ fn bad_input_gets_a_clear_error() {
     }
     let out = apdl().args(["simulate", "--initial", "9", "--record"]).arg(dir.join("x.csv")).output().unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("initial: must be 1..=5"));
+    // A summary with nowhere to go is refused before a station starts, not after its run.
+    let out = apdl().args(["up", "--for", "1h", "--summary"]).arg(dir.join("no-such-folder").join("s.json")).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("the folder") && err.contains("does not exist; nothing was started"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -3,7 +3,7 @@
 //! telemetry, and stops them all on Ctrl-C.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -105,6 +105,10 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     if a.print_config {
         print!("{}", station_file::to_text(&station)?);
         return Ok(());
+    }
+    // A summary that could not be written is refused now, not after the run.
+    if let Some(dir) = a.common.summary.as_deref().and_then(Path::parent).filter(|d| !d.as_os_str().is_empty() && !d.is_dir()) {
+        anyhow::bail!("--summary: the folder {} does not exist; nothing was started", dir.display());
     }
     // One station per unit, before anything of it starts.
     let _owner = apdl_runtime::ownership::claim(a.common.unit.as_str(), "station")?;
