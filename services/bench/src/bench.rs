@@ -135,11 +135,11 @@ fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode) -> anyhow::Res
     let mut ratios = Vec::new();
     println!("round trip, microseconds ({} wait, {rate} Hz, {runs} runs of {:?} each)", wait_word(wait), duration);
     println!("  {:<30} {:>9} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max", "misses");
+    let nan = PercentileSummary { p50: f64::NAN, p99: f64::NAN, p999: f64::NAN, max: f64::NAN, mean: f64::NAN };
     let mut last = None;
     for run in 1..=runs {
         let (b, bare_misses) = bare_ping_pong(rate, pings, wait)?;
         let s = pair(rate, duration, wait)?;
-        let nan = PercentileSummary { p50: f64::NAN, p99: f64::NAN, p999: f64::NAN, max: f64::NAN, mean: f64::NAN };
         let p = s.figures.latency_us.unwrap_or(nan);
         let row = |name: String, x: &PercentileSummary, misses: String| println!("  {name:<30} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {misses:>9}", x.p50, x.p99, x.p999, x.max);
         row(format!("{run}: bare ping-pong ({pings})"), &b, bare_misses.to_string());
@@ -194,14 +194,7 @@ fn bare_ping_pong(rate: f64, pings: u64, wait: WaitMode) -> anyhow::Result<(Perc
     let mut late = 0;
     for k in 0..pings {
         let deadline = start + k * period_ns;
-        match wait {
-            WaitMode::Spin => {
-                while monotonic_ns() < deadline {
-                    std::hint::spin_loop();
-                }
-            }
-            WaitMode::Event => apdl_runtime::sleep_until_ns(deadline),
-        }
+        wait.until(deadline);
         seq += 1;
         let t0 = monotonic_ns();
         tx.send(PlantState { seq, published_ns: t0, ..PlantState::default() }, wake)?;

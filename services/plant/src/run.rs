@@ -7,7 +7,7 @@ use apdl_link::controller_to_plant::TorqueCommand;
 use apdl_link::plant_to_controller::PlantState;
 use apdl_link::services::{self, LinkError, Receiver, Sender, Unit};
 use apdl_link::faults;
-use apdl_runtime::{EpisodeLog, Histogram, PercentileSummary, Shutdown, Stage, WaitMode, monotonic_ns, sleep_until_ns};
+use apdl_runtime::{EpisodeLog, Histogram, PercentileSummary, Shutdown, Stage, WaitMode, monotonic_ns};
 use serde::Serialize;
 
 use crate::PlantDriver;
@@ -124,16 +124,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         apdl_runtime::notify::alive(&mut systemd, monotonic_ns());
         let deadline_ns = start_ns + k * period_ns;
         if !config.lockstep {
-            match config.wait {
-                // Spinning owns a core but wakes within a microsecond; sleeping here
-                // overshoots by tens of microseconds, and on a busy VM by milliseconds.
-                WaitMode::Spin => {
-                    while monotonic_ns() < deadline_ns {
-                        std::hint::spin_loop();
-                    }
-                }
-                WaitMode::Event => sleep_until_ns(deadline_ns),
-            }
+            config.wait.until(deadline_ns);
             let now = monotonic_ns();
             jitter.record_ns(now.saturating_sub(deadline_ns));
             // Woken after the next period began (the process stalled): time cannot be

@@ -13,6 +13,23 @@ pub enum WaitMode {
     Spin,
 }
 
+impl WaitMode {
+    /// Until the monotonic clock reads `deadline_ns`: spinning owns a core but wakes within
+    /// a microsecond; sleeping (`clock_nanosleep`) overshoots by tens of microseconds, and on
+    /// a busy VM by milliseconds.
+    #[inline]
+    pub fn until(self, deadline_ns: u64) {
+        match self {
+            Self::Spin => {
+                while crate::monotonic_ns() < deadline_ns {
+                    std::hint::spin_loop();
+                }
+            }
+            Self::Event => crate::sleep_until_ns(deadline_ns),
+        }
+    }
+}
+
 impl std::str::FromStr for WaitMode {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
