@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use apdl_api::{Message, keys, v1};
 use zenoh::Wait;
-use kit::{HUNG, Procs, Station, Sub, angles, free_port, next, pair, telemetry, up_from_file, up_with};
+use kit::{HUNG, Procs, STARVED, STARVED_P99, Station, Sub, angles, counts_now, free_port, missed_since, next, pair, telemetry, up_from_file, up_with};
 
 #[test]
 fn an_angles_setpoint_is_reached_smoothly() {
@@ -55,29 +55,6 @@ fn track_ship(name: &str, controller: &str) -> (f64, f64, f64, f64) {
     track_ship_on(&up_with(name, &["--controller", controller]), controller)
 }
 
-/// The station's (cycles, deadline misses) from its next status.
-fn loop_counts(sub: &Sub) -> (u64, u64) {
-    let st = v1::Status::decode(sub.recv_timeout(HUNG).unwrap().expect("status").payload().to_bytes().as_ref()).unwrap();
-    (st.cycles, st.deadline_misses)
-}
-
-/// The station's (cycles, deadline misses) now.
-fn counts_now(s: &Station) -> (u64, u64) {
-    let status = s.client.session().declare_subscriber(keys::status(s.client.unit())).wait().unwrap();
-    loop_counts(&status)
-}
-
-/// The share of the loop's deadlines missed since `before` ([`counts_now`]).
-fn missed_since(s: &Station, before: (u64, u64)) -> f64 {
-    let (cycles, misses) = counts_now(s);
-    (misses - before.1) as f64 / (cycles - before.0).max(1) as f64
-}
-
-/// More than this share of deadlines missed (the VM's own floor is under 1 %), the machine
-/// starved the loop: a tracking test then asserts that the ship is still kept, within
-/// [`STARVED_P99`], and says how starved the loop was.
-const STARVED: f64 = 0.05;
-const STARVED_P99: f64 = 2e-3;
 
 /// Worst, p99 and rms pointing error once converged, and the share of the loop's deadlines
 /// missed meanwhile.

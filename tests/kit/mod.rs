@@ -169,6 +169,30 @@ pub fn next(sub: &Sub) -> v1::Telemetry {
     v1::Telemetry::decode(s.payload().to_bytes().as_ref()).unwrap()
 }
 
+/// The station's (cycles, deadline misses) from its next status.
+pub fn loop_counts(sub: &Sub) -> (u64, u64) {
+    let st = v1::Status::decode(sub.recv_timeout(HUNG).unwrap().expect("status").payload().to_bytes().as_ref()).unwrap();
+    (st.cycles, st.deadline_misses)
+}
+
+/// The station's (cycles, deadline misses) now.
+pub fn counts_now(s: &Station) -> (u64, u64) {
+    let status = s.client.session().declare_subscriber(keys::status(s.client.unit())).wait().unwrap();
+    loop_counts(&status)
+}
+
+/// The share of the loop's deadlines missed since `before` ([`counts_now`]).
+pub fn missed_since(s: &Station, before: (u64, u64)) -> f64 {
+    let (cycles, misses) = counts_now(s);
+    (misses - before.1) as f64 / (cycles - before.0).max(1) as f64
+}
+
+/// More than this share of deadlines missed (the VM's own floor is under 1 %), the machine
+/// starved the loop: a tracking test then asserts that the ship is still kept, within
+/// [`STARVED_P99`], and says how starved the loop was.
+pub const STARVED: f64 = 0.05;
+pub const STARVED_P99: f64 = 2e-3;
+
 /// The next sample, or None if none comes within `within`.
 pub fn next_within(sub: &Sub, within: Duration) -> Option<v1::Telemetry> {
     let s = sub.recv_timeout(within).ok()??;
