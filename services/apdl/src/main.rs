@@ -26,6 +26,12 @@ enum Command {
     Controller(apdl_station::controller::Args),
     /// Benchmarks that print their figures.
     Bench(apdl_bench::bench::Args),
+    /// The station's EtherCAT servo drives: scan the segment.
+    #[command(subcommand)]
+    Drive(commands::drive::DriveCommand),
+    /// An emulated two-axis CiA 402 drive on EtherCAT (a test fixture: the scanner's
+    /// simulator behind two SubDevices on a network interface).
+    DriveSim(commands::drive::SimArgs),
     /// Run the Zenoh bridge process.
     Bridge(apdl_station::bridge::BridgeArgs),
     /// Point the scanner: hold angles, or track a ship target (by position, or by MMSI
@@ -114,6 +120,8 @@ fn main() -> std::process::ExitCode {
         Command::Controller(a) => apdl_station::controller::run(a),
         Command::Bench(a) => apdl_bench::bench::run(a),
         Command::Bridge(a) => apdl_station::bridge::bridge(a),
+        Command::Drive(c) => commands::drive::drive(c),
+        Command::DriveSim(a) => commands::drive::sim(a),
         Command::Target(a) => apdl_console::remote::target(a),
         Command::Ships(a) => apdl_console::ships::ships(a),
         Command::Ais(a) => commands::ais::ais(a),

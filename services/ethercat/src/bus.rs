@@ -1,0 +1,130 @@
+//! One EtherCAT segment on one interface: ethercrab's MainDevice, its frames moved by
+//! [`crate::link::TxRx`] on a thread of its own, and the scan of what is on it.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context, anyhow};
+use ethercrab::{MainDevice, MainDeviceConfig, PduStorage, SubDeviceGroup, Timeouts, subdevice_group::PreOp};
+use serde::Serialize;
+
+use crate::cia402::obj;
+use crate::link::{LinkCounters, TxRx};
+
+/// SubDevices a segment may hold (a power of two), and the bytes of process data.
+pub const MAX_SUBDEVICES: usize = 16;
+pub const MAX_PDI: usize = 256;
+const MAX_FRAMES: usize = 16;
+const MAX_PDU_DATA: usize = PduStorage::element_size(1100);
+
+pub type Group<S = PreOp> = SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, ethercrab::DefaultLock, S>;
+
+/// The MainDevice of a segment, for the life of the process.
+#[derive(Debug)]
+pub struct Bus {
+    pub maindevice: &'static MainDevice<'static>,
+    pub counters: Arc<LinkCounters>,
+    pub interface: String,
+}
+
+impl Bus {
+    /// Opens `interface` (CAP_NET_RAW) and starts moving frames; `pdu_timeout` is how long a
+    /// frame may take to come back.
+    pub fn open(interface: &str, pdu_timeout: Duration) -> anyhow::Result<Self> {
+        // One storage per bus, kept for the process's life as ethercrab's static storage is.
+        let storage: &'static PduStorage<MAX_FRAMES, MAX_PDU_DATA> = Box::leak(Box::new(PduStorage::new()));
+        let (tx, rx, pdu_loop) = storage.try_split().map_err(|()| anyhow!("the frame storage was split before"))?;
+        let counters = Arc::new(LinkCounters::default());
+        let txrx = TxRx::new(interface, tx, rx, counters.clone()).with_context(|| format!("opening `{interface}` for EtherCAT (a raw socket needs CAP_NET_RAW)"))?;
+        std::thread::Builder::new().name("ethercat-txrx".into()).spawn(move || async_io::block_on(txrx)).context("starting the TX/RX thread")?;
+        let timeouts = Timeouts { pdu: pdu_timeout, ..Timeouts::default() };
+        // Distributed clocks are not used (the emulated drive and the scanner's drives are
+        // synchronised by the frame, free-run): no static drift compensation at start.
+        let config = MainDeviceConfig { dc_static_sync_iterations: 0, ..MainDeviceConfig::default() };
+        let maindevice = Box::leak(Box::new(MainDevice::new(pdu_loop, timeouts, config)));
+        Ok(Self { maindevice, counters, interface: interface.to_owned() })
+    }
+
+    /// Discovers the SubDevices and brings them to PRE-OP.
+    pub fn init(&self) -> anyhow::Result<Group> {
+        let group = block_on(self.maindevice.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(ethercat_now)).map_err(|e| anyhow!("discovering the SubDevices on `{}`: {e}", self.interface))?;
+        Ok(group)
+    }
+}
+
+/// ethercrab's clock: nanoseconds since an epoch of the process's.
+pub fn ethercat_now() -> u64 {
+    ethercrab::std::ethercat_now()
+}
+
+pub fn block_on<F: Future>(f: F) -> F::Output {
+    futures_lite::future::block_on(f)
+}
+
+/// What `apdl drive scan` lists of one SubDevice.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SubDeviceInfo {
+    /// Position on the segment from the MainDevice, 0 first.
+    pub position: usize,
+    pub configured_address: u16,
+    pub name: String,
+    pub vendor_id: u32,
+    pub product_code: u32,
+    pub revision: u32,
+    pub serial: u32,
+    pub al_state: String,
+    /// CiA 402 (device type 0x1000 profile 402).
+    pub cia402: bool,
+    /// The PDOs it offers as assigned now: (PDO, [(index, subindex, bits)]).
+    pub rx_pdos: Vec<Pdo>,
+    pub tx_pdos: Vec<Pdo>,
+    /// Rated torque 0x6076, mN m, where it has one.
+    pub rated_torque_mnm: Option<u32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Pdo {
+    pub index: u16,
+    pub entries: Vec<(u16, u8, u8)>,
+}
+
+/// Every SubDevice of the segment, in PRE-OP, with its identity and its PDO mapping.
+pub fn scan(bus: &Bus) -> anyhow::Result<Vec<SubDeviceInfo>> {
+    let group = bus.init()?;
+    let md = bus.maindevice;
+    let mut out = Vec::new();
+    for (position, sd) in group.iter(md).enumerate() {
+        let id = sd.identity();
+        let state = block_on(sd.status()).map(|(s, _)| s.to_string()).unwrap_or_else(|e| format!("unknown ({e})"));
+        let device_type: Option<u32> = block_on(sd.sdo_read(obj::DEVICE_TYPE, 0)).ok();
+        let pdos = |assign: u16| -> Vec<Pdo> {
+            let n: u8 = block_on(sd.sdo_read(assign, 0)).unwrap_or(0);
+            (1..=n)
+                .filter_map(|i| block_on(sd.sdo_read::<u16>(assign, i)).ok())
+                .map(|index| {
+                    let m: u8 = block_on(sd.sdo_read(index, 0)).unwrap_or(0);
+                    let entries = (1..=m)
+                        .filter_map(|j| block_on(sd.sdo_read::<u32>(index, j)).ok())
+                        .map(|e| ((e >> 16) as u16, (e >> 8) as u8, e as u8))
+                        .collect();
+                    Pdo { index, entries }
+                })
+                .collect()
+        };
+        out.push(SubDeviceInfo {
+            position,
+            configured_address: sd.configured_address(),
+            name: sd.name().to_owned(),
+            vendor_id: id.vendor_id,
+            product_code: id.product_id,
+            revision: id.revision,
+            serial: id.serial,
+            al_state: state,
+            cia402: device_type.is_some_and(|t| t & 0xffff == 402),
+            rx_pdos: pdos(obj::RX_ASSIGN),
+            tx_pdos: pdos(obj::TX_ASSIGN),
+            rated_torque_mnm: block_on(sd.sdo_read(obj::RATED_TORQUE, 0)).ok(),
+        });
+    }
+    Ok(out)
+}
