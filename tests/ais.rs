@@ -152,6 +152,8 @@ fn a_ship_from_the_feed_is_listed_followed_let_go_when_silent_and_followed_again
     // Follow it; measure the pointing error and every reference step while it reports.
     let (ok, reply) = cli(&s, &["target", "--mmsi", "211234560"]);
     assert!(ok, "{reply}");
+    // Counted before the telemetry subscriber exists: an unread one holds up the session.
+    let before = counts_now(&s);
     let telemetry = kit::telemetry(c);
     let limits = apdl_core::station::StationConfig::named("x").limits;
     let dt = 1e-3;
@@ -160,7 +162,6 @@ fn a_ship_from_the_feed_is_listed_followed_let_go_when_silent_and_followed_again
     let mut last: Option<v1::Telemetry> = None;
     let mut corrections = Vec::new();
     let mut reports_seen = 0;
-    let before = counts_now(&s);
     while !sender.is_finished() {
         let Some(t) = kit::next_within(&telemetry, Duration::from_millis(200)) else { continue };
         if Instant::now() > settle {

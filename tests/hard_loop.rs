@@ -386,7 +386,9 @@ fn the_summary_breaks_the_cycle_into_stages_and_the_bridge_keeps_off_the_loop() 
     assert!(up.status.success(), "{stderr}");
     let s = StationSummary::read(&path).unwrap();
     let names: Vec<&str> = s.stages.iter().map(|s| s.name.as_str()).collect();
-    assert_eq!(names, STAGE_ORDER, "{stderr}");
+    // Every stage but an EtherCAT driver's.
+    let simulator: Vec<&str> = STAGE_ORDER.into_iter().filter(|n| *n != "bus round trip").collect();
+    assert_eq!(names, simulator, "{stderr}");
     let cycles = s.figures.cycles.unwrap();
     let count = |name: &str| s.stages.iter().find(|st| st.name == name).unwrap().count;
     let computed = count("step");

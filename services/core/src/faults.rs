@@ -39,7 +39,12 @@ pub const CANNOT_STOP_IN_TRAVEL: u32 = 1 << 15;
 /// interval plus the margin; the station dead-reckons it, then holds.
 pub const TARGET_STALE: u32 = 1 << 16;
 
-const NAMES: [(u32, &str); 17] = [
+/// Plant: a servo drive reports a fault (its statusword's fault bit; 0x603F says why).
+pub const DRIVE_FAULT: u32 = 1 << 17;
+/// Plant: the drives stopped answering on the bus (working counter wrong, frames lost).
+pub const DRIVE_LOST: u32 = 1 << 18;
+
+const NAMES: [(u32, &str); 19] = [
     (TORQUE_TIMEOUT, "torque-timeout"),
     (STALE_STATE, "stale-state"),
     (BAD_STATE, "bad-state"),
@@ -57,6 +62,8 @@ const NAMES: [(u32, &str); 17] = [
     (END_STOP, "end-stop"),
     (CANNOT_STOP_IN_TRAVEL, "cannot-stop-in-travel"),
     (TARGET_STALE, "target-stale"),
+    (DRIVE_FAULT, "drive-fault"),
+    (DRIVE_LOST, "drive-lost"),
 ];
 
 /// Names of the bits set in `bits`.

@@ -16,6 +16,7 @@
 pub mod bounds;
 pub mod closed_loop;
 pub mod config;
+pub mod drive;
 pub mod control;
 pub mod estimate;
 pub mod faults;

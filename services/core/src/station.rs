@@ -49,6 +49,13 @@ pub struct StationConfig {
     /// The simulated plant (`apdl plant`); a real station's drive ignores it.
     #[serde(default)]
     pub simulation: Simulation,
+    /// What moves the mechanism: the simulator, or servo drives on EtherCAT.
+    #[serde(default, skip_serializing_if = "is_simulator")]
+    pub drive: crate::drive::DriveConfig,
+}
+
+fn is_simulator(d: &crate::drive::DriveConfig) -> bool {
+    *d == crate::drive::DriveConfig::default()
 }
 
 /// What the mechanism can and may do.
@@ -236,6 +243,7 @@ impl StationConfig {
             supervision: Supervision::default(),
             network: Network::default(),
             simulation: Simulation::default(),
+            drive: crate::drive::DriveConfig::default(),
         }
     }
 
@@ -243,6 +251,12 @@ impl StationConfig {
     pub fn validate(&self) -> Result<(), ConfigError> {
         ensure(!self.unit.is_empty(), "unit", "must not be empty")?;
         self.ships.validate()?;
+        self.drive.validate()?;
+        ensure(
+            self.drive.kind != crate::drive::DriveKind::Ethercat || self.actuator.delay_periods >= 1,
+            "actuator.delay_periods",
+            "must be at least 1 with EtherCAT drives: the torque written in cycle k acts in cycle k+1, and the controller must know it",
+        )?;
         ensure(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= 100_000.0, "rate_hz", "must be in (0, 100000]")?;
         self.gains.check().map_err(|e| ConfigError { field: format!("gains.{}", e.field).into(), ..e })?;
         let l = &self.limits;

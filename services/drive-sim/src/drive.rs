@@ -307,6 +307,9 @@ impl Axis {
 
     /// A fault (CiA 402 error code): the drive leaves operation at once.
     pub fn fault(&mut self, code: u16) {
+        if self.state != State::Fault {
+            eprintln!("drive-sim: {}: {:?} -> Fault ({code:#06x})", self.spec.name, self.state);
+        }
         self.state = State::Fault;
         self.error_code = code;
     }
@@ -368,6 +371,10 @@ impl Drives {
         d
     }
 
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
     pub fn time_s(&self) -> f64 {
         self.sim.time_s()
     }
@@ -381,7 +388,11 @@ impl Drives {
     pub fn cycle(&mut self, outputs: [&[u8]; 2]) {
         for (axis, out) in self.axes.iter_mut().zip(outputs) {
             axis.take_outputs(out);
+            let before = axis.state;
             axis.follow_controlword();
+            if axis.state != before {
+                eprintln!("drive-sim: {}: {:?} -> {:?}", axis.spec.name, before, axis.state);
+            }
         }
         self.step();
     }

@@ -12,6 +12,9 @@ pub const MAILBOX_OUT: Buffer = Buffer { start: 0x1000, len: 128 };
 pub const MAILBOX_IN: Buffer = Buffer { start: 0x1080, len: 128 };
 pub const OUTPUTS_AT: u16 = 0x1100;
 pub const INPUTS_AT: u16 = 0x1180;
+/// Periods a silence is caught up by at most (beyond the watchdog's, the drives have
+/// stopped anyway).
+const MAX_CATCH_UP: u64 = 1000;
 
 #[derive(Debug)]
 pub struct Segment {
@@ -21,6 +24,9 @@ pub struct Segment {
     pub bad_frames: u64,
     /// Seconds since the outputs were last written, per SubDevice (the watchdog).
     silent_s: [f64; 2],
+    /// When the last cycle ran: the drives run in real time, and periods without a frame
+    /// go on with the last outputs.
+    last_cycle: Option<std::time::Instant>,
 }
 
 impl Segment {
@@ -36,7 +42,7 @@ impl Segment {
                 e
             })
             .collect();
-        Self { escs, drives, bad_frames: 0, silent_s: [0.0; 2] }
+        Self { escs, drives, bad_frames: 0, silent_s: [0.0; 2], last_cycle: None }
     }
 
     /// Passes one frame through the segment, in place; whether it was EtherCAT to answer.
@@ -66,6 +72,13 @@ impl Segment {
         let cyclic = self.escs.iter().all(|e| e.al_state() >= al::SAFE_OP);
         if cyclic && written.iter().any(|&w| w) {
             let outputs = [outputs_if_op(&self.escs[0]), outputs_if_op(&self.escs[1])];
+            // Periods that passed without a frame: the last outputs acted meanwhile.
+            let now = std::time::Instant::now();
+            let missed = self.last_cycle.map_or(0, |t| ((now - t).as_secs_f64() / self.drives.period_s()).round() as u64).saturating_sub(1);
+            for _ in 0..missed.min(MAX_CATCH_UP) {
+                self.drives.step();
+            }
+            self.last_cycle = Some(now);
             self.drives.cycle([&outputs[0], &outputs[1]]);
             self.silent_s = [0.0; 2];
             for (esc, axis) in self.escs.iter_mut().zip(&self.drives.axes) {

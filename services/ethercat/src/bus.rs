@@ -1,7 +1,11 @@
 //! One EtherCAT segment on one interface: ethercrab's MainDevice, its frames moved by
-//! [`crate::link::TxRx`] on a thread of its own, and the scan of what is on it.
+//! [`crate::link::TxRx`] in the calling thread (no thread between the loop and the wire:
+//! each hop is a wake-up, and on a loaded machine a wake-up costs up to milliseconds), and
+//! the scan of what is on it.
 
-use std::sync::Arc;
+use std::pin::{Pin, pin};
+use std::sync::{Arc, Mutex};
+use std::task::Poll;
 use std::time::Duration;
 
 use anyhow::{Context, anyhow};
@@ -20,11 +24,17 @@ const MAX_PDU_DATA: usize = PduStorage::element_size(1100);
 pub type Group<S = PreOp> = SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, ethercrab::DefaultLock, S>;
 
 /// The MainDevice of a segment, for the life of the process.
-#[derive(Debug)]
 pub struct Bus {
     pub maindevice: &'static MainDevice<'static>,
     pub counters: Arc<LinkCounters>,
     pub interface: String,
+    txrx: Mutex<TxRx<'static>>,
+}
+
+impl std::fmt::Debug for Bus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bus").field("interface", &self.interface).field("counters", &self.counters).finish_non_exhaustive()
+    }
 }
 
 impl Bus {
@@ -36,29 +46,39 @@ impl Bus {
         let (tx, rx, pdu_loop) = storage.try_split().map_err(|()| anyhow!("the frame storage was split before"))?;
         let counters = Arc::new(LinkCounters::default());
         let txrx = TxRx::new(interface, tx, rx, counters.clone()).with_context(|| format!("opening `{interface}` for EtherCAT (a raw socket needs CAP_NET_RAW)"))?;
-        std::thread::Builder::new().name("ethercat-txrx".into()).spawn(move || async_io::block_on(txrx)).context("starting the TX/RX thread")?;
         let timeouts = Timeouts { pdu: pdu_timeout, ..Timeouts::default() };
         // Distributed clocks are not used (the emulated drive and the scanner's drives are
         // synchronised by the frame, free-run): no static drift compensation at start.
         let config = MainDeviceConfig { dc_static_sync_iterations: 0, ..MainDeviceConfig::default() };
         let maindevice = Box::leak(Box::new(MainDevice::new(pdu_loop, timeouts, config)));
-        Ok(Self { maindevice, counters, interface: interface.to_owned() })
+        Ok(Self { maindevice, counters, interface: interface.to_owned(), txrx: Mutex::new(txrx) })
     }
 
     /// Discovers the SubDevices and brings them to PRE-OP.
     pub fn init(&self) -> anyhow::Result<Group> {
-        let group = block_on(self.maindevice.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(ethercat_now)).map_err(|e| anyhow!("discovering the SubDevices on `{}`: {e}", self.interface))?;
+        let group = self.block_on(self.maindevice.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(ethercat_now)).map_err(|e| anyhow!("discovering the SubDevices on `{}`: {e}", self.interface))?;
         Ok(group)
+    }
+
+    /// Runs `f` (an exchange, an SDO, a transition) to its end in this thread, moving its
+    /// frames meanwhile: the socket's readiness and ethercrab's queue wake the same task.
+    pub fn block_on<F: Future>(&self, f: F) -> F::Output {
+        let mut txrx = self.txrx.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let mut f = pin!(f);
+        async_io::block_on(std::future::poll_fn(|cx| {
+            if let Poll::Ready(v) = f.as_mut().poll(cx) {
+                return Poll::Ready(v);
+            }
+            // Send what `f` queued; take what came back (and wake `f` for it).
+            let _ = Pin::new(&mut *txrx).poll(cx);
+            f.as_mut().poll(cx)
+        }))
     }
 }
 
 /// ethercrab's clock: nanoseconds since an epoch of the process's.
 pub fn ethercat_now() -> u64 {
     ethercrab::std::ethercat_now()
-}
-
-pub fn block_on<F: Future>(f: F) -> F::Output {
-    futures_lite::future::block_on(f)
 }
 
 /// What `apdl drive scan` lists of one SubDevice.
@@ -80,6 +100,8 @@ pub struct SubDeviceInfo {
     pub tx_pdos: Vec<Pdo>,
     /// Rated torque 0x6076, mN m, where it has one.
     pub rated_torque_mnm: Option<u32>,
+    /// Encoder increments per motor revolution (0x608F:01), where it says.
+    pub counts_per_rev: Option<u32>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -95,16 +117,16 @@ pub fn scan(bus: &Bus) -> anyhow::Result<Vec<SubDeviceInfo>> {
     let mut out = Vec::new();
     for (position, sd) in group.iter(md).enumerate() {
         let id = sd.identity();
-        let state = block_on(sd.status()).map(|(s, _)| s.to_string()).unwrap_or_else(|e| format!("unknown ({e})"));
-        let device_type: Option<u32> = block_on(sd.sdo_read(obj::DEVICE_TYPE, 0)).ok();
+        let state = bus.block_on(sd.status()).map(|(s, _)| s.to_string()).unwrap_or_else(|e| format!("unknown ({e})"));
+        let device_type: Option<u32> = bus.block_on(sd.sdo_read(obj::DEVICE_TYPE, 0)).ok();
         let pdos = |assign: u16| -> Vec<Pdo> {
-            let n: u8 = block_on(sd.sdo_read(assign, 0)).unwrap_or(0);
+            let n: u8 = bus.block_on(sd.sdo_read(assign, 0)).unwrap_or(0);
             (1..=n)
-                .filter_map(|i| block_on(sd.sdo_read::<u16>(assign, i)).ok())
+                .filter_map(|i| bus.block_on(sd.sdo_read::<u16>(assign, i)).ok())
                 .map(|index| {
-                    let m: u8 = block_on(sd.sdo_read(index, 0)).unwrap_or(0);
+                    let m: u8 = bus.block_on(sd.sdo_read(index, 0)).unwrap_or(0);
                     let entries = (1..=m)
-                        .filter_map(|j| block_on(sd.sdo_read::<u32>(index, j)).ok())
+                        .filter_map(|j| bus.block_on(sd.sdo_read::<u32>(index, j)).ok())
                         .map(|e| ((e >> 16) as u16, (e >> 8) as u8, e as u8))
                         .collect();
                     Pdo { index, entries }
@@ -123,8 +145,35 @@ pub fn scan(bus: &Bus) -> anyhow::Result<Vec<SubDeviceInfo>> {
             cia402: device_type.is_some_and(|t| t & 0xffff == 402),
             rx_pdos: pdos(obj::RX_ASSIGN),
             tx_pdos: pdos(obj::TX_ASSIGN),
-            rated_torque_mnm: block_on(sd.sdo_read(obj::RATED_TORQUE, 0)).ok(),
+            rated_torque_mnm: bus.block_on(sd.sdo_read(obj::RATED_TORQUE, 0)).ok(),
+            counts_per_rev: bus.block_on(sd.sdo_read(obj::ENCODER_RESOLUTION, 1)).ok(),
         });
     }
     Ok(out)
+}
+
+/// The station file's `[drive]` for the drives of a scan: the first two CiA 402 SubDevices
+/// as azimuth and pitch, their identity and encoder as found. Direction and zero are the
+/// commissioning engineer's (1 and 0 here): they cannot be scanned.
+pub fn drive_section(interface: &str, found: &[SubDeviceInfo]) -> anyhow::Result<apdl_core::drive::DriveConfig> {
+    use apdl_core::drive::{AxisDrive, DriveConfig, DriveKind};
+    let drives: Vec<&SubDeviceInfo> = found.iter().filter(|d| d.cia402).collect();
+    anyhow::ensure!(
+        drives.len() >= 2,
+        "`{interface}` has {} CiA 402 drive(s) among {} SubDevice(s): the scanner needs two (azimuth, then pitch)",
+        drives.len(),
+        found.len()
+    );
+    let axes = drives[..2]
+        .iter()
+        .map(|d| AxisDrive {
+            position: d.position as u16,
+            vendor_id: d.vendor_id,
+            product_code: d.product_code,
+            revision: Some(d.revision),
+            counts_per_rev: d.counts_per_rev.unwrap_or(AxisDrive::default().counts_per_rev),
+            ..AxisDrive::default()
+        })
+        .collect();
+    Ok(DriveConfig { kind: DriveKind::Ethercat, interface: interface.to_owned(), pdu_timeout_ms: 0.0, axes })
 }

@@ -20,6 +20,7 @@ pub mod obj {
     pub const MAX_TORQUE: u16 = 0x6072;
     pub const RATED_TORQUE: u16 = 0x6076;
     pub const TORQUE_ACTUAL: u16 = 0x6077;
+    pub const ENCODER_RESOLUTION: u16 = 0x608F;
 }
 
 /// Modes of operation 0x6060: cyclic synchronous torque.

@@ -4,6 +4,8 @@
 
 pub mod bus;
 pub mod cia402;
+pub mod driver;
 pub mod link;
 
-pub use bus::{Bus, SubDeviceInfo, scan};
+pub use bus::{Bus, SubDeviceInfo, drive_section, scan};
+pub use driver::EthercatDriver;

@@ -11,6 +11,19 @@ pub trait PlantDriver {
     /// Applies `torque_nm` until plant time `until_s` (the end of this period). A
     /// simulator integrates; a drive latches the command.
     fn write(&mut self, torque_nm: &Axes, until_s: f64);
+    /// A period that passed while the loop did not run: the drive went on with
+    /// `torque_nm` by itself. A simulator integrates it; a drive on a bus exchanges
+    /// nothing (catching up over the bus would take longer than the periods it covers).
+    fn skip(&mut self, torque_nm: &Axes, until_s: f64) {
+        self.write(torque_nm, until_s);
+    }
+    /// The loop begins its first period now: a drive whose watchdog runs from here (a bus's
+    /// OP) starts it here, not while the process was still opening its ports.
+    fn start(&mut self) {}
+    /// The driver's own stages of a cycle (a bus round trip), for the summary.
+    fn stages(&self) -> Vec<apdl_runtime::Stage> {
+        Vec::new()
+    }
     /// The drive's quick stop, for a controller that is silent or not there yet: the torque
     /// it applies on its own this period (gravity compensation and damping about where the
     /// stop began); zero once the brake holds.

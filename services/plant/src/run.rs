@@ -109,6 +109,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         fault_episodes: 0,
         stages: Vec::new(),
     };
+    driver.start();
     let (mut publish, mut woken) = (Histogram::new(), Histogram::new());
     let mut command = Axes::zeros();
     let mut drive = Drive::new(config);
@@ -139,7 +140,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
                 }
                 while k < present {
                     let torque = drive.torque(driver, &mut summary, false, k, command);
-                    driver.write(&torque, (k + 1) as f64 * period_s);
+                    driver.skip(&torque, (k + 1) as f64 * period_s);
                     summary.skipped_periods += 1;
                     k += 1;
                 }
@@ -216,6 +217,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
     summary.latency_us = latency.summary();
     summary.jitter_us = jitter.summary();
     summary.stages = vec![publish.stage("plant publish"), woken.stage("torque to plant")];
+    summary.stages.extend(driver.stages());
     Ok(summary)
 }
 

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use apdl_core::State4;
+use apdl_core::drive::DriveKind;
 use apdl_core::plant::PlantConfig;
 use apdl_plant::{PlantLoopConfig, SimulatedDriver};
 use apdl_runtime::Shutdown;
@@ -66,7 +67,19 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         peer_waits_on_events: a.common.peer_wait == apdl_runtime::WaitMode::Event,
         ..PlantLoopConfig::default()
     };
-    let mut driver = SimulatedDriver::new(&plant, State4::from(a.common.initial_state()));
-    let summary = apdl_plant::run(&config, &mut driver, &shutdown)?;
+    let summary = match station.drive.kind {
+        DriveKind::Simulator => {
+            let mut driver = SimulatedDriver::new(&plant, State4::from(a.common.initial_state()));
+            apdl_plant::run(&config, &mut driver, &shutdown)?
+        }
+        DriveKind::Ethercat => {
+            let mut driver = apdl_ethercat::EthercatDriver::open(&station.drive, station.limits.torque_nm, a.common.rate)?;
+            eprintln!("plant: EtherCAT on {}: {}", station.drive.interface, driver.describe());
+            let summary = apdl_plant::run(&config, &mut driver, &shutdown)?;
+            eprintln!("plant: EtherCAT {:?}", driver.counters);
+            driver.stop()?;
+            summary
+        }
+    };
     write_summary(&a.common.summary, &summary)
 }

@@ -82,7 +82,7 @@ pub struct StationSummary {
 /// The stages of one cycle in the order they happen. The round trip (the plant's latency)
 /// is exactly `state to controller` + `controller read` + `step` + `torque to plant`; the
 /// two publishes are within the stage after them, and the rest come after the torque.
-pub const STAGE_ORDER: [&str; 10] = [
+pub const STAGE_ORDER: [&str; 11] = [
     "plant publish",
     "state to controller",
     "controller read",
@@ -93,6 +93,8 @@ pub const STAGE_ORDER: [&str; 10] = [
     "telemetry after the torque",
     "bridge wake",
     "bridge publish",
+    // An EtherCAT driver's exchange with the drives, after the torque.
+    "bus round trip",
 ];
 
 /// The stages whose means add up to the round trip's.

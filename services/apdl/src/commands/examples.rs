@@ -53,6 +53,15 @@ pub const EXAMPLES: &[(&str, &[(&str, &str)])] = &[
         ("Replay a recorded feed in its own time", "apdl ais --file tests/data/ais/harbour.nmea --paced"),
         ("On a secured site", "apdl ais --udp 0.0.0.0:10110 --zenoh-config site/ais-node.json5"),
     ]),
+    ("apdl-drive", &[("What is on the drives' cable", "apdl drive scan --interface enp3s0")]),
+    ("apdl-drive-scan", &[
+        ("List the SubDevices: identity, AL state, PDO mapping", "apdl drive scan --interface enp3s0"),
+        ("As JSON, one SubDevice a line", "apdl drive scan --interface enp3s0 --json"),
+    ]),
+    ("apdl-drive-sim", &[
+        ("Two emulated drives on one end of a veth pair", "apdl drive-sim --interface ecs0"),
+        ("Moving a station file's mechanism", "apdl drive-sim --interface ecs0 --config station.toml"),
+    ]),
     ("apdl-tune", &[("Print the active gains", "apdl tune get")]),
     ("apdl-tune-get", &[("Save the active gains to edit them", "apdl tune get > gains.toml")]),
     ("apdl-tune-set", &[

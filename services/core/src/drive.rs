@@ -1,0 +1,94 @@
+//! What drives the mechanism (`[drive]` in the station file): the simulator, or servo drives
+//! on EtherCAT with each axis's identity, units, sign and zero.
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ConfigError, ensure};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DriveKind {
+    /// The scanner's simulator in the plant process (`[simulation]`).
+    #[default]
+    Simulator,
+    /// CiA 402 servo drives on an EtherCAT segment, cyclic synchronous torque.
+    Ethercat,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct DriveConfig {
+    pub kind: DriveKind,
+    /// The network interface of the EtherCAT segment.
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub interface: String,
+    /// How long a frame may take to come back, ms.
+    pub pdu_timeout_ms: f64,
+    /// Azimuth, then pitch.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub axes: Vec<AxisDrive>,
+}
+
+/// One axis's drive on the segment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisDrive {
+    /// Position on the segment, 0 nearest the MainDevice.
+    pub position: u16,
+    /// The identity the SubDevice must report (SII and 0x1018); another device is refused.
+    pub vendor_id: u32,
+    pub product_code: u32,
+    /// Only this revision, where given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub revision: Option<u32>,
+    /// Encoder counts per motor revolution.
+    pub counts_per_rev: u32,
+    /// Motor revolutions per axis revolution.
+    #[serde(default = "one")]
+    pub gear_ratio: f64,
+    /// Rated motor torque (0x6076), N m, where the drive does not report it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rated_torque_nm: Option<f64>,
+    /// +1, or -1 where the motor turns against the axis's positive sense.
+    #[serde(default = "one")]
+    pub direction: f64,
+    /// Encoder counts (0x6064) at the mechanism's zero.
+    #[serde(default)]
+    pub zero_offset_counts: i64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Default for AxisDrive {
+    fn default() -> Self {
+        Self { position: 0, vendor_id: 0, product_code: 0, revision: None, counts_per_rev: 1 << 20, gear_ratio: 1.0, rated_torque_nm: None, direction: 1.0, zero_offset_counts: 0 }
+    }
+}
+
+impl DriveConfig {
+    pub fn pdu_timeout_s(&self) -> f64 {
+        if self.pdu_timeout_ms > 0.0 { self.pdu_timeout_ms * 1e-3 } else { 0.030 }
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.kind == DriveKind::Simulator {
+            return Ok(());
+        }
+        ensure(!self.interface.is_empty(), "drive.interface", "must name the EtherCAT segment's network interface")?;
+        ensure(self.pdu_timeout_ms >= 0.0 && self.pdu_timeout_ms <= 1000.0, "drive.pdu_timeout_ms", "must be in [0, 1000] (0: 30 ms)")?;
+        ensure(self.axes.len() == 2, "drive.axes", format!("must list 2 axes (azimuth, then pitch), not {}", self.axes.len()))?;
+        ensure(self.axes[0].position != self.axes[1].position, "drive.axes[1].position", "must differ from the azimuth's")?;
+        for (i, a) in self.axes.iter().enumerate() {
+            let f = |name: &str| format!("drive.axes[{i}].{name}");
+            ensure(a.counts_per_rev > 0, f("counts_per_rev"), "must be > 0")?;
+            ensure(a.gear_ratio.is_finite() && a.gear_ratio > 0.0, f("gear_ratio"), "must be finite and > 0")?;
+            ensure(a.direction == 1.0 || a.direction == -1.0, f("direction"), "must be 1 or -1")?;
+            if let Some(t) = a.rated_torque_nm {
+                ensure(t.is_finite() && t > 0.0, f("rated_torque_nm"), "must be finite and > 0")?;
+            }
+        }
+        Ok(())
+    }
+}
