@@ -131,6 +131,12 @@ fn a_scan_lists_both_drives_with_their_identity_and_mapping() {
     // A typo, and a segment with nothing on it.
     let (ok, out) = apdl(&["drive", "scan", "--interface", "nosuch0"]);
     assert!(!ok && out.contains("no network interface `nosuch0`"), "{out}");
+    // A port that is down: every send fails, and the scan says so in time (it once spun).
+    ip(&["link", "set", &seg.interface, "down"]).unwrap();
+    let started = Instant::now();
+    let (ok, out) = apdl(&["drive", "scan", "--interface", &seg.interface]);
+    assert!(!ok && out.contains("nothing answered") && started.elapsed() < HUNG, "{out}");
+    ip(&["link", "set", &seg.interface, "up"]).unwrap();
     let _ = std::fs::remove_dir_all(dir);
 }
 

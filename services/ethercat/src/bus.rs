@@ -56,7 +56,14 @@ impl Bus {
 
     /// Discovers the SubDevices and brings them to PRE-OP.
     pub fn init(&self) -> anyhow::Result<Group> {
-        let group = self.block_on(self.maindevice.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(ethercat_now)).map_err(|e| anyhow!("discovering the SubDevices on `{}`: {e}", self.interface))?;
+        let group = self.block_on(self.maindevice.init_single_group::<MAX_SUBDEVICES, MAX_PDI>(ethercat_now)).map_err(|e| match e {
+            ethercrab::error::Error::Timeout(_) => anyhow!(
+                "nothing answered on `{}` ({e}): is the drives' cable in this port, are they powered, is the port up (`ip link set {} up`)?",
+                self.interface,
+                self.interface
+            ),
+            e => anyhow!("discovering the SubDevices on `{}`: {e}", self.interface),
+        })?;
         Ok(group)
     }
 

@@ -162,9 +162,16 @@ impl Future for TxRx<'_> {
                 Poll::Ready(Err(_)) => Err(ethercrab::error::Error::SendFrame),
                 Poll::Pending => Ok(0),
             });
-            // A frame that could not go out times out in ethercrab, as a lost one would.
-            let counter = if sent.is_ok() { &this.counters.sent } else { &this.counters.send_errors };
-            counter.fetch_add(1, Ordering::Relaxed);
+            if sent.is_ok() {
+                this.counters.sent.fetch_add(1, Ordering::Relaxed);
+            } else {
+                // ethercrab queues the frame again: trying it at once would spin (a link
+                // that is down fails every send). The socket's writability or the frame's
+                // own timeout wakes this again; a frame that never goes out times out in
+                // ethercrab, as a lost one would.
+                this.counters.send_errors.fetch_add(1, Ordering::Relaxed);
+                break;
+            }
         }
         loop {
             match Pin::new(&mut this.socket).poll_read(cx, &mut this.buf) {
