@@ -205,7 +205,7 @@ impl EthercatDriver {
 
     /// The names and states of the drives, for the log.
     pub fn describe(&self) -> String {
-        self.axes.iter().map(|a| format!("{} `{}`: {}", AXIS_NAMES[a.index.min(1)], a.name, a.state.name())).collect::<Vec<_>>().join("; ")
+        self.axes.iter().zip(AXIS_NAMES).map(|(a, axis)| format!("{axis} `{}`: {}", a.name, a.state.name())).collect::<Vec<_>>().join("; ")
     }
 
     /// Why a drive faulted, in words (0x603F and what it means).
