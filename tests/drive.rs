@@ -137,6 +137,17 @@ fn a_scan_lists_both_drives_with_their_identity_and_mapping() {
     let (ok, out) = apdl(&["drive", "scan", "--interface", &seg.interface]);
     assert!(!ok && out.contains("nothing answered") && started.elapsed() < HUNG, "{out}");
     ip(&["link", "set", &seg.interface, "up"]).unwrap();
+    // A station file's [drive] from the scan: what a commissioning engineer starts from.
+    let (ok, text) = apdl(&["up", "--print-config", "--driver", "ethercat", "--interface", &seg.interface]);
+    assert!(ok, "{text}");
+    let file: toml::Value = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    assert_eq!(file["drive"]["kind"].as_str(), Some("ethercat"), "{text}");
+    assert_eq!(file["actuator"]["delay_periods"].as_integer(), Some(1), "{text}");
+    let axes = file["drive"]["axes"].as_array().unwrap();
+    assert_eq!((axes[0]["position"].as_integer(), axes[1]["position"].as_integer()), (Some(0), Some(1)), "{text}");
+    assert_eq!(axes[1]["product_code"].as_integer(), Some(0x0402), "{text}");
+    let (ok, out) = apdl(&["up", "--driver", "ethercat"]);
+    assert!(!ok && out.contains("--interface"), "{out}");
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -45,6 +45,8 @@ pub const STATION_OPTIONS: &[StationOption] = &[
     option("journal", "network.journal"),
     option("station_position", "position"),
     option("plant_config", "simulation.plant_config"),
+    option("driver", "drive.kind"),
+    option("interface", "drive.interface"),
 ];
 
 /// Reads and checks a station file. Paths in it are relative to the file's folder; they
