@@ -28,6 +28,9 @@ struct Segment {
     namespace: String,
     /// The MainDevice's end.
     interface: String,
+    /// The emulator's end, and what it is started with.
+    far: String,
+    options: Vec<String>,
     sim: Option<Proc>,
     log: PathBuf,
 }
@@ -48,31 +51,35 @@ fn ip(args: &[&str]) -> Result<(), String> {
 
 impl Segment {
     /// The segment, or why this machine cannot make one.
-    fn new(dir: &Path) -> Result<Self, String> {
+    fn new(dir: &Path, options: &[&str]) -> Result<Self, String> {
         let n = SEGMENTS.fetch_add(1, Ordering::Relaxed);
         let tag = format!("{}{n}", std::process::id() % 100_000);
         let (namespace, interface, far) = (format!("apdl-ec-{tag}"), format!("ecm{tag}"), format!("ecs{tag}"));
         ip(&["netns", "add", &namespace])?;
-        let segment = Self { namespace, interface, sim: None, log: dir.join("drive-sim.log") };
+        let options = options.iter().map(|o| (*o).to_owned()).collect();
+        let segment = Self { namespace, interface, far: far.clone(), options, sim: None, log: dir.join("drive-sim.log") };
         ip(&["link", "add", &segment.interface, "type", "veth", "peer", "name", &far])?;
         ip(&["link", "set", &far, "netns", &segment.namespace])?;
         ip(&["link", "set", &segment.interface, "up"])?;
         ip(&["netns", "exec", &segment.namespace, "ip", "link", "set", &far, "up"])?;
         let mut segment = segment;
-        segment.start(&far);
+        segment.start();
         Ok(segment)
     }
 
-    fn start(&mut self, far: &str) {
-        let log = std::fs::File::create(&self.log).unwrap();
+    /// The emulator started (again: a fresh mechanism, its drives in INIT).
+    fn start(&mut self) {
+        let log = std::fs::OpenOptions::new().create(true).append(true).open(&self.log).unwrap();
+        let ready_before = self.log_text().matches("ready on").count();
         let child = Command::new("ip")
-            .args(["netns", "exec", &self.namespace, env!("CARGO_BIN_EXE_apdl"), "drive-sim", "--interface", far])
+            .args(["netns", "exec", &self.namespace, env!("CARGO_BIN_EXE_apdl"), "drive-sim", "--interface", &self.far])
+            .args(&self.options)
             .stdout(Stdio::null())
             .stderr(log)
             .spawn()
             .unwrap();
         let deadline = Instant::now() + HUNG;
-        while !self.log_text().contains("ready on") {
+        while self.log_text().matches("ready on").count() == ready_before {
             assert!(Instant::now() < deadline, "drive-sim did not start: {}", self.log_text());
             std::thread::sleep(Duration::from_millis(20));
         }
@@ -94,7 +101,11 @@ impl Drop for Segment {
 
 /// The segment, or None (and why, on stderr) where namespaces cannot be made here.
 fn segment(dir: &Path) -> Option<Segment> {
-    match Segment::new(dir) {
+    segment_with(dir, &[])
+}
+
+fn segment_with(dir: &Path, options: &[&str]) -> Option<Segment> {
+    match Segment::new(dir, options) {
         Ok(s) => Some(s),
         Err(why) => {
             eprintln!("SKIPPED: no network namespace and veth pair on this machine ({why}); nothing was tested over EtherCAT");
@@ -148,6 +159,17 @@ fn a_scan_lists_both_drives_with_their_identity_and_mapping() {
     assert_eq!(axes[1]["product_code"].as_integer(), Some(0x0402), "{text}");
     let (ok, out) = apdl(&["up", "--driver", "ethercat"]);
     assert!(!ok && out.contains("--interface"), "{out}");
+    // The plant process alone, its [drive] from a scan: it runs the bus (no controller, so
+    // the drives stay disabled) and says how the bus did.
+    let summary = dir.join("plant.json");
+    let unit = kit::unit("drive-plant");
+    let (ok, out) = apdl(&["plant", "--unit", &unit, "--driver", "ethercat", "--interface", &seg.interface, "--for", "1s", "--summary", summary.to_str().unwrap()]);
+    assert!(ok, "{out}");
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
+    assert!(s["bus"]["cycles"].as_u64().is_some_and(|n| n > 100), "{s}");
+    assert!(!seg.log_text().contains("OperationEnabled"), "no controller, yet a drive was enabled: {}", seg.log_text());
+    let (ok, out) = apdl(&["plant", "--unit", &unit, "--driver", "ethercat", "--interface", "nosuch0", "--for", "1s"]);
+    assert!(!ok && out.contains("no network interface `nosuch0`"), "{out}");
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -252,5 +274,210 @@ fn a_station_over_ethercat_moves_settles_and_tracks_as_the_simulator_does() {
         assert!((ec_settle - sim_settle).abs() < 0.2, "settling: EtherCAT {ec_settle} s, simulator {sim_settle} s");
         assert!(ec_p99 < 3.0 * sim_p99.max(2e-5), "p99: EtherCAT {ec_p99}, simulator {sim_p99} rad");
     }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The station's next status.
+fn status(s: &Station) -> apdl_api::v1::Status {
+    use apdl_api::Message;
+    use zenoh::Wait;
+    let sub = s.client.session().declare_subscriber(apdl_api::keys::status(s.client.unit())).wait().unwrap();
+    let sample = sub.recv_timeout(HUNG).unwrap().expect("status");
+    apdl_api::v1::Status::decode(sample.payload().to_bytes().as_ref()).unwrap()
+}
+
+fn has(t: &apdl_api::v1::Telemetry, fault: &str) -> bool {
+    t.faults.iter().any(|f| f == fault)
+}
+
+const ESTOP: i32 = apdl_api::v1::Mode::Estop as i32;
+
+/// The pitch drive faults (0x2310 injected in the emulator) while the azimuth moves:
+/// `drive-fault`, and the code in words in status; the station stops, the azimuth brakes
+/// to rest and is held there; `mode run` resets the drive and the station goes on.
+#[test]
+fn a_drive_fault_stops_the_other_axis_and_says_why() {
+    let _alone = alone();
+    let dir = kit::scratch("drive-fault");
+    let Some(seg) = segment_with(&dir, &["--fault", "pitch:0x2310", "--fault-after", "3"]) else { return };
+    let (s, sdir) = up_from_file("drive-fault", "", &drive_section(&seg.interface, 0x0402), "telemetry_hz = 1000.0");
+    let sub = telemetry(&s.client);
+    // A move of about 1.9 s, begun 1.9 s after the drives enabled: under way at the fault.
+    while next(&sub).t_s < 1.9 {}
+    let r = s.client.setpoint(&angles(1.2, 0.6)).unwrap();
+    assert!(r.accepted, "{}", r.error);
+    let at_fault = loop {
+        let t = next(&sub);
+        if has(&t, "drive-fault") {
+            break t;
+        }
+        assert!(t.t_s < 10.0, "no drive fault by t = {} s: {}", t.t_s, seg.log_text());
+    };
+    let rate = pair(&at_fault.theta_dot)[0];
+    println!("the fault at t = {:.3} s, the azimuth at {:.4} rad moving at {rate:.3} rad/s", at_fault.t_s, pair(&at_fault.theta)[0]);
+    assert!(rate.abs() > 0.05, "the azimuth was not moving at the fault ({rate} rad/s): nothing was stopped");
+    assert_eq!(at_fault.mode, ESTOP, "the station did not stop in the cycle the fault came: {at_fault:?}");
+    // Braked to rest within the stop's time, then held.
+    let (mut rest_at, mut held) = (None, Vec::new());
+    loop {
+        let t = next(&sub);
+        assert_eq!(t.mode, ESTOP, "{t:?}");
+        let (az, w) = (pair(&t.theta)[0], pair(&t.theta_dot)[0]);
+        if rest_at.is_none() && w.abs() < 0.01 {
+            rest_at = Some(t.t_s);
+        }
+        if t.t_s > at_fault.t_s + 1.5 {
+            held.push(az);
+        }
+        if t.t_s > at_fault.t_s + 2.5 {
+            break;
+        }
+    }
+    drop(sub);
+    let rest_at = rest_at.expect("the azimuth never came to rest");
+    let (lo, hi) = held.iter().fold((f64::MAX, f64::MIN), |(lo, hi), &a| (lo.min(a), hi.max(a)));
+    println!("at rest {:.3} s after the fault; held within {:.2e} rad over the last second", rest_at - at_fault.t_s, hi - lo);
+    assert!(rest_at - at_fault.t_s < 1.0, "the azimuth took {} s to stop", rest_at - at_fault.t_s);
+    assert!(hi - lo < 5e-3, "the azimuth was not held: it moved {} rad", hi - lo);
+    let st = status(&s);
+    assert!(st.drive_faults.contains("pitch drive fault 0x2310 (overcurrent)") && st.faults.iter().any(|f| f == "drive-fault"), "{st:?}");
+    let (ok, text) = apdl(&["status", "--unit", s.client.unit(), "--endpoint", &s.endpoint]);
+    assert!(ok && text.contains("drives: pitch drive fault 0x2310 (overcurrent)"), "{text}");
+    // RUN: the drive's fault reset, on to the goal.
+    let r = s.client.mode(apdl_api::v1::Mode::Run).unwrap();
+    assert!(r.accepted, "{}", r.error);
+    let sub = telemetry(&s.client);
+    let deadline = Instant::now() + HUNG;
+    let (mut run_at, mut runs) = (Instant::now(), 1);
+    loop {
+        let t = next(&sub);
+        // A starved machine may lose the bus again (the station stops, and says why): RUN again.
+        if t.mode == ESTOP && run_at.elapsed() > Duration::from_secs(2) && runs < 4 {
+            eprintln!("stopped again after RUN ({:?}): RUN again", t.faults);
+            assert!(s.client.mode(apdl_api::v1::Mode::Run).unwrap().accepted);
+            (run_at, runs) = (Instant::now(), runs + 1);
+        }
+        if t.mode == apdl_api::v1::Mode::Run as i32 && !has(&t, "drive-fault") && !has(&t, "brake") && (pair(&t.theta)[0] - 1.2).abs() < 1e-3 {
+            break;
+        }
+        if Instant::now() > deadline {
+            let log = seg.log_text();
+            let tail: Vec<&str> = log.lines().rev().take(20).collect();
+            panic!("the station did not go on after RUN: {t:?}\n{:?}\ndrive-sim, newest first: {tail:#?}", status(&s));
+        }
+    }
+    assert!(seg.log_text().contains("pitch: Fault -> SwitchOnDisabled"), "{}", seg.log_text());
+    drop(s);
+    let _ = std::fs::remove_dir_all(sdir);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The emulator killed while the station holds: `drive-lost` within five cycles of the
+/// last good exchange, the station stopped once the drives' watchdog has stopped them;
+/// the emulator started again (a fresh mechanism, its drives in INIT): the drives are
+/// found and configured again, and the station holds where the mechanism is, the torque
+/// without a step over 10 N m.
+#[test]
+fn a_lost_bus_is_told_within_five_cycles_and_the_station_holds_again_when_it_is_back() {
+    let _alone = alone();
+    let dir = kit::scratch("drive-lost");
+    let Some(mut seg) = segment(&dir) else { return };
+    let (s, sdir) = up_from_file("drive-lost", "", &drive_section(&seg.interface, 0x0402), "telemetry_hz = 1000.0");
+    let counted = kit::counts_now(&s);
+    std::thread::sleep(Duration::from_millis(1500));
+    // A starved machine runs fewer exchanges than periods (a wake-up late by a period skips
+    // one): the loss is then told in four exchanges, more periods.
+    let missed = kit::missed_since(&s, counted);
+    let sub = telemetry(&s.client);
+    let mut samples = vec![next(&sub)];
+    while samples.last().unwrap().loop_time_ns + 5_000_000 < apdl_runtime::monotonic_ns() {
+        samples = vec![next(&sub)];
+    }
+    // The loop's cycle when the emulator was dead (its samples carry the same monotonic
+    // clock), and the cycle that says drive-lost.
+    let signalled_ns = apdl_runtime::monotonic_ns();
+    drop(seg.sim.take());
+    let killed_ns = apdl_runtime::monotonic_ns();
+    let until = Instant::now() + Duration::from_secs(1);
+    while Instant::now() < until {
+        samples.push(next(&sub));
+    }
+    let before = samples.iter().rev().find(|t| t.loop_time_ns <= killed_ns).map_or(samples[0].loop_seq, |t| t.loop_seq);
+    let lost = samples.iter().find(|t| t.loop_seq > before && t.loop_time_ns > killed_ns && has(t, "drive-lost")).expect("no drive-lost");
+    let cycles = lost.loop_seq - before;
+    let signalled = samples.iter().rev().find(|t| t.loop_time_ns <= signalled_ns).map_or(before, |t| t.loop_seq);
+    println!(
+        "drive-lost {cycles} cycles after the emulator was dead ({} after SIGKILL was sent; {:.1} % of the deadlines missed before)",
+        lost.loop_seq - signalled,
+        missed * 100.0
+    );
+    if missed > kit::STARVED {
+        eprintln!("the machine starved the loop: only the starved bound (the drives' watchdog) is held");
+        assert!(cycles < 100, "drive-lost only {cycles} cycles after the emulator was killed");
+    } else {
+        assert!(cycles <= 5, "drive-lost only {cycles} cycles after the emulator was killed");
+    }
+    assert!(samples.iter().any(|t| t.mode == ESTOP && has(t, "drive-lost")), "the station did not stop");
+    // Back: found, configured, enabled, holding.
+    let restarted = Instant::now();
+    seg.start();
+    let mut prev: Option<apdl_api::v1::Telemetry> = None;
+    let (mut holding_after, mut worst_step, mut worst_at, mut enabled) = (None, 0.0f64, 0, Vec::new());
+    loop {
+        let t = next(&sub);
+        // Enabled: a torque computed (a disabled drive's answer is none, exactly zero).
+        let live = prev.as_ref().is_some_and(|p| t.t_s > p.t_s) && pair(&t.torque_nm) != [0.0, 0.0] && !has(&t, "brake") && !has(&t, "stale-state");
+        if live {
+            let p = prev.as_ref().unwrap();
+            // From the disabled drive's zero to the first torque too: the brake's hand-over.
+            {
+                let step = (pair(&t.torque_nm)[0] - pair(&p.torque_nm)[0]).abs().max((pair(&t.torque_nm)[1] - pair(&p.torque_nm)[1]).abs());
+                if step > worst_step {
+                    (worst_step, worst_at) = (step, enabled.len());
+                }
+            }
+            enabled.push(t.clone());
+            if holding_after.is_none() && pair(&t.theta_dot)[0].abs().max(pair(&t.theta_dot)[1].abs()) < 0.01 {
+                holding_after = Some(restarted.elapsed());
+            }
+        }
+        if enabled.len() > 1500 {
+            break;
+        }
+        assert!(restarted.elapsed() < HUNG, "the station did not hold again: {t:?}\n{}", seg.log_text());
+        prev = Some(t);
+    }
+    drop(sub);
+    let holding_after = holding_after.unwrap();
+    let first = &enabled[0];
+    let last = enabled.last().unwrap();
+    let drift = (pair(&last.theta)[0] - pair(&first.theta)[0]).abs().max((pair(&last.theta)[1] - pair(&first.theta)[1]).abs());
+    let missed = kit::missed_since(&s, counted);
+    if std::env::var_os("APDL_TEST_DUMP").is_some() {
+        for t in &enabled[..40] {
+            println!("{} {:.4} {:?} {:?} {:?} {:?}", t.loop_seq, t.t_s, pair(&t.theta), pair(&t.theta_dot), pair(&t.torque_nm), t.faults);
+        }
+    }
+    println!(
+        "holding again {holding_after:.2?} after the emulator restarted; largest torque step {worst_step:.2} N m ({worst_at} samples after the drives were enabled, to {:?}); moved {drift:.2e} rad over 1.5 s; {:.1} % of the deadlines missed since the start",
+        pair(&enabled[worst_at].torque_nm),
+        missed * 100.0
+    );
+    assert_eq!(last.mode, ESTOP, "{last:?}");
+    if missed > kit::STARVED {
+        // Torque timeouts (the drives' quick stop, then the loop again) step the torque.
+        eprintln!("the machine starved the loop: only the starved bound is held");
+        assert!(drift < 0.05, "the station did not hold where the mechanism was: it moved {drift} rad");
+    } else {
+        assert!(worst_step < 10.0, "a torque step of {worst_step} N m");
+        assert!(drift < 5e-3, "the station did not hold where the mechanism was: it moved {drift} rad");
+    }
+    // The operator lets it run again: the latch clears (a starved machine's own silences of
+    // the bus may still show, briefly).
+    assert!(s.client.mode(apdl_api::v1::Mode::Run).unwrap().accepted);
+    let st = status(&s);
+    assert!(st.mode == apdl_api::v1::Mode::Run as i32 && !st.faults.iter().any(|f| f == "estop"), "{st:?}");
+    drop(s);
+    let _ = std::fs::remove_dir_all(sdir);
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -149,6 +149,7 @@ fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaul
         target_range_m: t.target_range_m,
         following: follower.to_proto(),
         theta: ax(t.theta_rad),
+        drive_faults: apdl_core::drive::fault_text(t.drive_error_codes),
     }
 }
 

@@ -267,6 +267,9 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
         s.compute.map_or(0.0, |c| c.p99_us),
         if s.faults.is_empty() { "none".into() } else { s.faults.join(",") }
     );
+    if !s.drive_faults.is_empty() {
+        println!("drives: {} (reset by `apdl mode run` once the cause is fixed)", s.drive_faults);
+    }
     if s.commands_rejected > 0 || s.commands_expired > 0 {
         println!(
             "commands refused {} | expired unapplied {} (they waited past their deadline: the client was told they timed out)",

@@ -285,19 +285,31 @@ pub fn run_observed(
         // A disabled drive (its brake holds) waits for answers every period before it
         // enables: answer, compute nothing. Once enabled, start afresh from where the
         // mechanism is.
+        telemetry.drive_error_codes = state.drive_error_codes;
         if state.drive_enabled == 0 {
+            // Drives that a lost bus took out of the loop stop the station (it holds where
+            // the mechanism is once they are back); a silence of the bus while the drive is
+            // disabled anyway, or a fault of a drive not yet enabled (reset on its way),
+            // stops nothing.
+            if last.is_some_and(|(prev, _)| prev.drive_enabled != 0 && prev.run == state.run) {
+                sup.plant_faults(state.faults & faults::DRIVE_LOST, &state.measurement());
+            }
+            sup.heard_disabled();
             let answer = TorqueCommand { seq: state.seq, ..TorqueCommand::default() };
             torque_tx.send(answer, wake)?;
             last = Some((state, answer));
             drive_disabled = true;
             // What the drive reports (a timeout, its brake) still reaches status.
-            if state.faults != 0 {
-                note_faults(&mut summary, last_bits, state.faults, (monotonic_ns() - started_ns) as f64 * 1e-9);
-                last_bits = state.faults;
+            let bits = state.faults | sup.standing_faults();
+            if bits != 0 {
+                note_faults(&mut summary, last_bits, bits, (monotonic_ns() - started_ns) as f64 * 1e-9);
+                last_bits = bits;
                 telemetry.seq = state.seq;
                 telemetry.t_s = state.plant_time_s;
                 telemetry.theta_rad = state.theta_rad;
-                telemetry.faults = state.faults;
+                // The answer is no torque: the drive is disabled (its brake holds).
+                (telemetry.torque_nm, telemetry.u_eq_nm, telemetry.u_tddo_nm, telemetry.u_re_nm) = ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
+                telemetry.faults = bits;
                 telemetry.mode = sup.mode() as u32;
                 publish(&telemetry_tx, &mut telemetry, &mut summary, &mut readers);
             }
@@ -312,6 +324,8 @@ pub fn run_observed(
         stages.woken.record_ns(now.saturating_sub(state.published_ns));
         stages.read.record_ns(t0 - now);
         let measurement = state.measurement();
+        // A drive enabled and a bus briefly silent: the drives ride it out on the last torque.
+        sup.plant_faults(state.faults & !faults::DRIVE_LOST, &measurement);
         let cycle = sup.cycle(&measurement);
         let t1 = monotonic_ns();
         let compute_ns = t1 - t0;

@@ -61,7 +61,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// The simulator with a drive fault that flaps: every other state reports a deadline miss,
+/// The simulator with a drive fault that flaps: every other state read reports a deadline miss,
 /// so the controller logs a fault episode every other cycle.
 struct Flapping {
     inner: SimulatedDriver,
@@ -70,6 +70,7 @@ struct Flapping {
 
 impl PlantDriver for Flapping {
     fn read(&mut self) -> Measurement {
+        self.reads.set(self.reads.get() + 1);
         self.inner.read()
     }
     fn write(&mut self, torque_nm: &Axes, until_s: f64) {
@@ -88,7 +89,6 @@ impl PlantDriver for Flapping {
         self.inner.release();
     }
     fn faults(&self) -> u32 {
-        self.reads.set(self.reads.get() + 1);
         self.inner.faults() | if self.reads.get().is_multiple_of(2) { faults::DEADLINE_MISS } else { 0 }
     }
     fn has_acceleration(&self) -> bool {

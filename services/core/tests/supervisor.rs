@@ -242,3 +242,33 @@ fn replies_say_what_happened() {
     let e = s.sup.command(&Command::Angles(Axes::new(0.0, -1.0))).outcome.unwrap_err().to_string();
     assert!(e.contains("pitch -1 rad (-57.2958 deg) is outside the joint limits [-0.1, 3.2] rad"), "{e}");
 }
+
+/// A drive that faults (or a lost bus) stops the station once, on its rising edge: the
+/// axis still under control brakes to rest and is held; RUN clears the latch; the same
+/// fault seen again after the drive restarted stops it again.
+#[test]
+fn a_drive_fault_stops_the_other_axis_once_until_run() {
+    let mut s = Station::new(ControllerKind::Rnfttsm);
+    s.run(0.5, |_, _| {});
+    assert!(s.sup.command(&Command::Angles(Axes::new(0.6, 0.5))).outcome.is_ok());
+    s.run(0.3, |_, _| {});
+    let moving = s.plant.state()[2];
+    assert!(moving.abs() > 0.05, "the azimuth should be moving: {moving} rad/s");
+    s.sup.plant_faults(faults::DRIVE_FAULT, &s.plant.measure());
+    let c = s.step();
+    assert!(c.mode == Mode::Estop && c.faults & faults::DRIVE_FAULT != 0, "{:?}", faults::names(c.faults).collect::<Vec<_>>());
+    s.run(1.5, |_, _| {});
+    let held = s.theta();
+    s.sup.plant_faults(faults::DRIVE_FAULT, &s.plant.measure());
+    s.run(0.5, |c, _| assert_eq!(c.mode, Mode::Estop));
+    assert!(s.plant.state()[2].abs() < 1e-3 && (s.theta() - held).amax() < 1e-3, "held: {:?} then {:?}", held, s.theta());
+    // RUN: the latch clears; the fault still present is not a new edge.
+    assert!(s.sup.command(&Command::Mode(Mode::Run)).outcome.is_ok());
+    s.sup.plant_faults(faults::DRIVE_FAULT, &s.plant.measure());
+    assert_eq!(s.step().mode, Mode::Run);
+    // The drive restarted (its walk to OPERATION ENABLED) and faults again: a new stop.
+    s.sup.restart();
+    s.sup.plant_faults(faults::DRIVE_FAULT | faults::DRIVE_LOST, &s.plant.measure());
+    let c = s.step();
+    assert!(c.mode == Mode::Estop && c.faults & faults::DRIVE_LOST != 0, "{:?}", faults::names(c.faults).collect::<Vec<_>>());
+}

@@ -340,6 +340,8 @@ impl Axis {
 /// compensation, as the simulated plant's drive does (`apdl_plant::SimulatedDriver`).
 const HOLD_KP_PER_S2: f64 = 100.0;
 const HOLD_KD_PER_S: f64 = 20.0;
+const BRAKE_KP_PER_S2: f64 = 3600.0;
+const BRAKE_KD_PER_S: f64 = 120.0;
 
 /// The two drives and the mechanism behind them.
 #[derive(Debug, Clone)]
@@ -351,6 +353,11 @@ pub struct Drives {
     period_s: f64,
     hold_at: Option<Axes>,
     pub cycles: u64,
+    /// A fault to inject: (axis, CiA 402 error code, seconds after both drives were first
+    /// enabled).
+    pub inject: Option<(usize, u16, f64)>,
+    /// Mechanism time both drives were first in OPERATION ENABLED.
+    enabled_at_s: Option<f64>,
 }
 
 impl Drives {
@@ -366,6 +373,8 @@ impl Drives {
             period_s,
             hold_at: None,
             cycles: 0,
+            inject: None,
+            enabled_at_s: None,
         };
         d.publish();
         d
@@ -399,17 +408,36 @@ impl Drives {
 
     /// A period with no new outputs (or none valid): the drives' own reaction.
     pub fn step(&mut self) {
-        let enabled = self.axes.iter().map(|a| a.state == State::OperationEnabled).collect::<Vec<_>>();
+        let enabled = self.axes.each_ref().map(|a| a.state == State::OperationEnabled);
+        if enabled.iter().all(|&e| e) {
+            self.enabled_at_s.get_or_insert(self.sim.time_s());
+        }
+        if let (Some((axis, code, after_s)), Some(at)) = (self.inject, self.enabled_at_s)
+            && self.sim.time_s() - at >= after_s
+        {
+            eprintln!("drive-sim: injecting fault {code:#06x} into {}", self.axes[axis].spec.name);
+            self.axes[axis].fault(code);
+            self.inject = None;
+        }
+        let enabled = self.axes.each_ref().map(|a| a.state == State::OperationEnabled);
         let stopping = self.axes.iter().any(|a| a.state == State::QuickStopActive);
         let torque = if enabled.iter().all(|&e| e) {
             self.sim.set_brake(false);
             self.hold_at = None;
             Axes::new(self.axes[0].target_nm(), self.axes[1].target_nm())
         } else if stopping || (enabled.iter().any(|&e| e) && !self.sim.brake_engaged()) {
-            // One axis stopping (or faulted while the other runs): both held by the
-            // drives' own loop where the stop began; the brake is the simulator's, one for
-            // both axes.
-            self.hold()
+            // One axis stopping, or faulted while the other runs: an axis not enabled is
+            // held where its stop began (its brake, emulated by the drive's own loop: the
+            // simulator's brake is one for both axes); an enabled one takes its torque.
+            let (hold, brake) = (self.hold(), self.brake_hold());
+            let faulted = self.axes.each_ref().map(|a| a.state == State::Fault);
+            // An axis that is enabled holds where it is when its own stop begins, not where
+            // the other's began.
+            let x = self.sim.state();
+            if let Some(at) = self.hold_at.as_mut() {
+                (0..2).filter(|&i| enabled[i]).for_each(|i| at[i] = x[i]);
+            }
+            Axes::from_fn(|i, _| if enabled[i] { self.axes[i].target_nm() } else if faulted[i] { brake[i] } else { hold[i] })
         } else {
             self.sim.set_brake(true);
             self.hold_at = None;
@@ -429,6 +457,15 @@ impl Drives {
         let at = *self.hold_at.get_or_insert(theta);
         let tau = self.sim.holding_torque(&self.model) - self.model.mass(&theta) * (HOLD_KP_PER_S2 * (theta - at) + HOLD_KD_PER_S * rate);
         apdl_core::math::clamp_finite(&tau, &self.limit_nm)
+    }
+
+    /// A faulted axis's brake, emulated as a stiff hold where the stop began (ω_n 60 rad/s,
+    /// beyond the motor's torque: a brake's own capacity).
+    fn brake_hold(&mut self) -> Axes {
+        let x = self.sim.state();
+        let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
+        let at = *self.hold_at.get_or_insert(theta);
+        self.sim.holding_torque(&self.model) - self.model.mass(&theta) * (BRAKE_KP_PER_S2 * (theta - at) + BRAKE_KD_PER_S * rate)
     }
 
     fn publish(&mut self) {

@@ -19,6 +19,10 @@ use apdl_runtime::Shutdown;
 pub use drive::{AxisSpec, Drives};
 pub use segment::Segment;
 
+/// The longest turn of the serving loop counted by the watchdog, s (a turn waits at most
+/// 1 ms for a frame).
+const MAX_TURN_S: f64 = 0.005;
+
 /// Answers every EtherCAT frame arriving on `interface` until `shutdown`; `ready` is called
 /// once it listens.
 pub fn serve(interface: &str, segment: &mut Segment, shutdown: &Shutdown, ready: impl FnOnce()) -> anyhow::Result<()> {
@@ -51,8 +55,11 @@ pub fn serve(interface: &str, segment: &mut Segment, shutdown: &Shutdown, ready:
             Err(e) if e.kind() == std::io::ErrorKind::TimedOut || e.kind() == std::io::ErrorKind::WouldBlock => {}
             Err(e) => return Err(e).context("receiving"),
         }
+        // The watchdog counts the MainDevice's silence, not this process's own stalls (a
+        // real ESC never stalls): a gap between two turns of this loop counts at most
+        // MAX_TURN_S, and frames queued meanwhile are answered next.
         let now = Instant::now();
-        segment.idle((now - last).as_secs_f64());
+        segment.idle((now - last).as_secs_f64().min(MAX_TURN_S));
         last = now;
     }
     Ok(())

@@ -83,6 +83,25 @@ impl Bus {
     }
 }
 
+impl Bus {
+    /// [`Bus::block_on`], given up at `deadline` (`None`): a cyclic exchange must not hold
+    /// the loop past its period. ethercrab releases a frame whose future is dropped; its late
+    /// reply, if one comes, is counted as a bad frame and skipped.
+    pub fn block_on_until<F: Future>(&self, f: F, deadline: std::time::Instant) -> Option<F::Output> {
+        let mut timer = async_io::Timer::at(deadline);
+        let mut f = pin!(f);
+        self.block_on(std::future::poll_fn(|cx| {
+            if let Poll::Ready(v) = f.as_mut().poll(cx) {
+                return Poll::Ready(Some(v));
+            }
+            match Pin::new(&mut timer).poll(cx) {
+                Poll::Ready(_) => Poll::Ready(None),
+                Poll::Pending => Poll::Pending,
+            }
+        }))
+    }
+}
+
 /// ethercrab's clock: nanoseconds since an epoch of the process's.
 pub fn ethercat_now() -> u64 {
     ethercrab::std::ethercat_now()

@@ -114,28 +114,7 @@ pub fn faulted(sw: u16) -> bool {
     sw & 0x0008 != 0
 }
 
-/// What a CiA 402 error code (0x603F, CiA 402-2 Table 28 / EN 50325-4) means, in words.
-pub fn error_text(code: u16) -> &'static str {
-    match code {
-        0x0000 => "no error",
-        0x2000..=0x23ff => "overcurrent",
-        0x3100..=0x31ff => "mains voltage",
-        0x3200..=0x32ff => "DC link voltage",
-        0x4000..=0x43ff => "overtemperature",
-        0x5000..=0x5fff => "device hardware",
-        0x6000..=0x6fff => "device software",
-        0x7100..=0x71ff => "power stage",
-        0x7300..=0x73ff => "sensor (encoder)",
-        0x7500..=0x75ff => "communication",
-        0x8100..=0x81ff => "fieldbus communication",
-        0x8400..=0x84ff => "speed controller",
-        0x8500..=0x85ff => "position controller (following error)",
-        0x8700..=0x87ff => "sync controller",
-        0x8a00..=0x8aff => "position limit",
-        0xff00..=0xffff => "manufacturer specific",
-        _ => "other",
-    }
-}
+pub use apdl_core::drive::error_text;
 
 #[cfg(test)]
 mod tests {

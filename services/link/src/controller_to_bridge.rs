@@ -75,7 +75,8 @@ pub struct Telemetry {
     /// 1 when no new state came: this sample repeats the last one, only to carry the
     /// faults (`stale-state`) and the mode.
     pub repeats_last: u32,
-    pub _pad: u32,
+    /// The plant's `drive_error_codes`: the drives in fault and why.
+    pub drive_error_codes: [u16; 2],
 }
 
 /// Longest reply text, bytes.

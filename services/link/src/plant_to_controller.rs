@@ -31,7 +31,8 @@ pub struct PlantState {
     /// 1 when the plant is paced by the controller's answers (lockstep), not by the clock:
     /// then a silence is the plant waiting on its machine, never a stale state.
     pub lockstep: u32,
-    pub _pad: u32,
+    /// CiA 402 error codes (0x603F) of the drives in fault, azimuth then pitch; 0: none.
+    pub drive_error_codes: [u16; 2],
     /// Control period the plant runs at, s.
     pub period_s: f64,
     /// State-to-torque latency of the previous period, ns (0 if it was missed).

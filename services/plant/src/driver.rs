@@ -4,6 +4,27 @@
 use apdl_core::plant::{Measurement, PlantConfig, RigidBodyModel, Simulator};
 use apdl_core::{Axes, State4};
 
+/// Counters of the bus, for telemetry and the summary.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct BusCounters {
+    pub cycles: u64,
+    /// Cycles whose working counter was not the expected one.
+    pub wkc_errors: u64,
+    /// Cycles whose frame did not come back within the PDU timeout.
+    pub timeouts: u64,
+    /// Cycles in which a SubDevice was not in OP.
+    pub left_op: u64,
+    /// Times the bus was lost, and times the drives were brought back.
+    pub losses: u64,
+    pub reinits: u64,
+    /// From the last good exchange to the loss being told, the latest, µs.
+    pub lost_after_us: f64,
+    /// Frames that came back undecodable or late (after their exchange was given up), and
+    /// sends that failed: counted and skipped.
+    pub bad_frames: u64,
+    pub send_errors: u64,
+}
+
 /// A two-axis plant, as ros2_control's hardware interface: read, then write.
 pub trait PlantDriver {
     /// Sensors at the start of the period.
@@ -11,6 +32,9 @@ pub trait PlantDriver {
     /// Applies `torque_nm` until plant time `until_s` (the end of this period). A
     /// simulator integrates; a drive latches the command.
     fn write(&mut self, torque_nm: &Axes, until_s: f64);
+    /// Where this period ends on the monotonic clock, ns, told before `write`: a drive on a
+    /// bus gives its exchange up by then, so the next period starts on time.
+    fn period_ends_at(&mut self, _monotonic_ns: u64) {}
     /// A period that passed while the loop did not run: the drive went on with
     /// `torque_nm` by itself. A simulator integrates it; a drive on a bus exchanges
     /// nothing (catching up over the bus would take longer than the periods it covers).
@@ -20,6 +44,10 @@ pub trait PlantDriver {
     /// The loop begins its first period now: a drive whose watchdog runs from here (a bus's
     /// OP) starts it here, not while the process was still opening its ports.
     fn start(&mut self) {}
+    /// A bus's counters, for the summary (None: no bus).
+    fn bus(&self) -> Option<BusCounters> {
+        None
+    }
     /// The driver's own stages of a cycle (a bus round trip), for the summary.
     fn stages(&self) -> Vec<apdl_runtime::Stage> {
         Vec::new()
@@ -33,8 +61,24 @@ pub trait PlantDriver {
     fn engage_brake(&mut self);
     /// A controller took over: release the brake, end the quick stop.
     fn release(&mut self);
+    /// The drives' faults are to be reset on their walk to operation (the start, the
+    /// operator's RUN after a drive fault, a bus that came back).
+    fn reset_faults(&mut self) {}
     /// [`apdl_core::faults`] bits of the drive itself (brake, end stop).
     fn faults(&self) -> u32;
+    /// The drives have left the loop and stopped by themselves (a bus lost for longer than
+    /// their watchdog, or back unconfigured): the loop must enable them again.
+    fn lost(&self) -> bool {
+        false
+    }
+    /// Whether the drive can be enabled now (a bus that is up, its drives configured).
+    fn ready(&self) -> bool {
+        true
+    }
+    /// CiA 402 error codes (0x603F) of the axes in fault; 0: not in fault.
+    fn error_codes(&self) -> [u16; 2] {
+        [0; 2]
+    }
     /// Whether `read` carries a measured acceleration.
     fn has_acceleration(&self) -> bool;
     /// Whether `read` carries a measured velocity (false for encoder angles only).

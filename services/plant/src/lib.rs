@@ -5,5 +5,5 @@
 pub mod driver;
 pub mod run;
 
-pub use driver::{PlantDriver, SimulatedDriver};
+pub use driver::{BusCounters, PlantDriver, SimulatedDriver};
 pub use run::{PlantLoopConfig, PlantSummary, run};

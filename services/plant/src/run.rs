@@ -76,6 +76,9 @@ pub struct PlantSummary {
     /// notification), and from the controller's publication of the torque to the plant
     /// holding it (the controller's send, the wake-up).
     pub stages: Vec<Stage>,
+    /// The drives' bus (an EtherCAT driver's): exchanges, errors, losses.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bus: Option<crate::BusCounters>,
 }
 
 struct Ports {
@@ -108,6 +111,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         faults: EpisodeLog::new(),
         fault_episodes: 0,
         stages: Vec::new(),
+        bus: None,
     };
     driver.start();
     let (mut publish, mut woken) = (Histogram::new(), Histogram::new());
@@ -139,6 +143,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
                     summary.faults.push("plant-stalled", driver.read().t_s);
                 }
                 while k < present {
+                    drive.watch(driver, &mut summary);
                     let torque = drive.torque(driver, &mut summary, false, k, command);
                     driver.skip(&torque, (k + 1) as f64 * period_s);
                     summary.skipped_periods += 1;
@@ -148,6 +153,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
                 continue;
             }
         }
+        drive.watch(driver, &mut summary);
         let m = driver.read();
         let mut state = PlantState {
             seq: k,
@@ -162,7 +168,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             has_velocity: u32::from(driver.has_velocity()),
             drive_enabled: u32::from(drive.enabled),
             lockstep: u32::from(config.lockstep),
-            _pad: 0,
+            drive_error_codes: driver.error_codes(),
             period_s,
             last_latency_ns,
             deadline_misses: summary.deadline_misses,
@@ -188,6 +194,12 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
                     woken.record_ns(now.saturating_sub(cmd.published_ns));
                 }
                 command = Axes::from(cmd.torque_nm);
+                // A drive in fault, and a controller that no longer stops the station (the
+                // operator's RUN): the drive walks to OPERATION ENABLED again, its fault
+                // reset on the way (`PlantDriver::release`).
+                if drive.enabled && state.faults & faults::DRIVE_FAULT != 0 && cmd.faults & faults::ESTOP == 0 {
+                    drive.disable(true);
+                }
             }
             None if !shutdown.requested() => {
                 last_latency_ns = 0;
@@ -196,6 +208,9 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             None => break,
         }
         let torque = drive.torque(driver, &mut summary, answered, k, command);
+        if !config.lockstep {
+            driver.period_ends_at(deadline_ns + period_ns);
+        }
         driver.write(&torque, (k + 1) as f64 * period_s);
         k += 1;
     }
@@ -218,6 +233,7 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
     summary.jitter_us = jitter.summary();
     summary.stages = vec![publish.stage("plant publish"), woken.stage("torque to plant")];
     summary.stages.extend(driver.stages());
+    summary.bus = driver.bus();
     Ok(summary)
 }
 
@@ -244,6 +260,10 @@ struct Drive {
     last_answered: u64,
     timed_out: bool,
     rest_periods: u64,
+    /// The driver's faults last seen ([`Drive::watch`]).
+    driver_faults: u32,
+    /// Reset the drives' faults when enabling next (the start is one such time).
+    reset_pending: bool,
 }
 
 impl Drive {
@@ -260,7 +280,45 @@ impl Drive {
             last_answered: 0,
             timed_out: false,
             rest_periods: 0,
+            driver_faults: 0,
+            reset_pending: true,
         }
+    }
+
+    /// The driver's own faults, each period: a drive that faults is logged (the controller
+    /// stops the station); a bus silent for a few cycles is `drive-lost` (the drives ride it
+    /// out on the last torque, and the loop goes on if it answers again within their
+    /// watchdog); drives that stopped by themselves disable the drive here, until the bus is
+    /// back and they can be enabled again.
+    fn watch(&mut self, driver: &mut dyn PlantDriver, summary: &mut PlantSummary) {
+        let bits = driver.faults() & (faults::DRIVE_FAULT | faults::DRIVE_LOST);
+        let new = bits & !self.driver_faults;
+        // A drive that faulted before the bus was lost keeps its fault for the operator's RUN.
+        let faulted_before = self.driver_faults & faults::DRIVE_FAULT != 0;
+        self.driver_faults = bits;
+        if new & faults::DRIVE_FAULT != 0 {
+            summary.faults.push("drive-fault", driver.read().t_s);
+            let [a, p] = driver.error_codes();
+            eprintln!("plant: drive fault: azimuth {a:#06x} ({}), pitch {p:#06x} ({})", apdl_core::drive::error_text(a), apdl_core::drive::error_text(p));
+        }
+        if new & faults::DRIVE_LOST != 0 {
+            summary.faults.push("drive-lost", driver.read().t_s);
+        }
+        if self.enabled && driver.lost() {
+            eprintln!("plant: the drives stopped by themselves (their bus lost): disabled until they can be enabled again");
+            // Their watchdog's fault is reset on the way back; one from before is not.
+            self.disable(!faulted_before);
+        }
+    }
+
+    /// Back to disabled: the drive's own quick stop, then its brake, until a controller has
+    /// answered steadily again; `reset`: the drives' faults are reset on the way back.
+    fn disable(&mut self, reset: bool) {
+        self.reset_pending |= reset;
+        self.enabled = false;
+        self.handshake = 0;
+        self.timed_out = false;
+        self.rest_periods = 0;
     }
 
     /// The torque over period `k`: the controller's `command` (answered in this period, or
@@ -269,7 +327,9 @@ impl Drive {
         if !self.enabled {
             // A late answer is the machine's noise and does not start the walk over; only a
             // silence as long as the watchdog's does (as a CiA 402 drive's own watchdog).
-            if answered {
+            if !driver.ready() {
+                self.handshake = 0;
+            } else if answered {
                 self.handshake += 1;
                 self.last_answered = k;
             } else if k - self.last_answered >= self.timeout_periods {
@@ -278,6 +338,9 @@ impl Drive {
             if self.handshake >= self.enable_periods {
                 // The brake released, the drive holds this last period itself, and is
                 // enabled from the next: the state says so before any controller torque acts.
+                if std::mem::take(&mut self.reset_pending) {
+                    driver.reset_faults();
+                }
                 driver.release();
                 let tau = driver.quick_stop();
                 driver.release();

@@ -5,6 +5,7 @@
 pub mod bridge;
 pub mod children;
 pub mod controller;
+pub mod driver_args;
 pub mod handoff;
 pub mod loop_args;
 pub mod plant;

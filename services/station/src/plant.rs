@@ -9,6 +9,7 @@ use apdl_core::plant::PlantConfig;
 use apdl_plant::{PlantLoopConfig, SimulatedDriver};
 use apdl_runtime::Shutdown;
 
+use crate::driver_args::DriverArgs;
 use crate::handoff::ChildSpec;
 use crate::loop_args::{ControllerChoice, LoopArgs, write_summary};
 use crate::station_file;
@@ -29,6 +30,8 @@ pub struct Args {
     /// starts its plant.
     #[arg(long, value_name = "FILE|-", conflicts_with = "config")]
     pub spec: Option<PathBuf>,
+    #[command(flatten)]
+    pub drive: DriverArgs,
 }
 
 pub fn run(mut a: Args) -> anyhow::Result<()> {
@@ -45,7 +48,12 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
             a.plant_config = s.simulation.plant_config.clone();
             s
         }
-        (None, None) => station_file::from_options(&a.common, &ControllerChoice::default())?,
+        (None, None) => {
+            let mut s = station_file::from_options(&a.common, &ControllerChoice::default())?;
+            a.drive.apply(&mut s)?;
+            station_file::check(&s)?;
+            s
+        }
     };
     a.common.validate()?;
     let plant: PlantConfig = match &a.plant_config {
@@ -76,7 +84,9 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
             let mut driver = apdl_ethercat::EthercatDriver::open(&station.drive, station.limits.torque_nm, a.common.rate)?;
             eprintln!("plant: EtherCAT on {}: {}", station.drive.interface, driver.describe());
             let summary = apdl_plant::run(&config, &mut driver, &shutdown)?;
-            eprintln!("plant: EtherCAT {:?}", driver.counters);
+            if let Some(bus) = apdl_plant::PlantDriver::bus(&driver) {
+                eprintln!("plant: EtherCAT {bus:?}");
+            }
             driver.stop()?;
             summary
         }

@@ -36,6 +36,8 @@ pub struct ChildReport {
     pub stages: Vec<Stage>,
     /// The bridge's: how often its loop woke.
     pub wakeups: Option<u64>,
+    /// The plant's, over EtherCAT: its bus's counters.
+    pub bus: Option<apdl_plant::BusCounters>,
 }
 
 impl ChildReport {
@@ -77,6 +79,9 @@ pub struct StationSummary {
     /// How often the bridge woke (absent without a bridge summary).
     #[serde(default)]
     pub bridge_wakeups: Option<u64>,
+    /// The drives' bus, over EtherCAT: exchanges, timeouts, working counter errors, losses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bus: Option<apdl_plant::BusCounters>,
 }
 
 /// The stages of one cycle in the order they happen. The round trip (the plant's latency)
@@ -112,7 +117,7 @@ impl StationSummary {
         let bridge_wakeups = bridge.wakeups;
         let all: Vec<Stage> = [plant.stages, controller.stages, bridge.stages].concat();
         let stages = STAGE_ORDER.iter().filter_map(|name| all.iter().find(|s| s.name == *name).cloned()).collect();
-        Self { rate_hz, figures, faults, fault_episodes: plant.fault_episodes + controller.fault_episodes, restarts, stages, bridge_wakeups }
+        Self { rate_hz, figures, faults, fault_episodes: plant.fault_episodes + controller.fault_episodes, restarts, stages, bridge_wakeups, bus: plant.bus }
     }
 
     /// The stages as a table (µs), with the round trip they add up to.

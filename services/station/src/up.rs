@@ -15,6 +15,7 @@ use apdl_runtime::{Shutdown, WaitMode};
 
 use crate::children::{Event, Policy, Progress, Supervised};
 use crate::handoff::{ChildSpec, Resume, RunSpec};
+use crate::driver_args::DriverArgs;
 use crate::summary::{ChildReport, Restarts, StationSummary};
 use crate::loop_args::{ControllerChoice, LoopArgs};
 use crate::station_file;
@@ -68,19 +69,8 @@ pub struct Args {
     /// Print the effective station file (from --config or the options) and exit.
     #[arg(long)]
     pub print_config: bool,
-    /// What moves the mechanism: the simulator, or servo drives on EtherCAT (their
-    /// identities from a scan of `--interface`; direction and zero are the station file's).
-    #[arg(long, value_enum, default_value = "simulator")]
-    pub driver: Driver,
-    /// The EtherCAT segment's network interface (with `--driver ethercat`).
-    #[arg(long, required_if_eq("driver", "ethercat"))]
-    pub interface: Option<String>,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Driver {
-    Simulator,
-    Ethercat,
+    #[command(flatten)]
+    pub drive: DriverArgs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -104,12 +94,7 @@ fn station_of(a: &mut Args) -> anyhow::Result<StationConfig> {
             let mut s = station_file::from_options(&a.common, &a.choice)?;
             station_file::bridge_options(&mut s, &a.endpoint, a.zenoh_config.as_deref(), a.telemetry_hz, a.station_position, a.journal.as_deref())?;
             s.simulation.plant_config = a.plant_config.as_deref().map(station_file::absolute).transpose()?;
-            if let (Driver::Ethercat, Some(interface)) = (a.driver, &a.interface) {
-                let bus = apdl_ethercat::Bus::open(interface, std::time::Duration::from_millis(30))?;
-                s.drive = apdl_ethercat::drive_section(interface, &apdl_ethercat::scan(&bus)?)?;
-                // The torque written in cycle k acts in cycle k+1.
-                s.actuator.delay_periods = s.actuator.delay_periods.max(1);
-            }
+            a.drive.apply(&mut s)?;
             station_file::check(&s)?;
             s
         }

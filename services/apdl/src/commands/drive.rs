@@ -100,6 +100,31 @@ pub struct SimArgs {
     /// Seconds of mechanism per process data cycle (default: the station's period).
     #[arg(long)]
     pub rate: Option<f64>,
+    /// Inject a drive fault, AXIS:CODE (azimuth or pitch, a CiA 402 error code such as
+    /// 0x2310 overcurrent), `--fault-after` seconds after both drives were first enabled.
+    #[arg(long, value_name = "AXIS:CODE", value_parser = parse_fault)]
+    pub fault: Option<(usize, u16)>,
+    #[arg(long, default_value_t = 2.0, requires = "fault")]
+    pub fault_after: f64,
+}
+
+fn parse_fault(s: &str) -> Result<(usize, u16), String> {
+    let (axis, code) = s.split_once(':').ok_or_else(|| format!("`{s}`: expected AXIS:CODE, e.g. pitch:0x2310"))?;
+    let axis = match axis {
+        "azimuth" => 0,
+        "pitch" => 1,
+        other => return Err(format!("`{other}`: the axis is azimuth or pitch")),
+    };
+    let digits = code.strip_prefix("0x").or_else(|| code.strip_prefix("0X"));
+    let code = match digits {
+        Some(h) => u16::from_str_radix(h, 16),
+        None => code.parse(),
+    }
+    .map_err(|e| format!("`{code}`: not a 16-bit error code ({e})"))?;
+    if code == 0 {
+        return Err("error code 0 means no error".into());
+    }
+    Ok((axis, code))
 }
 
 pub fn sim(a: SimArgs) -> anyhow::Result<()> {
@@ -117,6 +142,9 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     plant.validate().context("invalid plant configuration")?;
     let initial = State4::from(apdl_station::loop_args::HOLD_START);
     let drives = Drives::new(AxisSpec::scanner(station.limits.torque_nm), &plant, initial, 1.0 / rate);
+    anyhow::ensure!(a.fault_after.is_finite() && a.fault_after >= 0.0, "--fault-after must be a finite number of seconds >= 0, not {}", a.fault_after);
+    let mut drives = drives;
+    drives.inject = a.fault.map(|(axis, code)| (axis, code, a.fault_after));
     let mut segment = Segment::new(drives);
     let shutdown = Shutdown::on_signals()?;
     apdl_drive_sim::serve(&a.interface, &mut segment, &shutdown, || eprintln!("drive-sim: ready on {} (2 SubDevices, CiA 402 CST, {rate} Hz)", a.interface))?;

@@ -22,7 +22,10 @@ pub const EXAMPLES: &[(&str, &[(&str, &str)])] = &[
         ("A station described by its file", "apdl up --config deploy/station.toml"),
         ("Five seconds, then its figures and where each cycle's time went", "apdl up --for 5s --summary s.json"),
     ]),
-    ("apdl-plant", &[("The simulated plant alone (apdl up starts it for you)", "apdl plant --unit apdl-1")]),
+    ("apdl-plant", &[
+        ("The simulated plant alone (apdl up starts it for you)", "apdl plant --unit apdl-1"),
+        ("The plant alone over EtherCAT, its drives from a scan of the segment", "apdl plant --unit apdl-1 --driver ethercat --interface enp3s0"),
+    ]),
     ("apdl-controller", &[("The controller alone (apdl up starts it for you)", "apdl controller --unit apdl-1")]),
     ("apdl-bridge", &[("The Zenoh bridge alone (apdl up starts it for you)", "apdl bridge --unit apdl-1 --endpoint tcp/0.0.0.0:7447")]),
     ("apdl-bench", &[("The hard loop's round trip against bare iceoryx2", "apdl bench link --for 10s")]),
@@ -61,6 +64,7 @@ pub const EXAMPLES: &[(&str, &[(&str, &str)])] = &[
     ("apdl-drive-sim", &[
         ("Two emulated drives on one end of a veth pair", "apdl drive-sim --interface ecs0"),
         ("Moving a station file's mechanism", "apdl drive-sim --interface ecs0 --config station.toml"),
+        ("The pitch drive faulting with overcurrent 3 s after both were enabled", "apdl drive-sim --interface ecs0 --fault pitch:0x2310 --fault-after 3"),
     ]),
     ("apdl-tune", &[("Print the active gains", "apdl tune get")]),
     ("apdl-tune-get", &[("Save the active gains to edit them", "apdl tune get > gains.toml")]),

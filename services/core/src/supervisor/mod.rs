@@ -203,6 +203,8 @@ pub struct Supervisor {
     stable_laws: Option<[Option<crate::control::stability::LinearLaw>; 2]>,
     /// [`SupervisorConfig::feasible_accel_rad_s2`], rad/s².
     feasible_rad_s2: [f64; 2],
+    /// The drive's faults last seen ([`Supervisor::plant_faults`]).
+    drive_faults: u32,
 }
 
 fn wrap_pi(a: f64) -> f64 {
@@ -247,6 +249,7 @@ impl Supervisor {
             pinned_sides: [true; 2],
             stable_laws: None,
             feasible_rad_s2: config.feasible_accel_rad_s2(),
+            drive_faults: 0,
             config,
         })
     }
@@ -700,6 +703,37 @@ impl Supervisor {
         v > DIVERGENCE_GROWTH * self.pinned_from_rad && out.e1_rad.amax() > self.config.divergence_min_error_rad
     }
 
+    /// The drive's own faults in the state about to be cycled: a drive that faults, or a bus
+    /// that is lost, stops the station (the drive still able to move is braked by the stop
+    /// law and held), latched until the next RUN or HOLD. A fault of a drive that is not yet
+    /// enabled is the drive's to reset (its walk to OPERATION ENABLED), not a stop.
+    pub fn plant_faults(&mut self, bits: u32, m: &Measurement) {
+        let drive = bits & (faults::DRIVE_FAULT | faults::DRIVE_LOST);
+        let new = drive & !self.drive_faults;
+        self.drive_faults = drive;
+        if new != 0 {
+            // Angles only: the stop brakes from the rates last estimated.
+            let mut m = *m;
+            if m.rates == crate::plant::Rates::Absent
+                && let Some(last) = self.last_input
+            {
+                m.theta_dot_rad_s = last.measurement.theta_dot_rad_s;
+            }
+            self.trip(new, &m);
+        }
+    }
+
+    /// A state came from a drive that is not enabled (nothing is computed): the plant is
+    /// there, not silent.
+    pub fn heard_disabled(&mut self) {
+        self.silent_periods = 0;
+    }
+
+    /// The supervisor's own faults between cycles: those latched, and ESTOP.
+    pub fn standing_faults(&self) -> u32 {
+        self.latched | if self.mode == Mode::Estop { faults::ESTOP } else { 0 }
+    }
+
     /// One period without a new state. Returns the fault bits to report.
     pub fn silent(&mut self) -> u32 {
         self.silent_periods += 1;
@@ -709,6 +743,7 @@ impl Supervisor {
 
     /// The plant restarted (its time went back): forget all history.
     pub fn restart(&mut self) {
+        self.drive_faults = 0;
         self.law.reset();
         self.stop_law.reset();
         self.rates.reset();
