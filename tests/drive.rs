@@ -256,6 +256,14 @@ fn a_station_over_ethercat_moves_settles_and_tracks_as_the_simulator_does() {
         let (p99, track_missed) = track(&s);
         println!("{name}: settled to 1e-4 rad in {settled:.3} s ({:.1} % missed); ship p99 {p99:.2e} rad ({:.1} % missed)", missed * 100.0, track_missed * 100.0);
         results.push((settled, p99, missed.max(track_missed)));
+        // The drives' bus in status (the simulator has none).
+        let bus = status(&s).bus;
+        println!("{name}: bus {bus:?}");
+        assert_eq!(bus.is_some_and(|b| b.exchanges > 1000 && b.round_trip_us > 0.0), name == "ec", "{bus:?}");
+        if name == "ec" {
+            let (ok, text) = apdl(&["status", "--unit", s.client.unit(), "--endpoint", &s.endpoint]);
+            assert!(ok && text.contains("drives' bus: "), "{text}");
+        }
         drop(s);
         let _ = std::fs::remove_dir_all(sdir);
     }

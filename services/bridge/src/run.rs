@@ -93,7 +93,13 @@ pub fn telemetry_to_proto(t: &Telemetry, seq: u64) -> v1::Telemetry {
         fault_codes: convert::fault_codes(t.faults),
         loop_time_ns: t.published_ns,
         target_range_m: t.target_range_m,
+        bus: bus_to_proto(&t.bus),
     }
+}
+
+/// The plant's bus, if it has one.
+fn bus_to_proto(b: &apdl_link::plant_to_controller::BusFigures) -> Option<v1::Bus> {
+    (b.exchanges > 0).then(|| v1::Bus { exchanges: b.exchanges, exchanges_failed: b.failed, losses: b.losses, round_trip_us: b.round_trip_ns as f64 * 1e-3 })
 }
 
 /// Faults that began recently, for status: (name, plant time, when seen).
@@ -150,6 +156,7 @@ fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaul
         following: follower.to_proto(),
         theta: ax(t.theta_rad),
         drive_faults: apdl_core::drive::fault_text(t.drive_error_codes),
+        bus: bus_to_proto(&t.bus),
     }
 }
 

@@ -267,6 +267,16 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
         s.compute.map_or(0.0, |c| c.p99_us),
         if s.faults.is_empty() { "none".into() } else { s.faults.join(",") }
     );
+    if let Some(b) = &s.bus {
+        println!(
+            "drives' bus: {} exchanges, {} without a good answer ({:.2} %), lost {} times, latest round trip {:.0} us",
+            b.exchanges,
+            b.exchanges_failed,
+            100.0 * b.exchanges_failed as f64 / b.exchanges.max(1) as f64,
+            b.losses,
+            b.round_trip_us
+        );
+    }
     if !s.drive_faults.is_empty() {
         println!("drives: {} (reset by `apdl mode run` once the cause is fixed)", s.drive_faults);
     }

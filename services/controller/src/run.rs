@@ -286,6 +286,7 @@ pub fn run_observed(
         // enables: answer, compute nothing. Once enabled, start afresh from where the
         // mechanism is.
         telemetry.drive_error_codes = state.drive_error_codes;
+        telemetry.bus = state.bus;
         if state.drive_enabled == 0 {
             // Drives that a lost bus took out of the loop stop the station (it holds where
             // the mechanism is once they are back); a silence of the bus while the drive is

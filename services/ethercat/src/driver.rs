@@ -219,7 +219,9 @@ impl EthercatDriver {
         let budget = left_s.max(EXCHANGE_MIN * self.period_s).min(self.config.pdu_timeout_s());
         let deadline = std::time::Instant::now() + std::time::Duration::from_secs_f64(budget);
         let result = self.bus.block_on_until(group.tx_rx(md), deadline);
-        self.round_trip.record_ns(apdl_runtime::monotonic_ns() - t0);
+        let round_trip_ns = apdl_runtime::monotonic_ns() - t0;
+        self.round_trip.record_ns(round_trip_ns);
+        self.counters.last_round_trip_us = round_trip_ns as f64 * 1e-3;
         self.counters.cycles += 1;
         let r = match result {
             Some(Ok(r)) => r,

@@ -19,7 +19,7 @@ pub struct Percentiles {
 
 /// Everything the controller step returned for one cycle, plus loop statistics.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.Telemetry.v3")]
+#[type_name("apdl.Telemetry.v4")]
 #[repr(C)]
 pub struct Telemetry {
     /// The state's `seq`.
@@ -77,6 +77,8 @@ pub struct Telemetry {
     pub repeats_last: u32,
     /// The plant's `drive_error_codes`: the drives in fault and why.
     pub drive_error_codes: [u16; 2],
+    /// The plant's bus, if it drives one (`PlantState::bus`).
+    pub bus: crate::plant_to_controller::BusFigures,
 }
 
 /// Longest reply text, bytes.

@@ -5,7 +5,7 @@ use iceoryx2::prelude::*;
 
 /// One sample of the sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("apdl.PlantState.v5")]
+#[type_name("apdl.PlantState.v6")]
 #[repr(C)]
 pub struct PlantState {
     /// Period number k, from 0.
@@ -42,6 +42,19 @@ pub struct PlantState {
     /// This plant process's run: a new value each time one starts (its start on the
     /// monotonic clock, ns). A change is a restart, told, not inferred from `seq`.
     pub run: u64,
+    /// A driver on a bus (EtherCAT): its exchanges, those without a good answer, its
+    /// losses (`drive-lost`), and the latest round trip, ns. All 0 for the simulator.
+    pub bus: BusFigures,
+}
+
+/// A bus's figures as the plant's state and the controller's telemetry carry them.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct BusFigures {
+    pub exchanges: u64,
+    pub failed: u64,
+    pub losses: u64,
+    pub round_trip_ns: u64,
 }
 
 impl PlantState {

@@ -23,6 +23,8 @@ pub struct BusCounters {
     /// sends that failed: counted and skipped.
     pub bad_frames: u64,
     pub send_errors: u64,
+    /// The latest exchange's round trip, µs.
+    pub last_round_trip_us: f64,
 }
 
 /// A two-axis plant, as ros2_control's hardware interface: read, then write.

@@ -170,6 +170,12 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
             lockstep: u32::from(config.lockstep),
             drive_error_codes: driver.error_codes(),
             period_s,
+            bus: driver.bus().map_or_else(Default::default, |b| apdl_link::plant_to_controller::BusFigures {
+                exchanges: b.cycles,
+                failed: b.timeouts + b.wkc_errors + b.left_op,
+                losses: b.losses,
+                round_trip_ns: (b.last_round_trip_us * 1e3) as u64,
+            }),
             last_latency_ns,
             deadline_misses: summary.deadline_misses,
             run,
