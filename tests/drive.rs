@@ -190,6 +190,45 @@ fn a_wrong_drive_is_refused_by_name_before_anything_is_enabled() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+#[test]
+fn drives_named_by_their_alias_are_found_by_it_and_a_wrong_alias_is_refused() {
+    let _alone = alone();
+    let dir = kit::scratch("drive-alias");
+    let Some(seg) = segment_with(&dir, &["--alias", "azimuth:0x0a01", "--alias", "pitch:0x0a02"]) else { return };
+    let (ok, table) = apdl(&["drive", "scan", "--interface", &seg.interface]);
+    assert!(ok && table.contains("serial 1001 alias 0x0a02"), "{table}");
+    // The scan's station file names them by alias (it survives re-cabling).
+    let (ok, text) = apdl(&["up", "--print-config", "--driver", "ethercat", "--interface", &seg.interface]);
+    let file: toml::Value = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
+    let axes = file["drive"]["axes"].as_array().unwrap();
+    assert!(ok && axes[0]["alias"].as_integer() == Some(0x0a01) && axes[1]["alias"].as_integer() == Some(0x0a02), "{text}");
+    assert!(axes.iter().all(|a| a.get("position").is_none()), "{text}");
+    let by_alias = |azimuth: &str, pitch: &str| {
+        drive_section(&seg.interface, 0x0402).replacen("position = 0", &format!("alias = {azimuth}"), 1).replacen("position = 1", &format!("alias = {pitch}"), 1)
+    };
+    let plant = |name: &str, section: &str| {
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, format!("unit = \"{}\"\n{section}", kit::unit(name))).unwrap();
+        let summary = dir.join(format!("{name}.json"));
+        let (ok, out) = apdl(&["plant", "--config", file.to_str().unwrap(), "--for", "1s", "--summary", summary.to_str().unwrap()]);
+        (ok, out, std::fs::read(&summary).ok())
+    };
+    let (ok, out, summary) = plant("drive-alias", &by_alias("0x0a01", "0x0a02"));
+    assert!(ok, "{out}");
+    let s: serde_json::Value = serde_json::from_slice(&summary.unwrap()).unwrap();
+    assert!(s["bus"]["cycles"].as_u64().is_some_and(|n| n > 100), "{s}");
+    assert!(out.contains("azimuth `APDL-SIM azimuth`") && out.contains("pitch `APDL-SIM pitch`"), "{out}");
+    // An alias nothing on the segment has is refused by name, before anything is enabled.
+    let (ok, out, _) = plant("drive-alias-wrong", &by_alias("0x0a01", "0x0a07"));
+    assert!(!ok && out.contains("drive.axes[1] (pitch): no SubDevice has alias 0x0a07 (`APDL-SIM azimuth` at 0 has alias 0x0a01, `APDL-SIM pitch` at 1 has alias 0x0a02): refused before anything was enabled"), "{out}");
+    // Both a position and an alias is a bad file.
+    let both = drive_section(&seg.interface, 0x0402).replacen("position = 1", "position = 1\nalias = 0x0a02", 1);
+    let (ok, out, _) = plant("drive-alias-both", &both);
+    assert!(!ok && out.contains("drive.axes[1].alias: give position or alias, not both"), "{out}");
+    assert!(!seg.log_text().contains("OperationEnabled"), "no controller, yet a drive was enabled: {}", seg.log_text());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 /// Plant time from `from` until the angles stay within `band` of `goal` (over `window` s).
 fn settle(sub: &kit::Sub, from: f64, goal: [f64; 2], band: f64, window: f64) -> f64 {
     let mut last_outside = from;
@@ -273,8 +312,10 @@ fn a_station_over_ethercat_moves_settles_and_tracks_as_the_simulator_does() {
     assert!(!log.contains("Fault"), "{log}");
     let [(ec_settle, ec_p99, ec_missed), (sim_settle, sim_p99, sim_missed)] = results[..] else { unreachable!() };
     if ec_missed.max(sim_missed) > kit::STARVED {
+        // The emulator starves too (its answers come late, exchanges are given up and the
+        // controller acts on older states): a real drive does not. Held: the ship followed.
         eprintln!("the machine starved the loop: only the starved bounds are held");
-        assert!(ec_p99 < kit::STARVED_P99, "EtherCAT p99 {ec_p99}");
+        assert!(ec_p99 < 0.05 && sim_p99 < 0.05, "p99: EtherCAT {ec_p99}, simulator {sim_p99} rad");
     } else {
         assert!(ec_settle < 3.9 && sim_settle < 3.9, "did not settle: EtherCAT {ec_settle} s, simulator {sim_settle} s");
         // The same settling within 0.2 s, and the same precision within a count or two of
@@ -309,6 +350,7 @@ fn a_drive_fault_stops_the_other_axis_and_says_why() {
     let dir = kit::scratch("drive-fault");
     let Some(seg) = segment_with(&dir, &["--fault", "pitch:0x2310", "--fault-after", "3"]) else { return };
     let (s, sdir) = up_from_file("drive-fault", "", &drive_section(&seg.interface, 0x0402), "telemetry_hz = 1000.0");
+    let counted = kit::counts_now(&s);
     let sub = telemetry(&s.client);
     // A move of about 1.9 s, begun 1.9 s after the drives enabled: under way at the fault.
     while next(&sub).t_s < 1.9 {}
@@ -344,9 +386,12 @@ fn a_drive_fault_stops_the_other_axis_and_says_why() {
     drop(sub);
     let rest_at = rest_at.expect("the azimuth never came to rest");
     let (lo, hi) = held.iter().fold((f64::MAX, f64::MIN), |(lo, hi), &a| (lo.min(a), hi.max(a)));
-    println!("at rest {:.3} s after the fault; held within {:.2e} rad over the last second", rest_at - at_fault.t_s, hi - lo);
+    let missed = kit::missed_since(&s, counted);
+    println!("at rest {:.3} s after the fault; held within {:.2e} rad over the last second ({:.1} % of the deadlines missed)", rest_at - at_fault.t_s, hi - lo, missed * 100.0);
     assert!(rest_at - at_fault.t_s < 1.0, "the azimuth took {} s to stop", rest_at - at_fault.t_s);
-    assert!(hi - lo < 5e-3, "the azimuth was not held: it moved {} rad", hi - lo);
+    // A starved machine starves the emulator's mechanism too (it catches up in bursts).
+    let hold_bound = if missed > kit::STARVED { 5e-2 } else { 5e-3 };
+    assert!(hi - lo < hold_bound, "the azimuth was not held: it moved {} rad", hi - lo);
     let st = status(&s);
     assert!(st.drive_faults.contains("pitch drive fault 0x2310 (overcurrent)") && st.faults.iter().any(|f| f == "drive-fault"), "{st:?}");
     let (ok, text) = apdl(&["status", "--unit", s.client.unit(), "--endpoint", &s.endpoint]);
@@ -488,4 +533,124 @@ fn a_lost_bus_is_told_within_five_cycles_and_the_station_holds_again_when_it_is_
     drop(s);
     let _ = std::fs::remove_dir_all(sdir);
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// Counts this thread's allocations while armed (the bus cycle's test below).
+struct Counting;
+
+thread_local! {
+    static ARMED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    static ALLOCATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+fn note_allocation() {
+    let _ = ARMED.try_with(|a| {
+        if a.get() {
+            let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+            // APDL_ALLOC_TRACE=1 prints where the first ones come from (disarmed meanwhile:
+            // reading the variable allocates too).
+            if ALLOCATIONS.with(std::cell::Cell::get) < 4 {
+                a.set(false);
+                if std::env::var_os("APDL_ALLOC_TRACE").is_some() {
+                    eprintln!("{}", std::backtrace::Backtrace::force_capture());
+                }
+                a.set(true);
+            }
+        }
+    });
+}
+
+#[allow(unsafe_code)]
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        note_allocation();
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new_size: usize) -> *mut u8 {
+        note_allocation();
+        unsafe { std::alloc::System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// The plant's side of the hard loop over EtherCAT allocates nothing: the driver itself in
+/// this thread (ethercrab's frames, the raw socket, the exchange's deadline timer), the
+/// drives enabled and held, with silent cycles (the emulator stopped for a few ms: frames
+/// given up at their deadline, late replies skipped) among the armed ones.
+#[test]
+fn the_bus_cycle_allocates_nothing_even_when_frames_are_lost() {
+    use apdl_core::drive::{AxisDrive, DriveConfig, DriveKind};
+    use apdl_plant::PlantDriver;
+    let _alone = alone();
+    let dir = kit::scratch("drive-alloc");
+    let Some(seg) = segment(&dir) else { return };
+    let axis = |position, product_code, direction, zero_offset_counts| AxisDrive { position: Some(position), vendor_id: 0x0ad1, product_code, direction, zero_offset_counts, ..AxisDrive::default() };
+    let config = DriveConfig { kind: DriveKind::Ethercat, interface: seg.interface.clone(), pdu_timeout_ms: 0.0, axes: vec![axis(0, 0x0402, 1.0, 123_456), axis(1, 0x0402, -1.0, -654_321)] };
+    let limits = apdl_core::station::Limits::default().torque_nm;
+    let mut d = apdl_ethercat::EthercatDriver::open(&config, limits, 1000.0).unwrap();
+    d.start();
+    d.reset_faults();
+    d.release();
+    let hold = d.read().theta_rad;
+    let period = Duration::from_millis(1);
+    let (warm_up, armed_cycles) = (1000u32, 5000u32);
+    // The emulator stopped three times among the armed cycles, from another thread.
+    let sim = seg.sim.as_ref().unwrap().0.id().to_string();
+    let stopper = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(u64::from(warm_up) + 1000));
+        for _ in 0..3 {
+            let _ = Command::new("kill").args(["-STOP", &sim]).status();
+            std::thread::sleep(Duration::from_millis(3));
+            let _ = Command::new("kill").args(["-CONT", &sim]).status();
+            std::thread::sleep(Duration::from_millis(800));
+        }
+    });
+    let start = Instant::now();
+    let (mut timeouts_before, mut enabled) = (0, false);
+    // Allocations in cycles without a re-initialisation (a loss the drives did not ride
+    // out: a new discovery, with the drives disabled, which allocates), and those cycles.
+    let (mut allocations, mut reinit_cycles) = (0, 0);
+    let mut k = 0u64;
+    for cycle in 0..warm_up + armed_cycles {
+        if cycle == warm_up {
+            enabled = d.faults() & apdl_core::faults::BRAKE == 0;
+            timeouts_before = d.bus().unwrap().timeouts;
+            ARMED.with(|a| a.set(true));
+        }
+        // A late wake-up skips the periods it missed, as the plant's loop does.
+        k = k.max((start.elapsed().as_nanos() / period.as_nanos()) as u64);
+        let end = start + Duration::from_nanos(1_000_000 * (k + 1));
+        let (before, reinits) = (ALLOCATIONS.with(std::cell::Cell::get), d.bus().unwrap().reinits);
+        // A stiff hold where the axes were (the pitch's weight sags it a few mrad).
+        let m = d.read();
+        let torque = (hold - m.theta_rad) * 2000.0 - m.theta_dot_rad_s * 100.0;
+        d.period_ends_at(apdl_runtime::monotonic_ns() + end.saturating_duration_since(Instant::now()).as_nanos() as u64);
+        d.write(&torque, (k + 1) as f64 * 1e-3);
+        let _ = (d.faults(), d.lost(), d.ready(), d.error_codes(), d.bus());
+        if d.bus().unwrap().reinits == reinits {
+            allocations += ALLOCATIONS.with(std::cell::Cell::get) - before;
+        } else if cycle >= warm_up {
+            reinit_cycles += 1;
+        }
+        k += 1;
+        std::thread::sleep(end.saturating_duration_since(Instant::now()));
+    }
+    ARMED.with(|a| a.set(false));
+    stopper.join().unwrap();
+    let bus = d.bus().unwrap();
+    println!(
+        "{armed_cycles} armed bus cycles: {allocations} allocations ({reinit_cycles} cycles re-initialised the drives after a loss, not counted); {} exchanges given up at their deadline, {} late or bad frames skipped, {} losses",
+        bus.timeouts - timeouts_before,
+        bus.bad_frames,
+        bus.losses
+    );
+    assert!(enabled, "the drives were not enabled after the warm-up: {}", d.describe());
+    assert_eq!(allocations, 0, "the bus cycle allocated (APDL_ALLOC_TRACE=1 shows where)");
+    assert!(bus.timeouts > timeouts_before, "no exchange was given up: the test did not reach the timeout path");
+    d.stop().unwrap();
 }

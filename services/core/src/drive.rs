@@ -33,8 +33,12 @@ pub struct DriveConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AxisDrive {
-    /// Position on the segment, 0 nearest the MainDevice.
-    pub position: u16,
+    /// Where the SubDevice is: its position on the segment (0 nearest the MainDevice), or
+    /// its station alias (0x0012, from its EEPROM), which survives re-cabling. One of the two.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<u16>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alias: Option<u16>,
     /// The identity the SubDevice must report (SII and 0x1018); another device is refused.
     pub vendor_id: u32,
     pub product_code: u32,
@@ -63,7 +67,7 @@ fn one() -> f64 {
 
 impl Default for AxisDrive {
     fn default() -> Self {
-        Self { position: 0, vendor_id: 0, product_code: 0, revision: None, counts_per_rev: 1 << 20, gear_ratio: 1.0, rated_torque_nm: None, direction: 1.0, zero_offset_counts: 0 }
+        Self { position: None, alias: None, vendor_id: 0, product_code: 0, revision: None, counts_per_rev: 1 << 20, gear_ratio: 1.0, rated_torque_nm: None, direction: 1.0, zero_offset_counts: 0 }
     }
 }
 
@@ -79,9 +83,14 @@ impl DriveConfig {
         ensure(!self.interface.is_empty(), "drive.interface", "must name the EtherCAT segment's network interface")?;
         ensure(self.pdu_timeout_ms >= 0.0 && self.pdu_timeout_ms <= 1000.0, "drive.pdu_timeout_ms", "must be in [0, 1000] (0: 30 ms)")?;
         ensure(self.axes.len() == 2, "drive.axes", format!("must list 2 axes (azimuth, then pitch), not {}", self.axes.len()))?;
-        ensure(self.axes[0].position != self.axes[1].position, "drive.axes[1].position", "must differ from the azimuth's")?;
         for (i, a) in self.axes.iter().enumerate() {
             let f = |name: &str| format!("drive.axes[{i}].{name}");
+            match (a.position, a.alias) {
+                (None, None) => return Err(ConfigError::new(f("position"), "give the drive's position on the segment (0 nearest this machine) or its alias")),
+                (Some(_), Some(_)) => return Err(ConfigError::new(f("alias"), "give position or alias, not both")),
+                (None, Some(0)) => return Err(ConfigError::new(f("alias"), "must be > 0 (alias 0 is a drive without one)")),
+                _ => {}
+            }
             ensure(a.counts_per_rev > 0, f("counts_per_rev"), "must be > 0")?;
             ensure(a.gear_ratio.is_finite() && a.gear_ratio > 0.0, f("gear_ratio"), "must be finite and > 0")?;
             ensure(a.direction == 1.0 || a.direction == -1.0, f("direction"), "must be 1 or -1")?;
@@ -89,6 +98,9 @@ impl DriveConfig {
                 ensure(t.is_finite() && t > 0.0, f("rated_torque_nm"), "must be finite and > 0")?;
             }
         }
+        let [az, pitch] = [&self.axes[0], &self.axes[1]];
+        ensure(az.position.is_none() || az.position != pitch.position, "drive.axes[1].position", "must differ from the azimuth's")?;
+        ensure(az.alias.is_none() || az.alias != pitch.alias, "drive.axes[1].alias", "must differ from the azimuth's")?;
         Ok(())
     }
 }

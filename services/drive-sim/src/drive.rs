@@ -37,6 +37,8 @@ pub struct AxisSpec {
     pub direction: f64,
     /// Counts the encoder reads at the mechanism's zero.
     pub zero_counts: i32,
+    /// The station alias in its EEPROM (0: none).
+    pub alias: u16,
 }
 
 impl AxisSpec {
@@ -52,6 +54,7 @@ impl AxisSpec {
             rated_torque_mnm: (limit_nm[i] / 3.0 * 1000.0).round() as u32,
             direction,
             zero_counts,
+            alias: 0,
         };
         [axis(0, "APDL-SIM azimuth", 1.0, 123_456), axis(1, "APDL-SIM pitch", -1.0, -654_321)]
     }

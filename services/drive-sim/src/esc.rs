@@ -16,6 +16,7 @@ pub mod reg {
     pub const PORTS: u16 = 0x0007;
     pub const FEATURES: u16 = 0x0008;
     pub const STATION_ADDRESS: u16 = 0x0010;
+    pub const STATION_ALIAS: u16 = 0x0012;
     pub const DL_STATUS: u16 = 0x0110;
     pub const AL_CONTROL: u16 = 0x0120;
     pub const AL_STATUS: u16 = 0x0130;
@@ -93,6 +94,8 @@ impl Esc {
         // No distributed clocks (bit 2 clear), FMMU bytewise.
         put16(&mut mem, reg::FEATURES, 0x0000);
         put16(&mut mem, reg::AL_STATUS, u16::from(al::INIT));
+        // The station alias, loaded from EEPROM word 4 at power-up as an ESC does.
+        put16(&mut mem, reg::STATION_ALIAS, get16(&sii, 8));
         put16(&mut mem, reg::WATCHDOG_DIVIDER, 2498);
         put16(&mut mem, reg::WATCHDOG_PD, 1000);
         put16(&mut mem, reg::SII_CONTROL, SII_READ_8);

@@ -23,7 +23,7 @@ pub fn image(axis: &Axis, out: Buffer, inbox: Buffer, outputs_at: u16, inputs_at
     // Words 0-7: the ESC's configuration (PDI control, sync impulse, alias) and checksum.
     w[0] = 0x0c05;
     w[1] = 0x0000;
-    w[4] = 0x0000;
+    w[4] = axis.spec.alias;
     for (at, v) in [(0x08, id.vendor), (0x0a, id.product), (0x0c, id.revision), (0x0e, id.serial)] {
         w[at] = v as u16;
         w[at + 1] = (v >> 16) as u16;

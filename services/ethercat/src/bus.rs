@@ -46,7 +46,9 @@ impl Bus {
         let (tx, rx, pdu_loop) = storage.try_split().map_err(|()| anyhow!("the frame storage was split before"))?;
         let counters = Arc::new(LinkCounters::default());
         let txrx = TxRx::new(interface, tx, rx, counters.clone()).with_context(|| format!("opening `{interface}` for EtherCAT (a raw socket needs CAP_NET_RAW)"))?;
-        let timeouts = Timeouts { pdu: pdu_timeout, ..Timeouts::default() };
+        // An EEPROM read polls the ESC until it is done: ethercrab's 10 ms for all of it is
+        // one stalled round trip on a loaded machine; a slow EEPROM is no fault of the bus.
+        let timeouts = Timeouts { pdu: pdu_timeout, eeprom: Duration::from_millis(100), ..Timeouts::default() };
         // Distributed clocks are not used (the emulated drive and the scanner's drives are
         // synchronised by the frame, free-run): no static drift compensation at start.
         let config = MainDeviceConfig { dc_static_sync_iterations: 0, ..MainDeviceConfig::default() };
@@ -87,18 +89,28 @@ impl Bus {
     /// [`Bus::block_on`], given up at `deadline` (`None`): a cyclic exchange must not hold
     /// the loop past its period. ethercrab releases a frame whose future is dropped; its late
     /// reply, if one comes, is counted as a bad frame and skipped.
+    ///
+    /// It runs without async-io's executor and reactor (which allocate as they go): `f` is
+    /// polled, the frames moved, and the socket waited on until `deadline`, in this thread.
+    /// ethercrab's own PDU timer still registers with the reactor, whose thread takes it.
     pub fn block_on_until<F: Future>(&self, f: F, deadline: std::time::Instant) -> Option<F::Output> {
-        let mut timer = async_io::Timer::at(deadline);
+        let mut txrx = self.txrx.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         let mut f = pin!(f);
-        self.block_on(std::future::poll_fn(|cx| {
-            if let Poll::Ready(v) = f.as_mut().poll(cx) {
-                return Poll::Ready(Some(v));
+        let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+        loop {
+            if let Poll::Ready(v) = f.as_mut().poll(&mut cx) {
+                return Some(v);
             }
-            match Pin::new(&mut timer).poll(cx) {
-                Poll::Ready(_) => Poll::Ready(None),
-                Poll::Pending => Poll::Pending,
+            txrx.pump();
+            if let Poll::Ready(v) = f.as_mut().poll(&mut cx) {
+                return Some(v);
             }
-        }))
+            let now = std::time::Instant::now();
+            if now >= deadline {
+                return None;
+            }
+            txrx.wait_readable(deadline - now);
+        }
     }
 }
 
@@ -113,6 +125,8 @@ pub struct SubDeviceInfo {
     /// Position on the segment from the MainDevice, 0 first.
     pub position: usize,
     pub configured_address: u16,
+    /// Its station alias (0x0012, from its EEPROM), 0 where it has none.
+    pub alias: u16,
     pub name: String,
     pub vendor_id: u32,
     pub product_code: u32,
@@ -162,6 +176,7 @@ pub fn scan(bus: &Bus) -> anyhow::Result<Vec<SubDeviceInfo>> {
         out.push(SubDeviceInfo {
             position,
             configured_address: sd.configured_address(),
+            alias: sd.alias_address(),
             name: sd.name().to_owned(),
             vendor_id: id.vendor_id,
             product_code: id.product_id,
@@ -193,7 +208,9 @@ pub fn drive_section(interface: &str, found: &[SubDeviceInfo]) -> anyhow::Result
     let axes = drives[..2]
         .iter()
         .map(|d| AxisDrive {
-            position: d.position as u16,
+            // By its alias where it has one: that survives re-cabling.
+            position: (d.alias == 0).then_some(d.position as u16),
+            alias: (d.alias != 0).then_some(d.alias),
             vendor_id: d.vendor_id,
             product_code: d.product_code,
             revision: Some(d.revision),

@@ -149,9 +149,17 @@ impl EthercatDriver {
             counters: BusCounters::default(),
             round_trip: apdl_runtime::Histogram::new(),
         };
-        // A first exchange, so that the first state read is the mechanism's.
-        d.exchange(&Axes::zeros(), d.period_s);
-        ensure!(d.silent == 0, "the drives did not answer their first cycle on `{}`", config.interface);
+        // A first exchange, so that the first state read is the mechanism's: with the whole
+        // PDU timeout to answer in (no loop runs yet), and a few tries (a stalled machine).
+        for _ in 0..3 {
+            d.period_ends_ns = Some(apdl_runtime::monotonic_ns() + (d.config.pdu_timeout_s() * 1e9) as u64);
+            d.exchange(&Axes::zeros(), d.period_s);
+            if d.silent == 0 {
+                break;
+            }
+        }
+        ensure!(d.silent == 0, "the drives did not answer their first cycles on `{}` ({} tries)", config.interface, d.silent);
+        d.period_ends_ns = None;
         Ok(d)
     }
 
@@ -345,6 +353,34 @@ fn watchdog_units() -> u16 {
 /// Finds the SubDevices, checks each axis's identity (a wrong device is refused by name
 /// before anything is enabled), configures it in PRE-OP (CST, PDO mapping, torque limit,
 /// watchdog `watchdog` in 100 µs, 0: off) and brings the group to OP, the drives disabled.
+/// Where the station file puts an axis's drive, in words.
+fn place(a: &AxisDrive) -> String {
+    match a.alias {
+        Some(alias) => format!("alias {alias:#06x}"),
+        None => format!("position {}", a.position.unwrap_or_default()),
+    }
+}
+
+/// The group's index of axis `i`'s drive: at its position, or the one with its alias.
+fn find(group: &Group, md: &ethercrab::MainDevice<'_>, i: usize, a: &AxisDrive) -> anyhow::Result<usize> {
+    let axis = AXIS_NAMES[i];
+    let found = group.len();
+    let Some(alias) = a.alias else {
+        let index = usize::from(a.position.unwrap_or_default());
+        ensure!(index < found, "drive.axes[{i}] ({axis}): no SubDevice at position {index} (the segment has {found})");
+        return Ok(index);
+    };
+    let aliases: Vec<(usize, u16, String)> = group.iter(md).enumerate().map(|(k, sd)| (k, sd.alias_address(), sd.name().to_owned())).collect();
+    match aliases.iter().filter(|(_, al, _)| *al == alias).collect::<Vec<_>>()[..] {
+        [(k, _, _)] => Ok(*k),
+        [] => {
+            let seen: Vec<String> = aliases.iter().map(|(k, al, name)| format!("`{name}` at {k} has alias {al:#06x}")).collect();
+            bail!("drive.axes[{i}] ({axis}): no SubDevice has alias {alias:#06x} ({}): refused before anything was enabled", seen.join(", "))
+        }
+        _ => bail!("drive.axes[{i}] ({axis}): more than one SubDevice has alias {alias:#06x}: give each drive its own, or use position"),
+    }
+}
+
 fn configure(bus: &Bus, config: &DriveConfig, torque_limit_nm: [f64; 2], watchdog: u16) -> anyhow::Result<(Group<Op>, [Axis; 2], usize)> {
     let group = bus.init()?;
     let md = bus.maindevice;
@@ -352,16 +388,15 @@ fn configure(bus: &Bus, config: &DriveConfig, torque_limit_nm: [f64; 2], watchdo
     let mut axes = Vec::new();
     for (i, a) in config.axes.iter().enumerate() {
         let axis = AXIS_NAMES[i];
-        let index = usize::from(a.position);
-        ensure!(index < found, "drive.axes[{i}] ({axis}): no SubDevice at position {} (the segment has {found})", a.position);
+        let index = find(&group, md, i, a)?;
         let sd = group.subdevice(md, index).map_err(|e| anyhow!("{e}"))?;
         let id = sd.identity();
         let name = sd.name().to_owned();
         let wrong = id.vendor_id != a.vendor_id || id.product_id != a.product_code || a.revision.is_some_and(|r| r != id.revision);
         if wrong {
             bail!(
-                "drive.axes[{i}] ({axis}): the SubDevice at position {} is `{name}` (vendor {:#010x}, product {:#010x}, revision {:#010x}), not vendor {:#010x}, product {:#010x}{} as the station file says: refused before anything was enabled",
-                a.position,
+                "drive.axes[{i}] ({axis}): the SubDevice at {} is `{name}` (vendor {:#010x}, product {:#010x}, revision {:#010x}), not vendor {:#010x}, product {:#010x}{} as the station file says: refused before anything was enabled",
+                place(a),
                 id.vendor_id,
                 id.product_id,
                 id.revision,

@@ -13,6 +13,7 @@ use std::task::{Context, Poll};
 use async_io::Async;
 use ethercrab::{PduRx, PduTx};
 use futures_lite::{AsyncRead, AsyncWrite};
+use std::io::{Read as _, Write as _};
 
 const ETHERTYPE: u16 = 0x88a4;
 
@@ -63,8 +64,10 @@ impl RawSocket {
     }
 }
 
+// Through a shared reference too, as a TcpStream reads and writes: the descriptor is the
+// kernel's to serialise.
 #[allow(unsafe_code)]
-impl io::Read for RawSocket {
+impl io::Read for &RawSocket {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         // SAFETY: `buf` is valid for `buf.len()` bytes.
         let n = unsafe { libc::read(self.fd, buf.as_mut_ptr().cast(), buf.len()) };
@@ -73,7 +76,7 @@ impl io::Read for RawSocket {
 }
 
 #[allow(unsafe_code)]
-impl io::Write for RawSocket {
+impl io::Write for &RawSocket {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
         // SAFETY: `buf` is valid for `buf.len()` bytes.
         let n = unsafe { libc::write(self.fd, buf.as_ptr().cast(), buf.len()) };
@@ -82,6 +85,33 @@ impl io::Write for RawSocket {
 
     fn flush(&mut self) -> io::Result<()> {
         Ok(())
+    }
+}
+
+impl io::Read for RawSocket {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        (&*self).read(buf)
+    }
+}
+
+impl io::Write for RawSocket {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        (&*self).write(buf)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+#[allow(unsafe_code)]
+impl RawSocket {
+    /// Waits until a frame can be read, or `timeout` has passed (ppoll(2): to the ns).
+    pub fn wait_readable(&self, timeout: std::time::Duration) {
+        let mut fd = libc::pollfd { fd: self.fd, events: libc::POLLIN, revents: 0 };
+        let t = libc::timespec { tv_sec: timeout.as_secs() as libc::time_t, tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32) };
+        // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+        unsafe { libc::ppoll(&raw mut fd, 1, &raw const t, std::ptr::null()) };
     }
 }
 
@@ -142,6 +172,52 @@ impl std::fmt::Debug for TxRx<'_> {
 impl<'sto> TxRx<'sto> {
     pub fn new(interface: &str, tx: PduTx<'sto>, rx: PduRx<'sto>, counters: Arc<LinkCounters>) -> io::Result<Self> {
         Ok(Self { socket: Async::new(RawSocket::open(interface)?)?, tx, rx, buf: vec![0; 1518], counters })
+    }
+}
+
+impl TxRx<'_> {
+    /// One turn without async-io's reactor, for the cyclic exchange: what ethercrab queued
+    /// sent, every frame that came back taken, never blocking. The reactor allocates as it
+    /// goes (its timer map, its list of wakers), so the loop's thread does not run it.
+    pub fn pump(&mut self) {
+        let socket = self.socket.get_ref();
+        while let Some(frame) = self.tx.next_sendable_frame() {
+            let sent = frame.send_blocking(|data| match (&mut &*socket).write(data) {
+                Ok(n) if n == data.len() => Ok(n),
+                Ok(n) => Err(ethercrab::error::Error::PartialSend { len: data.len(), sent: n }),
+                Err(_) => Err(ethercrab::error::Error::SendFrame),
+            });
+            if sent.is_ok() {
+                self.counters.sent.fetch_add(1, Ordering::Relaxed);
+            } else {
+                // Queued again by ethercrab; the exchange's deadline ends the wait for it.
+                self.counters.send_errors.fetch_add(1, Ordering::Relaxed);
+                break;
+            }
+        }
+        loop {
+            match (&mut &*socket).read(&mut self.buf) {
+                Ok(n) => match self.rx.receive_frame(&self.buf[..n]) {
+                    Ok(ethercrab::ReceiveAction::Processed) => {
+                        self.counters.received.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Ok(ethercrab::ReceiveAction::Ignored) => {}
+                    Err(_) => {
+                        self.counters.bad_frames.fetch_add(1, Ordering::Relaxed);
+                    }
+                },
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => return,
+                Err(_) => {
+                    self.counters.bad_frames.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Waits for a frame to read, at most `timeout`.
+    pub fn wait_readable(&self, timeout: std::time::Duration) {
+        self.socket.get_ref().wait_readable(timeout);
     }
 }
 

@@ -49,7 +49,7 @@ fn scan(a: ScanArgs) -> anyhow::Result<()> {
             continue;
         }
         println!(
-            "{}  {:#06x}  {:<24} vendor {:#010x} product {:#010x} revision {:#010x} serial {}  {}{}",
+            "{}  {:#06x}  {:<24} vendor {:#010x} product {:#010x} revision {:#010x} serial {}{}  {}{}",
             d.position,
             d.configured_address,
             d.name,
@@ -57,6 +57,7 @@ fn scan(a: ScanArgs) -> anyhow::Result<()> {
             d.product_code,
             d.revision,
             d.serial,
+            if d.alias == 0 { String::new() } else { format!(" alias {:#06x}", d.alias) },
             d.al_state,
             if d.cia402 { "  CiA 402" } else { "" }
         );
@@ -106,21 +107,41 @@ pub struct SimArgs {
     pub fault: Option<(usize, u16)>,
     #[arg(long, default_value_t = 2.0, requires = "fault")]
     pub fault_after: f64,
+    /// Give a drive a station alias in its EEPROM, AXIS:ALIAS (e.g. pitch:0x0a02), which a
+    /// station file may name it by (`drive.axes[].alias`). Repeat for both.
+    #[arg(long, value_name = "AXIS:ALIAS", value_parser = parse_alias)]
+    pub alias: Vec<(usize, u16)>,
+}
+
+fn parse_axis(axis: &str) -> Result<usize, String> {
+    match axis {
+        "azimuth" => Ok(0),
+        "pitch" => Ok(1),
+        other => Err(format!("`{other}`: the axis is azimuth or pitch")),
+    }
+}
+
+/// A 16-bit number, decimal or 0x hexadecimal.
+fn parse_u16(s: &str) -> Result<u16, std::num::ParseIntError> {
+    match s.strip_prefix("0x").or_else(|| s.strip_prefix("0X")) {
+        Some(h) => u16::from_str_radix(h, 16),
+        None => s.parse(),
+    }
+}
+
+fn parse_alias(s: &str) -> Result<(usize, u16), String> {
+    let (axis, alias) = s.split_once(':').ok_or_else(|| format!("`{s}`: expected AXIS:ALIAS, e.g. pitch:0x0a02"))?;
+    let alias = parse_u16(alias).map_err(|e| format!("`{alias}`: not a 16-bit alias ({e})"))?;
+    if alias == 0 {
+        return Err("alias 0 means none".into());
+    }
+    Ok((parse_axis(axis)?, alias))
 }
 
 fn parse_fault(s: &str) -> Result<(usize, u16), String> {
     let (axis, code) = s.split_once(':').ok_or_else(|| format!("`{s}`: expected AXIS:CODE, e.g. pitch:0x2310"))?;
-    let axis = match axis {
-        "azimuth" => 0,
-        "pitch" => 1,
-        other => return Err(format!("`{other}`: the axis is azimuth or pitch")),
-    };
-    let digits = code.strip_prefix("0x").or_else(|| code.strip_prefix("0X"));
-    let code = match digits {
-        Some(h) => u16::from_str_radix(h, 16),
-        None => code.parse(),
-    }
-    .map_err(|e| format!("`{code}`: not a 16-bit error code ({e})"))?;
+    let axis = parse_axis(axis)?;
+    let code = parse_u16(code).map_err(|e| format!("`{code}`: not a 16-bit error code ({e})"))?;
     if code == 0 {
         return Err("error code 0 means no error".into());
     }
@@ -141,7 +162,11 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     plant.actuator.delay_periods = 0;
     plant.validate().context("invalid plant configuration")?;
     let initial = State4::from(apdl_station::loop_args::HOLD_START);
-    let drives = Drives::new(AxisSpec::scanner(station.limits.torque_nm), &plant, initial, 1.0 / rate);
+    let mut specs = AxisSpec::scanner(station.limits.torque_nm);
+    for &(axis, alias) in &a.alias {
+        specs[axis].alias = alias;
+    }
+    let drives = Drives::new(specs, &plant, initial, 1.0 / rate);
     anyhow::ensure!(a.fault_after.is_finite() && a.fault_after >= 0.0, "--fault-after must be a finite number of seconds >= 0, not {}", a.fault_after);
     let mut drives = drives;
     drives.inject = a.fault.map(|(axis, code)| (axis, code, a.fault_after));
