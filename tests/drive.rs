@@ -353,7 +353,11 @@ fn a_drive_fault_stops_the_other_axis_and_says_why() {
     let counted = kit::counts_now(&s);
     let sub = telemetry(&s.client);
     // A move of about 1.9 s, begun 1.9 s after the drives enabled: under way at the fault.
-    while next(&sub).t_s < 1.9 {}
+    // Judged on a fresh sample (a starved reader's queue holds old ones).
+    while {
+        let t = next(&sub);
+        t.t_s < 1.9 || t.loop_time_ns + 5_000_000 < apdl_runtime::monotonic_ns()
+    } {}
     let r = s.client.setpoint(&angles(1.2, 0.6)).unwrap();
     assert!(r.accepted, "{}", r.error);
     let at_fault = loop {

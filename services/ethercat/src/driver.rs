@@ -264,7 +264,7 @@ impl EthercatDriver {
         }
         if self.bus_lost() {
             // Back by itself within the drives' watchdog: they kept their configuration.
-            eprintln!("plant: EtherCAT: the bus answers again after {} silent cycles", self.silent);
+            log(format_args!("plant: EtherCAT: the bus answers again after {} silent cycles", self.silent));
         }
         self.silent = 0;
         self.answered_while_lost = false;
@@ -293,7 +293,7 @@ impl EthercatDriver {
                 self.enabling_cycles += 1;
                 if !self.refused_enable && f64::from(self.enabling_cycles) * self.period_s > ENABLE_WITHIN_S {
                     self.refused_enable = true;
-                    eprintln!("plant: EtherCAT: `{}` did not reach operation enabled within {ENABLE_WITHIN_S} s of being asked (it is {}): drive-fault", a.name, a.state.name());
+                    log(format_args!("plant: EtherCAT: `{}` did not reach operation enabled within {ENABLE_WITHIN_S} s of being asked (it is {}): drive-fault", a.name, a.state.name()));
                 }
             }
             _ => self.enabling_cycles = 0,
@@ -313,7 +313,7 @@ impl EthercatDriver {
         if self.silent == LOST_AFTER_CYCLES {
             self.counters.losses += 1;
             self.counters.lost_after_us = apdl_runtime::monotonic_ns().saturating_sub(self.last_good_ns) as f64 * 1e-3;
-            eprintln!("plant: EtherCAT: drive-lost: {LOST_AFTER_CYCLES} cycles ({:.1} ms) since the last good exchange on `{}`", self.counters.lost_after_us * 1e-3, self.config.interface);
+            log(format_args!("plant: EtherCAT: drive-lost: {LOST_AFTER_CYCLES} cycles ({:.1} ms) since the last good exchange on `{}`", self.counters.lost_after_us * 1e-3, self.config.interface));
         }
         if self.bus_lost() && answered {
             self.answered_while_lost = true;
@@ -343,6 +343,13 @@ impl EthercatDriver {
     pub fn bus_lost(&self) -> bool {
         self.silent >= LOST_AFTER_CYCLES
     }
+}
+
+/// A line on stderr from the bus cycle, written straight to it (unbuffered: nothing is
+/// allocated). Not `eprintln!`: a test harness that captures it allocates.
+fn log(line: std::fmt::Arguments<'_>) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
 }
 
 /// The watchdog's time in its units (100 µs).

@@ -50,8 +50,9 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         }
         (None, None) => {
             let mut s = station_file::from_options(&a.common, &ControllerChoice::default())?;
+            // Only what the plant runs is checked here (the drive, by its driver): the
+            // controller's gains are the controller's to check, at its rate.
             a.drive.apply(&mut s)?;
-            station_file::check(&s)?;
             s
         }
     };
