@@ -194,14 +194,15 @@ fn a_wrong_drive_is_refused_by_name_before_anything_is_enabled() {
 fn drives_named_by_their_alias_are_found_by_it_and_a_wrong_alias_is_refused() {
     let _alone = alone();
     let dir = kit::scratch("drive-alias");
-    let Some(seg) = segment_with(&dir, &["--alias", "azimuth:0x0a01", "--alias", "pitch:0x0a02"]) else { return };
+    // Aliases against the order of the positions: found by alias, not by place.
+    let Some(seg) = segment_with(&dir, &["--alias", "azimuth:0x0a02", "--alias", "pitch:0x0a01"]) else { return };
     let (ok, table) = apdl(&["drive", "scan", "--interface", &seg.interface]);
-    assert!(ok && table.contains("serial 1001 alias 0x0a02"), "{table}");
+    assert!(ok && table.contains("serial 1001 alias 0x0a01"), "{table}");
     // The scan's station file names them by alias (it survives re-cabling).
     let (ok, text) = apdl(&["up", "--print-config", "--driver", "ethercat", "--interface", &seg.interface]);
     let file: toml::Value = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
     let axes = file["drive"]["axes"].as_array().unwrap();
-    assert!(ok && axes[0]["alias"].as_integer() == Some(0x0a01) && axes[1]["alias"].as_integer() == Some(0x0a02), "{text}");
+    assert!(ok && axes[0]["alias"].as_integer() == Some(0x0a02) && axes[1]["alias"].as_integer() == Some(0x0a01), "{text}");
     assert!(axes.iter().all(|a| a.get("position").is_none()), "{text}");
     let by_alias = |azimuth: &str, pitch: &str| {
         drive_section(&seg.interface, 0x0402).replacen("position = 0", &format!("alias = {azimuth}"), 1).replacen("position = 1", &format!("alias = {pitch}"), 1)
@@ -213,14 +214,22 @@ fn drives_named_by_their_alias_are_found_by_it_and_a_wrong_alias_is_refused() {
         let (ok, out) = apdl(&["plant", "--config", file.to_str().unwrap(), "--for", "1s", "--summary", summary.to_str().unwrap()]);
         (ok, out, std::fs::read(&summary).ok())
     };
-    let (ok, out, summary) = plant("drive-alias", &by_alias("0x0a01", "0x0a02"));
+    let (ok, out, summary) = plant("drive-alias", &by_alias("0x0a02", "0x0a01"));
     assert!(ok, "{out}");
     let s: serde_json::Value = serde_json::from_slice(&summary.unwrap()).unwrap();
     assert!(s["bus"]["cycles"].as_u64().is_some_and(|n| n > 100), "{s}");
     assert!(out.contains("azimuth `APDL-SIM azimuth`") && out.contains("pitch `APDL-SIM pitch`"), "{out}");
     // An alias nothing on the segment has is refused by name, before anything is enabled.
-    let (ok, out, _) = plant("drive-alias-wrong", &by_alias("0x0a01", "0x0a07"));
-    assert!(!ok && out.contains("drive.axes[1] (pitch): no SubDevice has alias 0x0a07 (`APDL-SIM azimuth` at 0 has alias 0x0a01, `APDL-SIM pitch` at 1 has alias 0x0a02): refused before anything was enabled"), "{out}");
+    let (ok, out, _) = plant("drive-alias-wrong", &by_alias("0x0a02", "0x0a07"));
+    assert!(!ok && out.contains("drive.axes[1] (pitch): no SubDevice has alias 0x0a07 (`APDL-SIM azimuth` at 0 has alias 0x0a02, `APDL-SIM pitch` at 1 has alias 0x0a01): refused before anything was enabled"), "{out}");
+    // The drive is the station file's: a --driver beside --config is refused, not ignored.
+    let file = dir.join("drive-alias.toml");
+    let (ok, out) = apdl(&["plant", "--config", file.to_str().unwrap(), "--driver", "ethercat", "--interface", &seg.interface]);
+    assert!(!ok && out.contains("cannot be used with"), "{out}");
+    // A position for one axis and an alias for the other that name the same drive.
+    let twice = drive_section(&seg.interface, 0x0402).replacen("position = 1", "alias = 0x0a02", 1);
+    let (ok, out, _) = plant("drive-alias-twice", &twice);
+    assert!(!ok && out.contains("drive.axes[1] (pitch): alias 0x0a02 is the drive the azimuth has (position 0, `APDL-SIM azimuth`): each axis needs its own"), "{out}");
     // Both a position and an alias is a bad file.
     let both = drive_section(&seg.interface, 0x0402).replacen("position = 1", "position = 1\nalias = 0x0a02", 1);
     let (ok, out, _) = plant("drive-alias-both", &both);
@@ -299,9 +308,15 @@ fn a_station_over_ethercat_moves_settles_and_tracks_as_the_simulator_does() {
         let bus = status(&s).bus;
         println!("{name}: bus {bus:?}");
         assert_eq!(bus.is_some_and(|b| b.exchanges > 1000 && b.round_trip_us > 0.0), name == "ec", "{bus:?}");
-        if name == "ec" {
+        if let (Some(before), true) = (bus, name == "ec") {
             let (ok, text) = apdl(&["status", "--unit", s.client.unit(), "--endpoint", &s.endpoint]);
-            assert!(ok && text.contains("drives' bus: "), "{text}");
+            // The exchanges counted on: at least as many as status said a moment before.
+            let exchanges: u64 = text
+                .split("drives' bus (since the plant started): ")
+                .nth(1)
+                .and_then(|rest| rest.split(' ').next()?.parse().ok())
+                .unwrap_or_else(|| panic!("no bus line in: {text}"));
+            assert!(ok && exchanges >= before.exchanges && text.contains("latest good round trip"), "{text}");
         }
         drop(s);
         let _ = std::fs::remove_dir_all(sdir);

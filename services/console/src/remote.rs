@@ -269,11 +269,15 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
     );
     if let Some(b) = &s.bus {
         println!(
-            "drives' bus: {} exchanges, {} without a good answer ({:.2} %), lost {} times, latest round trip {:.0} us",
+            "drives' bus (since the plant started): {} exchanges, {} without a good answer ({:.2} %: none back in time, a wrong working counter or a drive out of OP), lost {}, latest good round trip {:.0} us",
             b.exchanges,
             b.exchanges_failed,
             100.0 * b.exchanges_failed as f64 / b.exchanges.max(1) as f64,
-            b.losses,
+            match b.losses {
+                0 => "never".to_owned(),
+                1 => "once".to_owned(),
+                n => format!("{n} times"),
+            },
             b.round_trip_us
         );
     }

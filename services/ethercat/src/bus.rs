@@ -20,6 +20,8 @@ pub const MAX_SUBDEVICES: usize = 16;
 pub const MAX_PDI: usize = 256;
 const MAX_FRAMES: usize = 16;
 const MAX_PDU_DATA: usize = PduStorage::element_size(1100);
+/// A failed send is tried again after this long, within the exchange's deadline.
+const SEND_RETRY: Duration = Duration::from_micros(50);
 
 pub type Group<S = PreOp> = SubDeviceGroup<MAX_SUBDEVICES, MAX_PDI, ethercrab::DefaultLock, S>;
 
@@ -101,15 +103,20 @@ impl Bus {
             if let Poll::Ready(v) = f.as_mut().poll(&mut cx) {
                 return Some(v);
             }
-            txrx.pump();
+            txrx.receive();
             if let Poll::Ready(v) = f.as_mut().poll(&mut cx) {
                 return Some(v);
             }
             let now = std::time::Instant::now();
             if now >= deadline {
+                // Nothing is sent past the deadline: a frame that went out late would
+                // only come back to be skipped.
                 return None;
             }
-            txrx.wait_readable(deadline - now);
+            let sent = txrx.send();
+            // A send that failed (the queue of a link going down) is tried again shortly.
+            let wait = if sent { deadline - now } else { (deadline - now).min(SEND_RETRY) };
+            txrx.wait_readable(wait);
         }
     }
 }
@@ -205,12 +212,14 @@ pub fn drive_section(interface: &str, found: &[SubDeviceInfo]) -> anyhow::Result
         drives.len(),
         found.len()
     );
+    // By alias where both drives have their own (that survives re-cabling), else both by
+    // position: never one of each, which could name one drive twice.
+    let by_alias = drives[0].alias != 0 && drives[1].alias != 0 && drives[0].alias != drives[1].alias;
     let axes = drives[..2]
         .iter()
         .map(|d| AxisDrive {
-            // By its alias where it has one: that survives re-cabling.
-            position: (d.alias == 0).then_some(d.position as u16),
-            alias: (d.alias != 0).then_some(d.alias),
+            position: (!by_alias).then_some(d.position as u16),
+            alias: by_alias.then_some(d.alias),
             vendor_id: d.vendor_id,
             product_code: d.product_code,
             revision: Some(d.revision),

@@ -220,6 +220,10 @@ impl EthercatDriver {
         }
         let t0 = apdl_runtime::monotonic_ns();
         let Some(group) = self.group.as_ref() else {
+            // The drives unconfigured (a re-initialisation failed): a cycle without an
+            // answer, counted as one.
+            self.counters.cycles += 1;
+            self.counters.timeouts += 1;
             self.bad_cycle(false, until_s);
             return;
         };
@@ -229,7 +233,6 @@ impl EthercatDriver {
         let result = self.bus.block_on_until(group.tx_rx(md), deadline);
         let round_trip_ns = apdl_runtime::monotonic_ns() - t0;
         self.round_trip.record_ns(round_trip_ns);
-        self.counters.last_round_trip_us = round_trip_ns as f64 * 1e-3;
         self.counters.cycles += 1;
         let r = match result {
             Some(Ok(r)) => r,
@@ -249,7 +252,9 @@ impl EthercatDriver {
                     if r.subdevice_states.get(a.index).is_some_and(|s| *s != ethercrab::SubDeviceState::Op)
                         && let Ok(sd) = group.subdevice(md, a.index)
                     {
-                        let _ = self.bus.block_on_until(sd.register_write(AL_CONTROL, 0x0018u16), deadline);
+                        // Its own short budget: the exchange's is spent.
+                        let ack_by = std::time::Instant::now() + std::time::Duration::from_secs_f64(EXCHANGE_MIN * self.period_s);
+                        let _ = self.bus.block_on_until(sd.register_write(AL_CONTROL, 0x0018u16), ack_by);
                     }
                 }
             }
@@ -269,6 +274,7 @@ impl EthercatDriver {
         self.silent = 0;
         self.answered_while_lost = false;
         self.last_good_ns = t0;
+        self.counters.last_round_trip_us = round_trip_ns as f64 * 1e-3;
         let mut m = self.latest;
         for (i, a) in self.axes.iter_mut().enumerate() {
             let Ok(sd) = group.subdevice(md, a.index) else { continue };
@@ -392,10 +398,14 @@ fn configure(bus: &Bus, config: &DriveConfig, torque_limit_nm: [f64; 2], watchdo
     let group = bus.init()?;
     let md = bus.maindevice;
     let found = group.len();
-    let mut axes = Vec::new();
+    let mut axes: Vec<Axis> = Vec::new();
     for (i, a) in config.axes.iter().enumerate() {
         let axis = AXIS_NAMES[i];
         let index = find(&group, md, i, a)?;
+        // A position for one axis and an alias for the other may name the same drive.
+        if let Some(other) = axes.iter().find(|o| o.index == index) {
+            bail!("drive.axes[{i}] ({axis}): {} is the drive the azimuth has ({}, `{}`): each axis needs its own", place(a), place(&other.config), other.name);
+        }
         let sd = group.subdevice(md, index).map_err(|e| anyhow!("{e}"))?;
         let id = sd.identity();
         let name = sd.name().to_owned();

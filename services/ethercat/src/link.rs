@@ -176,10 +176,11 @@ impl<'sto> TxRx<'sto> {
 }
 
 impl TxRx<'_> {
-    /// One turn without async-io's reactor, for the cyclic exchange: what ethercrab queued
-    /// sent, every frame that came back taken, never blocking. The reactor allocates as it
-    /// goes (its timer map, its list of wakers), so the loop's thread does not run it.
-    pub fn pump(&mut self) {
+    // The cyclic exchange's turns, without async-io's reactor (it allocates as it goes: its
+    // timer map, its list of wakers), never blocking.
+
+    /// Sends what ethercrab queued; false if a send failed (the frame is queued again).
+    pub fn send(&mut self) -> bool {
         let socket = self.socket.get_ref();
         while let Some(frame) = self.tx.next_sendable_frame() {
             let sent = frame.send_blocking(|data| match (&mut &*socket).write(data) {
@@ -190,11 +191,17 @@ impl TxRx<'_> {
             if sent.is_ok() {
                 self.counters.sent.fetch_add(1, Ordering::Relaxed);
             } else {
-                // Queued again by ethercrab; the exchange's deadline ends the wait for it.
+                // Queued again by ethercrab: tried again shortly, until the deadline.
                 self.counters.send_errors.fetch_add(1, Ordering::Relaxed);
-                break;
+                return false;
             }
         }
+        true
+    }
+
+    /// Takes every frame that has come back.
+    pub fn receive(&mut self) {
+        let socket = self.socket.get_ref();
         loop {
             match (&mut &*socket).read(&mut self.buf) {
                 Ok(n) => match self.rx.receive_frame(&self.buf[..n]) {

@@ -43,7 +43,7 @@ pub struct PlantState {
     /// monotonic clock, ns). A change is a restart, told, not inferred from `seq`.
     pub run: u64,
     /// A driver on a bus (EtherCAT): its exchanges, those without a good answer, its
-    /// losses (`drive-lost`), and the latest round trip, ns. All 0 for the simulator.
+    /// losses (`drive-lost`), and the latest good exchange's round trip, ns. All 0 for the simulator.
     pub bus: BusFigures,
 }
 

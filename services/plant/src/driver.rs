@@ -23,7 +23,7 @@ pub struct BusCounters {
     /// sends that failed: counted and skipped.
     pub bad_frames: u64,
     pub send_errors: u64,
-    /// The latest exchange's round trip, µs.
+    /// The latest good exchange's round trip, µs.
     pub last_round_trip_us: f64,
 }
 

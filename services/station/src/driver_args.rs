@@ -6,10 +6,10 @@ use apdl_core::station::StationConfig;
 pub struct DriverArgs {
     /// What moves the mechanism: the simulator, or servo drives on EtherCAT (their
     /// identities from a scan of `--interface`; direction and zero are the station file's).
-    #[arg(long, value_enum, default_value = "simulator")]
+    #[arg(long, value_enum, default_value = "simulator", conflicts_with = "config")]
     pub driver: Driver,
     /// The EtherCAT segment's network interface (with `--driver ethercat`).
-    #[arg(long, required_if_eq("driver", "ethercat"))]
+    #[arg(long, required_if_eq("driver", "ethercat"), conflicts_with = "config")]
     pub interface: Option<String>,
 }
 
