@@ -157,6 +157,7 @@ fn a_scan_lists_both_drives_with_their_identity_and_mapping() {
     let axes = file["drive"]["axes"].as_array().unwrap();
     assert_eq!((axes[0]["position"].as_integer(), axes[1]["position"].as_integer()), (Some(0), Some(1)), "{text}");
     assert_eq!(axes[1]["product_code"].as_integer(), Some(0x0402), "{text}");
+    assert!(text.contains("product_code = 0x00000402"), "the identity in hex, as the scan writes it: {text}");
     let (ok, out) = apdl(&["up", "--driver", "ethercat"]);
     assert!(!ok && out.contains("--interface"), "{out}");
     // The plant process alone, its [drive] from a scan: it runs the bus (no controller, so
@@ -203,7 +204,7 @@ fn drives_named_by_their_alias_are_found_by_it_and_a_wrong_alias_is_refused() {
     let file: toml::Value = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}: {text}"));
     let axes = file["drive"]["axes"].as_array().unwrap();
     assert!(ok && axes[0]["alias"].as_integer() == Some(0x0a02) && axes[1]["alias"].as_integer() == Some(0x0a01), "{text}");
-    assert!(axes.iter().all(|a| a.get("position").is_none()), "{text}");
+    assert!(axes.iter().all(|a| a.get("position").is_none()) && text.contains("alias = 0x0a02"), "{text}");
     let by_alias = |azimuth: &str, pitch: &str| {
         drive_section(&seg.interface, 0x0402).replacen("position = 0", &format!("alias = {azimuth}"), 1).replacen("position = 1", &format!("alias = {pitch}"), 1)
     };
@@ -483,6 +484,8 @@ fn a_lost_bus_is_told_within_five_cycles_and_the_station_holds_again_when_it_is_
         lost.loop_seq - signalled,
         missed * 100.0
     );
+    // Starved before the kill, or through it (a stall while the emulator died).
+    let missed = missed.max(kit::missed_since(&s, counted));
     if missed > kit::STARVED {
         eprintln!("the machine starved the loop: only the starved bound (the drives' watchdog) is held");
         assert!(cycles < 100, "drive-lost only {cycles} cycles after the emulator was killed");

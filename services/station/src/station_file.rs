@@ -162,7 +162,22 @@ pub fn to_text(s: &StationConfig) -> anyhow::Result<String> {
             text += &format!("#   {u}\n");
         }
     }
-    Ok(text + &toml::to_string(s)?)
+    Ok(text + &hex_identities(&toml::to_string(s)?))
+}
+
+/// The drives' identities and aliases in hexadecimal, as a scan and the drives' data
+/// sheets write them (the TOML writer has only decimal).
+fn hex_identities(toml: &str) -> String {
+    let mut out = String::with_capacity(toml.len());
+    for line in toml.lines() {
+        let hex = ["vendor_id", "product_code", "revision", "alias"].iter().find_map(|key| {
+            let value: u32 = line.strip_prefix(key)?.strip_prefix(" = ")?.parse().ok()?;
+            Some(if *key == "alias" { format!("{key} = {value:#06x}") } else { format!("{key} = {value:#010x}") })
+        });
+        out += hex.as_deref().unwrap_or(line);
+        out.push('\n');
+    }
+    out
 }
 
 impl LoopArgs {
