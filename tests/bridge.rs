@@ -120,13 +120,8 @@ fn a_moving_ship_is_tracked_within_1e_4_rad() {
 /// with a one-period delay and a 1.5 ms torque loop, 2^20-count encoders with one count
 /// of noise, friction, the inertia 30 % below the model's; the station file declares the
 /// drive, so the controller models it and its gains are checked against it at start.
-/// L is 20 throughout: with the default schedule (60 in a transient) a ship's motion keeps
-/// L high enough to follow a count of noise (p99 3.1e-4 rad measured; README, Control).
+/// Rates come from the default observer, untuned (README, Control).
 const REAL_STATION: &str = "
-[differentiator]
-kind = \"levant\"
-lipschitz_rad_s3 = 20.0
-
 [actuator]
 delay_periods = 1
 torque_lag_s = 0.0015

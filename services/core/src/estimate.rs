@@ -30,6 +30,16 @@ pub enum DifferentiatorConfig {
     },
     /// θ̇ = Δθ/T, θ̈ = Δθ̇/T: the baseline every drive offers.
     BackwardDifference,
+    /// A linear observer of angle, rate and unmodelled acceleration driven by the model
+    /// ([`Observer`]): the servo drive's position observer.
+    Observer {
+        /// Bandwidth of the observer, rad/s: its three error poles at e^(-ω T).
+        bandwidth_rad_s: f64,
+        /// Use the observer's angle in the law instead of the raw encoder reading, which
+        /// a count of quantisation and noise would otherwise feed into the loop's stiffest gain.
+        #[serde(default = "yes")]
+        filter_angle: bool,
+    },
 }
 
 fn yes() -> bool {
@@ -38,9 +48,21 @@ fn yes() -> bool {
 
 impl Default for DifferentiatorConfig {
     fn default() -> Self {
+        Self::Observer { bandwidth_rad_s: DEFAULT_OBSERVER_BANDWIDTH_RAD_S, filter_angle: true }
+    }
+}
+
+impl DifferentiatorConfig {
+    /// The scheduled, model-assisted Levant differentiator with its default L.
+    pub fn levant() -> Self {
         Self::Levant { lipschitz_rad_s3: DEFAULT_LIPSCHITZ_RAD_S3, model_input: true, steady_lipschitz_rad_s3: Some(DEFAULT_STEADY_LIPSCHITZ_RAD_S3) }
     }
 }
+
+/// Default bandwidth of the observer, rad/s (README, Control): of 50 to 400, the one with
+/// the least steady RMS for RNFTTSM's defaults under `real` (100: 7.7e-6 rad, 120: 6.8e-6,
+/// 150: 7.7e-6); the angle's noise through a wider one, the lag of a narrower one.
+pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
 
 /// Default L at rest, rad/s³: with one count of encoder noise L = 20 gives about a third
 /// of the steady error of L = 60 (README, Control).
@@ -66,6 +88,9 @@ impl DifferentiatorConfig {
                     "differentiator.steady_lipschitz_rad_s3",
                     "must be finite, > 0 and at most lipschitz_rad_s3",
                 )
+            }
+            Self::Observer { bandwidth_rad_s: w, .. } => {
+                crate::config::ensure(w.is_finite() && *w > 0.0, "differentiator.bandwidth_rad_s", "must be finite and > 0")
             }
             Self::BackwardDifference => Ok(()),
         }
@@ -133,6 +158,74 @@ impl Levant {
     }
 }
 
+/// A linear observer of x = [θ, θ̇, d] per axis, d the acceleration the model does not
+/// explain (held constant over a period), driven by the model's acceleration a = f + g u
+/// under the torque that acts (Ellis, Observers in Control Systems, 2002, ch. 5):
+///
+///   predict:  x⁻ = A x + B a,  A = [1 T T²/2; 0 1 T; 0 0 1],  B = [T²/2, T, 0]
+///   correct:  x = x⁻ + ℓ (θ_measured - θ⁻)
+///
+/// ℓ puts the three poles of the estimation error e⁺ = (I - ℓC) A e at z = e^(-ωT)
+/// (Ackermann's formula on the pair (A, CA)). Departure from the paper, which assumes θ̇
+/// and θ̈ measured (Assumption 3): unlike the sliding-mode differentiator, a count of
+/// quantisation or noise moves the estimate by a bounded, linear amount below the observer's
+/// bandwidth, so the loop's stiff gains near e = 0 see a smooth angle instead of counts.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Observer {
+    x: [[f64; 3]; 2],
+    /// ℓ and the (period, bandwidth) it was computed for.
+    gain: [f64; 3],
+    made_for: (f64, f64),
+    started: bool,
+}
+
+impl Observer {
+    /// The gain ℓ placing the error's poles at e^(-ωT), triple.
+    pub fn gain(period_s: f64, bandwidth_rad_s: f64) -> [f64; 3] {
+        use nalgebra::{Matrix3, RowVector3, Vector3};
+        let t = period_s;
+        let a = Matrix3::new(1.0, t, 0.5 * t * t, 0.0, 1.0, t, 0.0, 0.0, 1.0);
+        let c = RowVector3::new(1.0, 0.0, 0.0);
+        let ca = c * a;
+        let o = Matrix3::from_rows(&[ca, ca * a, ca * a * a]);
+        let p = (-bandwidth_rad_s * t).exp();
+        let shifted = a - Matrix3::identity() * p;
+        let phi = shifted * shifted * shifted;
+        let l = o.try_inverse().map_or(Vector3::zeros(), |inv| phi * inv * Vector3::new(0.0, 0.0, 1.0));
+        [l[0], l[1], l[2]]
+    }
+
+    /// The angles sampled now; returns (θ, θ̇, d) estimated at this instant.
+    pub fn correct(&mut self, theta: &Axes, period_s: f64, bandwidth_rad_s: f64) -> (Axes, Axes, Axes) {
+        if self.made_for != (period_s, bandwidth_rad_s) {
+            self.gain = Self::gain(period_s, bandwidth_rad_s);
+            self.made_for = (period_s, bandwidth_rad_s);
+        }
+        if !self.started {
+            self.x = [[theta[0], 0.0, 0.0], [theta[1], 0.0, 0.0]];
+            self.started = true;
+        }
+        for i in 0..2 {
+            let r = theta[i] - self.x[i][0];
+            for (x, l) in self.x[i].iter_mut().zip(self.gain) {
+                *x += l * r;
+            }
+        }
+        let col = |j: usize| Axes::new(self.x[0][j], self.x[1][j]);
+        (col(0), col(1), col(2))
+    }
+
+    /// Advance one period under the known acceleration `known`.
+    pub fn predict(&mut self, known: &Axes, period_s: f64) {
+        let t = period_s;
+        for i in 0..2 {
+            let [th, w, d] = self.x[i];
+            let accel = known[i] + d;
+            self.x[i] = [th + t * w + 0.5 * t * t * accel, w + t * accel, d];
+        }
+    }
+}
+
 /// Backward differences of the sampled angles.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BackwardDifference {
@@ -157,6 +250,7 @@ impl BackwardDifference {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RateEstimator {
     Levant { state: Levant, lipschitz: f64, steady: Option<f64>, model_input: bool, error_rad: Axes },
+    Observer { state: Observer, bandwidth_rad_s: f64, filter_angle: bool, angle: Option<Axes> },
     BackwardDifference(BackwardDifference),
 }
 
@@ -170,7 +264,18 @@ impl RateEstimator {
                 model_input,
                 error_rad: Axes::from_element(f64::INFINITY),
             },
+            DifferentiatorConfig::Observer { bandwidth_rad_s, filter_angle } => {
+                Self::Observer { state: Observer::default(), bandwidth_rad_s, filter_angle, angle: None }
+            }
             DifferentiatorConfig::BackwardDifference => Self::BackwardDifference(BackwardDifference::default()),
+        }
+    }
+
+    /// The angle the law should use in place of the encoder's, if this estimator filters it.
+    pub fn filtered_angle(&self) -> Option<Axes> {
+        match self {
+            Self::Observer { filter_angle: true, angle, .. } => *angle,
+            _ => None,
         }
     }
 
@@ -188,15 +293,24 @@ impl RateEstimator {
                 let known = if *model_input { model_acceleration(model, theta, &rate, applied_nm) } else { Axes::zeros() };
                 (rate, unexplained + known)
             }
+            Self::Observer { state, bandwidth_rad_s, angle, .. } => {
+                let (th, rate, unexplained) = state.correct(theta, period_s, *bandwidth_rad_s);
+                *angle = Some(th);
+                (rate, unexplained + model_acceleration(model, &th, &rate, applied_nm))
+            }
             Self::BackwardDifference(b) => b.update(theta, period_s),
         }
     }
 
     /// After the law: advance the estimate over the coming period under `command_nm`.
     pub fn propagate(&mut self, model: &RigidBodyModel, theta: &Axes, rate: &Axes, command_nm: &Axes, period_s: f64) {
-        if let Self::Levant { state, model_input, .. } = self {
-            let known = if *model_input { model_acceleration(model, theta, rate, command_nm) } else { Axes::zeros() };
-            state.propagate(&known, period_s);
+        match self {
+            Self::Levant { state, model_input, .. } => {
+                let known = if *model_input { model_acceleration(model, theta, rate, command_nm) } else { Axes::zeros() };
+                state.propagate(&known, period_s);
+            }
+            Self::Observer { state, .. } => state.predict(&model_acceleration(model, theta, rate, command_nm), period_s),
+            Self::BackwardDifference(_) => {}
         }
     }
 
@@ -213,6 +327,10 @@ impl RateEstimator {
                 *state = Levant::default();
                 *error_rad = Axes::from_element(f64::INFINITY);
             }
+            Self::Observer { state, angle, .. } => {
+                *state = Observer::default();
+                *angle = None;
+            }
             Self::BackwardDifference(b) => *b = BackwardDifference::default(),
         }
     }
@@ -221,4 +339,72 @@ impl RateEstimator {
 /// f + g u of the nominal model (2.16); zero where the model is singular.
 fn model_acceleration(model: &RigidBodyModel, theta: &Axes, rate: &Axes, torque_nm: &Axes) -> Axes {
     model.state_space(theta, rate).map_or(Axes::zeros(), |ss| ss.drift + ss.gain * torque_nm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The error map (I - ℓC)A has its three poles at e^(-ωT): its characteristic
+    /// polynomial is (z - p)³, read off its trace, principal minors and determinant.
+    #[test]
+    fn the_observer_puts_its_poles_where_asked() {
+        use nalgebra::{Matrix3, RowVector3, Vector3};
+        for (t, w) in [(1e-3, 120.0), (1e-4, 500.0), (5e-3, 30.0)] {
+            let l = Observer::gain(t, w);
+            let a = Matrix3::new(1.0, t, 0.5 * t * t, 0.0, 1.0, t, 0.0, 0.0, 1.0);
+            let e = (Matrix3::identity() - Vector3::new(l[0], l[1], l[2]) * RowVector3::new(1.0, 0.0, 0.0)) * a;
+            let p: f64 = (-w * t).exp();
+            let minors = e[(0, 0)] * e[(1, 1)] - e[(0, 1)] * e[(1, 0)] + e[(0, 0)] * e[(2, 2)] - e[(0, 2)] * e[(2, 0)] + e[(1, 1)] * e[(2, 2)] - e[(1, 2)] * e[(2, 1)];
+            assert!((e.trace() - 3.0 * p).abs() < 1e-9, "trace at T {t}, ω {w}");
+            assert!((minors - 3.0 * p * p).abs() < 1e-9, "minors at T {t}, ω {w}");
+            assert!((e.determinant() - p.powi(3)).abs() < 1e-9, "determinant at T {t}, ω {w}");
+        }
+    }
+
+    /// An unmodelled constant acceleration: the observer learns it, and the angle and rate
+    /// converge to the truth exactly (no steady lag on a parabola).
+    #[test]
+    fn the_observer_follows_an_unexplained_acceleration_without_lag() {
+        let (t, accel) = (1e-3, 0.7);
+        let mut obs = Observer::default();
+        let truth = |k: f64| (0.3 + 0.5 * accel * (k * t).powi(2), accel * k * t);
+        let mut last = (Axes::zeros(), Axes::zeros(), Axes::zeros());
+        for k in 0..2000 {
+            let (th, _) = truth(k as f64);
+            last = obs.correct(&Axes::new(th, -th), t, 120.0);
+            obs.predict(&Axes::zeros(), t);
+        }
+        let (th, rate) = truth(1999.0);
+        assert!((last.0[0] - th).abs() < 1e-9 && (last.0[1] + th).abs() < 1e-9, "angle {:?} vs {th}", last.0);
+        assert!((last.1[0] - rate).abs() < 1e-6, "rate {:?} vs {rate}", last.1);
+        assert!((last.2[0] - accel).abs() < 1e-6 && (last.2[1] + accel).abs() < 1e-6, "unexplained {:?}", last.2);
+    }
+
+    /// A still axis read through one count of noise: the observer's angle moves far less
+    /// than the reading, which is what the loop's stiff gain on e1 sees.
+    #[test]
+    fn the_observers_angle_is_quieter_than_the_encoder() {
+        let (t, q) = (1e-3, std::f64::consts::TAU / (1u64 << 20) as f64);
+        let mut obs = Observer::default();
+        let mut state = 12345u64;
+        let mut noise = || {
+            // A uniform count of noise (xorshift): deterministic, no dependency.
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state as f64 / u64::MAX as f64 - 0.5) * 2.0 * q
+        };
+        let (mut raw, mut filtered) = (0.0, 0.0);
+        for k in 0..5000 {
+            let reading = 1.0 + noise();
+            let (th, _, _) = obs.correct(&Axes::new(reading, reading), t, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
+            obs.predict(&Axes::zeros(), t);
+            if k >= 1000 {
+                raw += (reading - 1.0).powi(2);
+                filtered += (th[0] - 1.0).powi(2);
+            }
+        }
+        assert!(filtered < raw / 4.0, "filtered {filtered:e} vs raw {raw:e} (sums of squares)");
+    }
 }

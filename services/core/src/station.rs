@@ -38,8 +38,8 @@ pub struct StationConfig {
     /// it (and as the simulated plant applies it).
     #[serde(default)]
     pub actuator: ActuatorConfig,
-    /// How the controller differentiates encoder angles (default: the model-assisted
-    /// Levant differentiator with the default L; a noisy encoder wants a smaller L).
+    /// How the controller estimates rates from encoder angles (default: the observer at
+    /// its default bandwidth; a noisier encoder wants a narrower one).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub differentiator: Option<crate::estimate::DifferentiatorConfig>,
     #[serde(default)]

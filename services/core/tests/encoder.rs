@@ -23,7 +23,7 @@ fn the_encoder_gives_quantised_angles_only() {
 }
 
 /// Closed loop on encoder angles: the estimated velocity follows the true one, and the
-/// model-assisted differentiator beats backward differences.
+/// observer (the default) and the model-assisted differentiator beat backward differences.
 #[test]
 fn estimated_velocity_tracks_the_truth_better_than_backward_differences() {
     let rms_velocity_error = |d: DifferentiatorConfig| {
@@ -46,9 +46,12 @@ fn estimated_velocity_tracks_the_truth_better_than_backward_differences() {
         }
         (sum / n).sqrt()
     };
-    let levant = rms_velocity_error(DifferentiatorConfig::default());
+    let observer = rms_velocity_error(DifferentiatorConfig::default());
+    let levant = rms_velocity_error(DifferentiatorConfig::levant());
     let backward = rms_velocity_error(DifferentiatorConfig::BackwardDifference);
-    eprintln!("steady velocity error rms: levant {levant:.2e}, backward difference {backward:.2e} rad/s");
-    assert!(levant < 1e-3, "levant {levant}");
-    assert!(levant < backward / 2.0, "levant {levant} vs backward {backward}");
+    eprintln!("steady velocity error rms: observer {observer:.2e}, levant {levant:.2e}, backward difference {backward:.2e} rad/s");
+    for (name, rms) in [("observer", observer), ("levant", levant)] {
+        assert!(rms < 1e-3, "{name} {rms}");
+        assert!(rms < backward / 2.0, "{name} {rms} vs backward {backward}");
+    }
 }

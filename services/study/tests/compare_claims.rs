@@ -24,18 +24,36 @@ fn rnfttsm_default_under(condition: Condition) -> Vec<RunMetrics> {
 }
 
 /// The real loop: settling, torque limits and steps as on the scanner; the steady error
-/// within 1e-5 rad, not the 5e-6 of the other conditions: no setting we found reaches it
-/// behind the delay with a count of encoder noise (README, Control: about 9e-6 rad).
+/// within 8e-6 rad with the defaults (the observer: 6.8e-6 measured) and 1e-5 with the
+/// tuned set (searched with the Levant differentiator: 8.8e-6), not the 5e-6,
+/// which no setting we found reaches behind the delay with a count of encoder noise
+/// (README, Control).
 #[test]
 fn rnfttsm_on_the_real_loop_settles_within_limits_with_default_and_tuned_gains() {
-    for (what, metrics) in [("default gains", rnfttsm_default_under(Condition::Real)), ("tuned gains", rnfttsm_under(Condition::Real))] {
+    for (what, metrics, rms) in [("default gains", rnfttsm_default_under(Condition::Real), 8e-6), ("tuned gains", rnfttsm_under(Condition::Real), 1e-5)] {
         for (i, m) in metrics.iter().enumerate() {
             for axis in 0..2 {
                 let ts = m.settling_time_s[axis].unwrap_or(f64::INFINITY);
                 assert!(ts <= 1.5, "real, {what}, x(0) no. {} axis {axis}: settles at {ts} s", i + 1);
                 assert!(m.max_abs_torque_nm[axis] <= SCANNER_TORQUE_LIMIT_NM[axis], "real, {what}, x(0) no. {}: {m:?}", i + 1);
-                assert!(m.rms_error_rad_after_4s[axis] <= 1e-5, "real, {what}, x(0) no. {}: {m:?}", i + 1);
+                assert!(m.rms_error_rad_after_4s[axis] <= rms, "real, {what}, x(0) no. {}: {m:?}", i + 1);
                 assert!(m.max_torque_step_nm_after_4s[axis] <= 20.0, "real, {what}, x(0) no. {}: {m:?}", i + 1);
+            }
+        }
+    }
+}
+
+/// Encoders out of the box: the default observer, untuned, settles well within 1.5 s with
+/// a steady error within 5e-6 rad (half a count of 2^20: 3.0e-6 rad).
+#[test]
+fn rnfttsm_with_default_gains_on_encoders_settles_with_micro_radian_error() {
+    for condition in [Condition::Encoder, Condition::Both] {
+        for (i, m) in rnfttsm_default_under(condition).iter().enumerate() {
+            for axis in 0..2 {
+                let ts = m.settling_time_s[axis].unwrap_or(f64::INFINITY);
+                assert!(ts <= 1.3, "{condition}, x(0) no. {} axis {axis}: settles at {ts} s ({m:?})", i + 1);
+                assert!(m.rms_error_rad_after_4s[axis] <= 5e-6, "{condition}, x(0) no. {}: {m:?}", i + 1);
+                assert!(m.max_torque_step_nm_after_4s[axis] <= 20.0, "{condition}, x(0) no. {}: {m:?}", i + 1);
             }
         }
     }

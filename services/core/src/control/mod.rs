@@ -152,6 +152,9 @@ impl RateStage {
         let mut estimated = *input;
         estimated.measurement.theta_dot_rad_s = rate;
         estimated.measurement.theta_ddot_rad_s2 = accel;
+        if let Some(theta) = self.rates.filtered_angle() {
+            estimated.measurement.theta_rad = theta;
+        }
         estimated
     }
 
