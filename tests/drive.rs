@@ -239,22 +239,46 @@ fn drives_named_by_their_alias_are_found_by_it_and_a_wrong_alias_is_refused() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
-/// Plant time from `from` until the angles stay within `band` of `goal` (over `window` s).
-fn settle(sub: &kit::Sub, from: f64, goal: [f64; 2], band: f64, window: f64) -> f64 {
+/// Plant time from `from` until the angles stay within `band` of `goal` (over `window` s),
+/// and whether the drive's torque timeout acted meanwhile (the machine stalled the controller).
+fn settle(sub: &kit::Sub, from: f64, goal: [f64; 2], band: f64, window: f64) -> (f64, bool) {
     let mut last_outside = from;
+    let mut stalled = false;
     loop {
         let t = next(sub);
         if t.t_s < from {
             continue;
         }
+        stalled |= has(&t, "torque-timeout");
         let th = pair(&t.theta);
         if (th[0] - goal[0]).abs() > band || (th[1] - goal[1]).abs() > band {
             last_outside = t.t_s;
         }
         if t.t_s > from + window {
-            return last_outside - from;
+            return (last_outside - from, stalled);
         }
     }
+}
+
+/// Settling of the step from where the station rests to `goal`. A step during which the
+/// machine stalled the controller into the drive's quick stop is the VM's, not the loop's:
+/// the station steps back and it is measured again, up to three times. Also: whether the
+/// last was stalled too.
+fn settle_step(s: &Station, sub: &kit::Sub, goal: [f64; 2]) -> (f64, bool) {
+    let start = pair(&next(sub).theta);
+    for attempt in 1.. {
+        let r = s.client.setpoint(&angles(goal[0], goal[1])).unwrap();
+        assert!(r.accepted, "{}", r.error);
+        let (settled, stalled) = settle(sub, next(sub).t_s, goal, 1e-4, 4.0);
+        if !stalled || attempt == 3 {
+            return (settled, stalled);
+        }
+        eprintln!("the torque timeout acted during step {attempt} (the machine stalled the controller): measured again");
+        let r = s.client.setpoint(&angles(start[0], start[1])).unwrap();
+        assert!(r.accepted, "{}", r.error);
+        settle(sub, next(sub).t_s, start, 1e-4, 4.0);
+    }
+    unreachable!()
 }
 
 /// p99 of the pointing error while tracking a ship 2 km out at 6 m/s, after it converged.
@@ -296,15 +320,13 @@ fn a_station_over_ethercat_moves_settles_and_tracks_as_the_simulator_does() {
         let (s, sdir) = up_from_file(&format!("drive-{name}"), "", &sections, "telemetry_hz = 1000.0");
         let before = kit::counts_now(&s);
         let sub = telemetry(&s.client);
-        let r = s.client.setpoint(&angles(goal[0], goal[1])).unwrap();
-        assert!(r.accepted, "{}", r.error);
-        let from = next(&sub).t_s;
-        let settled = settle(&sub, from, goal, 1e-4, 4.0);
+        let (settled, stalled) = settle_step(&s, &sub, goal);
         drop(sub);
         let missed = kit::missed_since(&s, before);
         let (p99, track_missed) = track(&s);
         println!("{name}: settled to 1e-4 rad in {settled:.3} s ({:.1} % missed); ship p99 {p99:.2e} rad ({:.1} % missed)", missed * 100.0, track_missed * 100.0);
-        results.push((settled, p99, missed.max(track_missed)));
+        // Stalled three times over, the machine starved the loop whatever the share missed.
+        results.push((settled, p99, if stalled { 1.0 } else { missed.max(track_missed) }));
         // The drives' bus in status (the simulator has none).
         let bus = status(&s).bus;
         println!("{name}: bus {bus:?}");

@@ -359,8 +359,6 @@ fn drain(
     Ok(n)
 }
 
-/// Telemetry in the shape of one offline loop sample, for the shared CSV format.
-
 /// In the background: one timestamped line per change of mode, faults or gains version
 /// (`torque-limited` comes and goes with every large move, so it is left out).
 fn log_changes(t: &Telemetry, logged: &mut Option<(u32, u32, u64)>) {
