@@ -53,3 +53,43 @@ fn every_exec_start_is_a_command_apdl_accepts() {
     }
     assert_eq!(seen, 6);
 }
+
+/// deploy/nftables/apdl-router.nft, loaded in a network namespace of its own (so the host is
+/// untouched): a 17th connection at once from one address is refused, and a listener on
+/// a port it does not name is not limited.
+#[test]
+fn the_routers_nftables_rules_cap_connections_per_address() {
+    let root = Command::new("id").arg("-u").output().is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
+    let tools = ["nft", "ip", "python3"].iter().all(|t| Command::new(t).arg("--version").output().is_ok_and(|o| o.status.success()) || Command::new(t).arg("-V").output().is_ok_and(|o| o.status.success()));
+    if !root || !tools {
+        eprintln!("SKIPPED: the nftables test needs root, nft, ip and python3 (root: {root}, tools: {tools})");
+        return;
+    }
+    let ns = format!("apdlnft{}", std::process::id() % 10000);
+    let _ = Command::new("ip").args(["netns", "del", &ns]).status();
+    if !Command::new("ip").args(["netns", "add", &ns]).status().is_ok_and(|s| s.success()) {
+        eprintln!("SKIPPED: no network namespace could be made for the nftables test");
+        return;
+    }
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/nftables/apdl-router.nft");
+    let rules = std::fs::read_to_string(file).unwrap();
+    assert!(rules.contains("define apdl_router_ports = { 7448, 7449 }"), "the ports are the site's defaults");
+    let path = std::env::temp_dir().join(format!("{ns}.nft"));
+    std::fs::write(&path, &rules).unwrap();
+    let exec = |args: &[&str]| Command::new("ip").args(["netns", "exec", &ns]).args(args).output().unwrap();
+    let up = exec(&["ip", "link", "set", "lo", "up"]);
+    let load = exec(&["nft", "-f", path.to_str().unwrap()]);
+    // How many of 30 connections held at once a listener on `port` gets, from 127.0.0.1.
+    let count = |port: u16| {
+        let script = format!(
+            "import socket\nl=socket.socket(); l.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1); l.bind(('127.0.0.1',{port})); l.listen(64)\nn=0; held=[]\nfor i in range(30):\n    c=socket.socket(); c.settimeout(2)\n    try:\n        c.connect(('127.0.0.1',{port})); held.append(c); n+=1\n    except OSError: pass\nprint(n)"
+        );
+        let out = exec(&["python3", "-c", &script]);
+        String::from_utf8_lossy(&out.stdout).trim().parse::<u32>().unwrap_or_else(|_| panic!("{}", String::from_utf8_lossy(&out.stderr)))
+    };
+    let (router, other) = (count(7448), count(7450));
+    let _ = Command::new("ip").args(["netns", "del", &ns]).status();
+    let _ = std::fs::remove_file(&path);
+    assert!(up.status.success() && load.status.success(), "nft -f: {}", String::from_utf8_lossy(&load.stderr));
+    assert_eq!((router, other), (16, 30), "connections held at once from one address: router's port, another port");
+}

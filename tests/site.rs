@@ -32,6 +32,7 @@ impl Site {
         let dir = std::env::temp_dir().join(format!("apdl-site-{}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let mut args = vec!["site".to_owned(), "init".into(), dir.display().to_string(), "--port".into(), port.to_string()];
+        args.extend(["--station-port".into(), free_port().to_string()]);
         if !extra.contains(&"--router-host") {
             args.extend(["--router-host".into(), "127.0.0.1".into()]);
         }
@@ -103,6 +104,106 @@ fn close(a: [f64; 2], b: [f64; 2]) -> bool {
 fn cli(args: &[&str]) -> (bool, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_apdl")).args(args).stdin(Stdio::null()).output().unwrap();
     (out.status.success(), format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
+}
+
+/// Issue 18's lockout: 3000 connections to the clients' port that never speak TLS, held
+/// 12 s and dropped. Before, during and after, an operator's ESTOP is acknowledged within
+/// 5 s, and the router lets go of the dropped connections.
+#[test]
+fn a_flood_of_silent_connections_locks_no_operator_out() {
+    let u = unit("flood");
+    let site = Site::init("flood", &[&u], &[]);
+    let log = site.file("router.log");
+    let _router = site.router_logged(&log);
+    let _station = site.station(&u);
+    ready(&site.client("operator", &u));
+    let config = site.file("operator.json5");
+    let estop = |when: &str| {
+        let t = Instant::now();
+        let (ok, out) = cli(&["mode", "estop", "--unit", &u, "--zenoh-config", config.to_str().unwrap()]);
+        let took = t.elapsed();
+        println!("{when}: ESTOP acknowledged in {:.2} s", took.as_secs_f64());
+        assert!(ok && took < Duration::from_secs(5), "{when}: ESTOP after {took:?}: {out}\nrouter: {}", std::fs::read_to_string(&log).unwrap_or_default());
+        let (ok, out) = cli(&["mode", "run", "--unit", &u, "--zenoh-config", config.to_str().unwrap()]);
+        assert!(ok, "{when}: RUN: {out}");
+    };
+    estop("before");
+    let _ = apdl_runtime::process::raise_open_file_limit();
+    let t0 = Instant::now();
+    let flood: Vec<std::net::TcpStream> = (0..3000).map(|_| std::net::TcpStream::connect(("127.0.0.1", site.port)).unwrap()).collect();
+    estop("during, at once");
+    // Past the router's handshake timeout (3 s): the flood's connections are being dropped.
+    std::thread::sleep(Duration::from_secs(5).saturating_sub(t0.elapsed()));
+    estop("during, as the router drops them");
+    std::thread::sleep(Duration::from_secs(12).saturating_sub(t0.elapsed()));
+    drop(flood);
+    estop("right after");
+    std::thread::sleep(Duration::from_secs(3));
+    estop("3 s after");
+    // Nothing left half-closed on the router's side of the port.
+    let deadline = Instant::now() + HUNG;
+    loop {
+        let out = Command::new("ss").args(["-Htan", "state", "close-wait", &format!("( sport = :{} )", site.port)]).output();
+        let Ok(out) = out else { break }; // no `ss`: the ESTOPs are the test
+        let left = String::from_utf8_lossy(&out.stdout).lines().count();
+        if left == 0 {
+            break;
+        }
+        assert!(Instant::now() < deadline, "{left} connections left in CLOSE-WAIT on the router's port");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.contains("admission checked every 3 s") && !text.contains("admission is failing"), "{text}");
+}
+
+/// A router that stops admitting while it lives (here: out of file descriptors, its limit
+/// cut under it and its listener's backlog filled) says so within its check's time and
+/// exits for systemd to restart it; one whose check file is wrong says that and goes on.
+#[test]
+fn a_router_that_stops_admitting_says_so_and_exits_for_its_restart() {
+    if Command::new("prlimit").arg("--version").output().is_err() {
+        eprintln!("SKIPPED: no `prlimit` to cut the router's descriptors");
+        return;
+    }
+    let site = Site::init("admits", &[], &[]);
+    let log = site.file("router.log");
+    let mut router = site.router_logged(&log);
+    let pid = router.0[0].id();
+    let t = Instant::now();
+    while !std::fs::read_to_string(&log).unwrap_or_default().contains("apdl router: admits") {
+        assert!(t.elapsed() < HUNG, "no self-check succeeded: {}", std::fs::read_to_string(&log).unwrap_or_default());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let cut = Command::new("prlimit").args(["--pid", &pid.to_string(), "--nofile=100:100"]).status().unwrap();
+    assert!(cut.success());
+    let held: Vec<std::net::TcpStream> = (0..300).filter_map(|_| std::net::TcpStream::connect_timeout(&([127, 0, 0, 1], site.port).into(), Duration::from_secs(1)).ok()).collect();
+    let t = Instant::now();
+    let status = loop {
+        if let Some(status) = router.0[0].try_wait().unwrap() {
+            break status;
+        }
+        assert!(t.elapsed() < Duration::from_secs(40), "the router still runs {:?} after admission stopped: {}", t.elapsed(), std::fs::read_to_string(&log).unwrap_or_default());
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    drop(held);
+    let text = std::fs::read_to_string(&log).unwrap();
+    println!("exited after {:.1} s ({} connections held): {text}", t.elapsed().as_secs_f64(), 300);
+    assert!(!status.success() && text.contains("admission is failing") && text.contains("exiting so that it is restarted"), "{status}: {text}");
+    // A wrong check file (here a wrong password) is said, and the router goes on.
+    let check = site.file("router-check.json5");
+    let text = std::fs::read_to_string(&check).unwrap();
+    let (before, rest) = text.split_once("\"password\": \"").unwrap();
+    let after = rest.split_once('"').unwrap().1;
+    std::fs::write(&check, format!("{before}\"password\": \"wrong\"{after}")).unwrap();
+    let err = std::fs::File::create(&log).unwrap();
+    let mut router = Procs(vec![Command::new(env!("CARGO_BIN_EXE_apdl")).args(["router", "--zenoh-config", site.file("router.json5").to_str().unwrap()]).stdout(Stdio::null()).stderr(err).spawn().unwrap()]);
+    let t = Instant::now();
+    while !std::fs::read_to_string(&log).unwrap_or_default().contains("has never succeeded") {
+        assert!(t.elapsed() < Duration::from_secs(30), "{}", std::fs::read_to_string(&log).unwrap_or_default());
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    std::thread::sleep(Duration::from_secs(6));
+    assert!(router.0[0].try_wait().unwrap().is_none(), "a wrong check file stopped the router: {}", std::fs::read_to_string(&log).unwrap_or_default());
 }
 
 /// The site's files work as written: a router, two stations, an operator commanding over

@@ -416,7 +416,7 @@ fn site(queries: u64, samples: u64) -> anyhow::Result<()> {
     let init = Command::new(&exe)
         .args(["site", "init"])
         .arg(&dir)
-        .args(["--router-host", "127.0.0.1", "--port", &router_port.to_string(), "--station", &unit])
+        .args(["--router-host", "127.0.0.1", "--port", &router_port.to_string(), "--station-port", &(router_port + 1).to_string(), "--station", &unit])
         .stdout(std::process::Stdio::null())
         .status()?;
     anyhow::ensure!(init.success(), "apdl site init failed");

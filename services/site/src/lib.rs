@@ -21,7 +21,12 @@ pub use access::{AIS_IDENTITY, Role, station_identity};
 struct Site {
     /// The names or addresses clients and stations reach the router by; the first is used.
     router_hosts: Vec<String>,
+    /// The clients' port.
     port: u16,
+    /// The stations' port, a listener of its own so that a flood on one cannot starve
+    /// the other; none in a site made before it (its stations use `port`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    station_port: Option<u16>,
     stations: Vec<String>,
     users: Vec<User>,
     /// Whether the site has its AIS node (`ais-node`).
@@ -87,9 +92,12 @@ pub struct InitArgs {
     /// The name or address the router is reached by, as many as it has; clients connect to the first.
     #[arg(long = "router-host", default_value = "localhost")]
     pub router_hosts: Vec<String>,
-    /// The router's TLS port.
+    /// The router's TLS port for clients (operators, observers, the AIS node).
     #[arg(long, default_value_t = 7448)]
     pub port: u16,
+    /// The router's TLS port for stations, a listener of their own [default: --port + 1].
+    #[arg(long)]
+    pub station_port: Option<u16>,
     /// The stations of the site, by unit name.
     #[arg(long = "station", default_value = "apdl-1")]
     pub stations: Vec<String>,
@@ -163,6 +171,11 @@ fn remove(dir: &Path, name: &str) -> anyhow::Result<()> {
 fn init(a: InitArgs) -> anyhow::Result<()> {
     anyhow::ensure!(!a.router_hosts.is_empty(), "--router-host needs a name or address");
     anyhow::ensure!(a.port > 0, "--port must be 1 to 65535");
+    let station_port = match a.station_port {
+        Some(p) => p,
+        None => a.port.checked_add(1).ok_or_else(|| anyhow::anyhow!("--port {} leaves no port above it for the stations: give --station-port", a.port))?,
+    };
+    anyhow::ensure!(station_port > 0 && station_port != a.port, "--station-port must be 1 to 65535 and not --port: stations have a listener of their own");
     for s in &a.stations {
         apdl_link::Unit::new(s)?;
     }
@@ -186,6 +199,7 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
     let site = Site {
         router_hosts: a.router_hosts,
         port: a.port,
+        station_port: Some(station_port),
         stations: a.stations,
         users: vec![User { name: "operator".into(), role: Role::Operator }, User { name: "observer".into(), role: Role::Observer }],
         ais: a.ais,
@@ -235,6 +249,11 @@ fn open(dir: &Path) -> anyhow::Result<(PathBuf, Site)> {
         record.display()
     );
     anyhow::ensure!(site.port != 0, "in {}: port 0 is no port the router can listen on", record.display());
+    anyhow::ensure!(
+        site.station_port.is_none_or(|p| p != 0 && p != site.port),
+        "in {}: station_port must be a port other than port (0 is none)",
+        record.display()
+    );
     for unit in &site.stations {
         apdl_link::Unit::new(unit).with_context(|| format!("in {}", record.display()))?;
     }
@@ -248,6 +267,10 @@ fn open(dir: &Path) -> anyhow::Result<(PathBuf, Site)> {
 /// Writes the record and the router's configuration, and says what was made.
 fn finish(dir: &Path, site: &Site, made: &str) -> anyhow::Result<()> {
     let new = !dir.join("router.json5").exists();
+    if !dir.join(SELF_CHECK_FILE).exists() {
+        let password = set_password(dir, SELF_CHECK_IDENTITY)?;
+        write_json(&dir.join(SELF_CHECK_FILE), &self_check_config(dir, site, &password), true)?;
+    }
     write(&dir.join("site.toml"), &toml::to_string(site)?, false)?;
     write_json(&dir.join("router.json5"), &router_config(dir, site), false)?;
     println!("{made}");
@@ -295,6 +318,47 @@ fn connect_endpoints(site: &Site) -> Vec<String> {
     vec![format!("tls/{}:{}", site.router_hosts[0], site.port)]
 }
 
+fn station_endpoints(site: &Site) -> Vec<String> {
+    vec![format!("tls/{}:{}", site.router_hosts[0], site.station_port.unwrap_or(site.port))]
+}
+
+/// The router's ports: clients', then stations' where it has its own.
+fn ports(site: &Site) -> Vec<u16> {
+    std::iter::once(site.port).chain(site.station_port).collect()
+}
+
+/// A TLS handshake not done within this is dropped (Zenoh's default is 10 s): a connection
+/// that never speaks holds a descriptor for no longer.
+const TLS_HANDSHAKE_TIMEOUT_MS: u64 = 3000;
+
+/// The identity the router opens its own sessions with, to check that it still admits
+/// (`apdl router`): its own certificate, a password, and no rule in the access control.
+pub const SELF_CHECK_IDENTITY: &str = "router";
+/// Beside `router.json5`: the self-check's session, one per listener.
+pub const SELF_CHECK_FILE: &str = "router-check.json5";
+
+/// The router's session to itself: a client of each of its listeners on loopback, with
+/// its own certificate (its name is not checked: loopback is not a name it carries).
+fn self_check_config(dir: &Path, site: &Site, password: &str) -> Value {
+    let tls = dir.join("tls");
+    let endpoints: Vec<String> = ports(site).iter().map(|p| format!("tls/127.0.0.1:{p}")).collect();
+    json!({
+        "mode": "client",
+        "connect": { "endpoints": endpoints, "timeout_ms": 3000, "exit_on_failure": true },
+        "scouting": { "multicast": { "enabled": false } },
+        "transport": {
+            "link": { "protocols": ["tls"], "tls": {
+                "root_ca_certificate": path_of(tls.join("ca.pem")),
+                "connect_certificate": path_of(tls.join("router.pem")),
+                "connect_private_key": path_of(tls.join("router.key")),
+                "enable_mtls": true,
+                "verify_name_on_connect": false,
+            } },
+            "auth": { "usrpwd": { "user": SELF_CHECK_IDENTITY, "password": password } },
+        },
+    })
+}
+
 /// TLS for a session that connects (a station or a client): it verifies the router by
 /// the site's CA and shows its own certificate.
 fn connecting_tls(dir: &Path, name: &str) -> Value {
@@ -313,7 +377,7 @@ fn router_config(dir: &Path, site: &Site) -> Value {
     let users: Vec<(String, Role)> = site.users.iter().map(|u| (u.name.clone(), u.role)).collect();
     json!({
         "mode": "router",
-        "listen": { "endpoints": [format!("tls/0.0.0.0:{}", site.port)] },
+        "listen": { "endpoints": ports(site).iter().map(|p| format!("tls/0.0.0.0:{p}#tls_handshake_timeout_ms={TLS_HANDSHAKE_TIMEOUT_MS}")).collect::<Vec<_>>() },
         // Nobody learns another session's address from the router: everyone meets only here.
         "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
         "transport": {
@@ -339,7 +403,7 @@ fn station_config(dir: &Path, site: &Site, unit: &str, password: &str) -> Value 
     let id = station_identity(unit);
     json!({
         "mode": "peer",
-        "connect": { "endpoints": connect_endpoints(site) },
+        "connect": { "endpoints": station_endpoints(site) },
         "listen": { "endpoints": [] },
         // No gossip and TLS only: the station never dials a session around the router.
         "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },

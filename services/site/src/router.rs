@@ -120,21 +120,148 @@ pub fn router(a: RouterArgs) -> anyhow::Result<()> {
     let config = config_of(&a)?;
     let shutdown = Shutdown::on_signals()?;
     apdl_bridge::config::check_listen_ports(&config)?;
+    // A descriptor per connection, a flood's too: all the host allows, not the shell's 1024.
+    let files = apdl_runtime::process::raise_open_file_limit().map_err(|e| anyhow::anyhow!("raising the open-file limit: {e}"))?;
+    let check = self_check_of(&a)?;
     let session = zenoh::open(config.clone()).wait().map_err(|e| anyhow::anyhow!("starting the Zenoh router: {}", apdl_bridge::zenoh_message(&e)))?;
     let listening = match &a.zenoh_config {
         Some(p) => format!("{} (from {})", config.get_json("listen/endpoints").unwrap_or_default(), p.display()),
         None => listen(&a).join(", "),
     };
-    eprintln!("Zenoh router {} listening on {listening}; Ctrl-C stops it", session.zid());
-    // Under systemd: ready once it listens. Its watchdog vouches only for a process that is
-    // not frozen: Zenoh's own threads serve the sessions, and no self-check of admission
-    // gates it yet.
+    eprintln!("Zenoh router {} listening on {listening}; up to {files} open files; Ctrl-C stops it", session.zid());
+    let admits = match check {
+        Some(c) => {
+            eprintln!("apdl router: admission checked every {} s through {}", CHECK_EVERY.as_secs(), c.iter().map(|(e, _)| e.as_str()).collect::<Vec<_>>().join(" and "));
+            Some(SelfCheck::start(c).map_err(|e| anyhow::anyhow!("starting the admission check: {e}"))?)
+        }
+        None => {
+            eprintln!("apdl router: no admission self-check (no {} beside its configuration)", crate::SELF_CHECK_FILE);
+            None
+        }
+    };
+    // Under systemd: ready once it listens, then the watchdog fed only while the router
+    // still admits a session of its own (or, without a self-check, while it is not frozen).
     let mut systemd = apdl_runtime::notify::Notifier::from_env();
-    systemd.as_ref().inspect(|n| n.ready());
+    let mut ready = false;
+    let mut told = false;
     while !shutdown.requested() {
-        apdl_runtime::notify::alive(&mut systemd, apdl_runtime::monotonic_ns());
+        let now = Instant::now();
+        // A check that never once succeeded is a wrong check file, not a failing admission:
+        // said once, and the router goes on as without a check (no restart loop).
+        let since_good = admits.as_ref().filter(|c| c.ever_admitted()).map(|c| c.since_good(now));
+        if let Some(c) = admits.as_ref().filter(|c| !c.ever_admitted() && !told && c.since_good(now) >= ADMISSION_FAILING_AFTER) {
+            eprintln!("apdl router: its admission self-check has never succeeded ({}): check {}; the router goes on without it", c.last_error(), crate::SELF_CHECK_FILE);
+            told = true;
+        }
+        if since_good.is_none_or(|d| d < ADMISSION_FAILING_AFTER) {
+            if !ready {
+                systemd.as_ref().inspect(|n| n.ready());
+                ready = true;
+            }
+            apdl_runtime::notify::alive(&mut systemd, apdl_runtime::monotonic_ns());
+            if told && since_good.is_some() {
+                eprintln!("apdl router: admission works again");
+                told = false;
+            }
+        } else if let Some(d) = since_good {
+            if !told {
+                let why = admits.as_ref().map(SelfCheck::last_error).filter(|w| !w.is_empty()).unwrap_or_else(|| "its sessions are not answered".into());
+                eprintln!("apdl router: admission is failing: no session of its own admitted for {:.0} s ({why})", d.as_secs_f64());
+                told = true;
+            }
+            if d >= ADMISSION_LOST_AFTER {
+                session.close().wait().ok();
+                anyhow::bail!("no session of its own admitted for {:.0} s: exiting so that it is restarted (systemd Restart=always)", d.as_secs_f64());
+            }
+        }
         std::thread::sleep(Duration::from_millis(100));
     }
     session.close().wait().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
+}
+
+/// How often the router opens a session to each of its listeners.
+const CHECK_EVERY: Duration = Duration::from_secs(3);
+/// No session of its own admitted for this long (two checks' time and their connect
+/// timeouts, `router-check.json5`), admission is failing: the router says so and stops
+/// feeding systemd's watchdog.
+const ADMISSION_FAILING_AFTER: Duration = Duration::from_secs(10);
+/// Admission failing this long, the router exits (a listener wedged inside Zenoh comes
+/// back only with a new process).
+const ADMISSION_LOST_AFTER: Duration = Duration::from_secs(15);
+
+/// `router-check.json5` beside the router's configuration, as one client configuration
+/// per listener; None without one.
+fn self_check_of(a: &RouterArgs) -> anyhow::Result<Option<Vec<(String, zenoh::Config)>>> {
+    let Some(path) = a.zenoh_config.as_ref().and_then(|p| Some(p.parent()?.join(crate::SELF_CHECK_FILE))).filter(|p| p.exists()) else {
+        return Ok(None);
+    };
+    let e = |e: zenoh::Error| anyhow::anyhow!("{}: {}", path.display(), apdl_bridge::zenoh_message(&e));
+    let base = zenoh::Config::from_file(&path).map_err(e)?;
+    let endpoints: Vec<String> = base.get_json("connect/endpoints").ok().and_then(|j| serde_json::from_str(&j).ok()).unwrap_or_default();
+    anyhow::ensure!(!endpoints.is_empty(), "{}: connect/endpoints names no listener to check", path.display());
+    endpoints
+        .into_iter()
+        .map(|endpoint| {
+            let mut c = base.clone();
+            c.insert_json5("connect/endpoints", &serde_json::to_string(&[&endpoint])?).map_err(e)?;
+            Ok((endpoint, c))
+        })
+        .collect::<anyhow::Result<_>>()
+        .map(Some)
+}
+
+/// Sessions the router opens to itself, one listener after the other, every
+/// [`CHECK_EVERY`]: when the last time all were admitted, and why the last one was not.
+struct SelfCheck {
+    /// (when all were last admitted, why the last one was not, whether any ever was).
+    state: std::sync::Arc<Mutex<(Instant, String, bool)>>,
+}
+
+impl SelfCheck {
+    fn start(checks: Vec<(String, zenoh::Config)>) -> std::io::Result<Self> {
+        let state = std::sync::Arc::new(Mutex::new((Instant::now(), String::new(), false)));
+        let shared = std::sync::Arc::clone(&state);
+        std::thread::Builder::new()
+            .name("admission-check".into())
+            .spawn(move || {
+                loop {
+                    let failed = checks.iter().find_map(|(endpoint, c)| {
+                        let t = Instant::now();
+                        match zenoh::open(c.clone()).wait() {
+                            Ok(s) => {
+                                let _ = s.close().wait();
+                                None
+                            }
+                            Err(e) => Some(format!("{endpoint}, after {:.1} s: {}", t.elapsed().as_secs_f64(), apdl_bridge::zenoh_message(&e))),
+                        }
+                    });
+                    if let Ok(mut s) = shared.lock() {
+                        match failed {
+                            None => {
+                                if !s.2 {
+                                    eprintln!("apdl router: admits: a session of its own on each listener");
+                                }
+                                (s.0, s.2) = (Instant::now(), true);
+                            }
+                            Some(why) => s.1 = why,
+                        }
+                    }
+                    std::thread::sleep(CHECK_EVERY);
+                }
+            })?;
+        Ok(Self { state })
+    }
+
+    fn since_good(&self, now: Instant) -> Duration {
+        self.state.lock().map_or(Duration::MAX, |s| now.saturating_duration_since(s.0))
+    }
+
+    fn ever_admitted(&self) -> bool {
+        self.state.lock().is_ok_and(|s| s.2)
+    }
+
+    fn last_error(&self) -> String {
+        self.state.lock().map(|s| s.1.clone()).unwrap_or_default()
+    }
 }
