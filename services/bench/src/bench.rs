@@ -56,6 +56,20 @@ enum What {
         #[arg(long, default_value_t = 1000)]
         samples: u64,
     },
+    /// A secured site under authenticated load: clients reading gains through the router as
+    /// fast as it answers, and an ESTOP every few seconds from another operator session;
+    /// the router is restarted if it dies (as systemd would), and counted.
+    SiteLoad {
+        /// How long the load lasts.
+        #[arg(long = "for", value_parser = humantime::parse_duration, default_value = "5m")]
+        duration: Duration,
+        /// Clients flooding the router with gain reads.
+        #[arg(long, default_value_t = 3)]
+        clients: u32,
+        /// ESTOPs sent during the load, evenly spaced.
+        #[arg(long, default_value_t = 100)]
+        estops: u32,
+    },
     /// A long run under load: deadline misses against the machine's floor, memory of
     /// every process every 10 s, telemetry gaps, every command answered.
     Soak {
@@ -90,6 +104,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         What::Api { rate, queries, duration } => api(rate, queries, duration),
         What::Soak { duration, quiet } => crate::soak::soak(duration, quiet),
         What::Site { queries, samples } => site(queries, samples),
+        What::SiteLoad { duration, clients, estops } => site_load(duration, clients, estops),
         What::Ais { lines } => ais(lines),
     }
 }
@@ -472,3 +487,106 @@ fn site(queries: u64, samples: u64) -> anyhow::Result<()> {
     println!("  {:<44} {:>9.2} {:>9.2} {:>9.2} {:>9.2}", "ratio, telemetry latency", d.p50 / c.p50, d.p99 / c.p99, d.p999 / c.p999, d.max / c.max);
     Ok(())
 }
+
+/// `apdl bench site-load`: `clients` operator sessions read the station's gains through
+/// the router in a loop while another session sends `estops` ESTOPs (each followed by RUN)
+/// over `duration`. Prints the query rate, every ESTOP's outcome, the router's memory and
+/// how often it had to be restarted.
+fn site_load(duration: Duration, clients: u32, estops: u32) -> anyhow::Result<()> {
+    use apdl_api::v1;
+    use apdl_bridge::client::Client;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+    anyhow::ensure!(estops >= 1 && clients >= 1, "--clients and --estops must be at least 1");
+    let exe = std::env::current_exe()?;
+    let pid = std::process::id();
+    let dir = std::env::temp_dir().join(format!("apdl-bench-site-load-{pid}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let unit = format!("bench-load-{pid}");
+    let port = 27867u16;
+    let init = Command::new(&exe)
+        .args(["site", "init"])
+        .arg(&dir)
+        .args(["--router-host", "127.0.0.1", "--port", &port.to_string(), "--station-port", &(port + 1).to_string(), "--station", &unit])
+        .stdout(std::process::Stdio::null())
+        .status()?;
+    anyhow::ensure!(init.success(), "apdl site init failed");
+    let router_log = dir.join("router.log");
+    let start_router = || -> std::io::Result<std::process::Child> {
+        let log = std::fs::OpenOptions::new().create(true).append(true).open(&router_log)?;
+        Command::new(&exe).arg("router").arg("--zenoh-config").arg(dir.join("router.json5")).stderr(log).spawn()
+    };
+    let mut router = start_router()?;
+    let mut station = Command::new(&exe).args(["up", "--unit", &unit, "--zenoh-config"]).arg(dir.join(format!("station-{unit}.json5"))).stderr(std::process::Stdio::null()).spawn()?;
+    let result = (|| -> anyhow::Result<()> {
+        let config = || zenoh::Config::from_file(dir.join("operator.json5")).map_err(|e| anyhow::anyhow!("{e}"));
+        let deadline = std::time::Instant::now() + Duration::from_secs(30);
+        let commander = loop {
+            match Client::open(config()?, &unit) {
+                Ok(c) => break c,
+                Err(e) if std::time::Instant::now() > deadline => anyhow::bail!("no session through the router: {e}"),
+                Err(_) => std::thread::sleep(Duration::from_millis(300)),
+            }
+        };
+        commander.wait_for_station(Duration::from_secs(30))?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let (answered, failed) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
+        let readers: Vec<_> = (0..clients)
+            .map(|_| {
+                let (stop, answered, failed) = (Arc::clone(&stop), Arc::clone(&answered), Arc::clone(&failed));
+                let c = Client::open(config()?, &unit)?;
+                Ok(std::thread::spawn(move || {
+                    while !stop.load(Ordering::Relaxed) {
+                        let n = if c.gains().is_ok() { &answered } else { &failed };
+                        n.fetch_add(1, Ordering::Relaxed);
+                    }
+                }))
+            })
+            .collect::<anyhow::Result<_>>()?;
+        println!("site under load: {clients} operators reading gains through the TLS router, {estops} ESTOPs over {:?}", duration);
+        let started = std::time::Instant::now();
+        let gap = duration / estops;
+        let (mut acked, mut slowest, mut restarts, mut rss_max) = (0u32, Duration::ZERO, 0u32, 0.0f64);
+        for k in 0..estops {
+            std::thread::sleep((gap * k).saturating_sub(started.elapsed()));
+            if let Some(status) = router.try_wait()? {
+                restarts += 1;
+                let said = std::fs::read_to_string(&router_log).unwrap_or_default();
+                let last = said.lines().find(|l| l.contains("panicked") || l.contains("memory allocation")).or_else(|| said.lines().rev().find(|l| !l.trim().is_empty())).unwrap_or("").to_owned();
+                let _ = std::fs::copy(&router_log, std::env::temp_dir().join(format!("apdl-bench-router-{pid}-{restarts}.log")));
+                println!("  {:>6.1} s: the router exited ({status}: {last}); restarted", started.elapsed().as_secs_f64());
+                router = start_router()?;
+            }
+            rss_max = rss_max.max(crate::soak::rss_mb(router.id()).unwrap_or(0.0));
+            let t = std::time::Instant::now();
+            let (answer, attempts) = commander.estop(Duration::from_secs(5));
+            let took = t.elapsed();
+            match answer {
+                Ok(r) if r.accepted && r.mode == v1::Mode::Estop as i32 => {
+                    acked += 1;
+                    slowest = slowest.max(took);
+                }
+                Ok(r) => println!("  ESTOP {k}: refused after {attempts} attempts: {}", r.error),
+                Err(e) => println!("  ESTOP {k}: no answer in {took:?} ({attempts} attempts): {e}"),
+            }
+            let _ = commander.mode(v1::Mode::Run);
+        }
+        stop.store(true, Ordering::Relaxed);
+        for r in readers {
+            let _ = r.join();
+        }
+        let secs = started.elapsed().as_secs_f64();
+        let (a, f) = (answered.load(Ordering::Relaxed), failed.load(Ordering::Relaxed));
+        println!("  gain reads: {a} answered ({:.0}/s in all), {f} failed", a as f64 / secs);
+        println!("  ESTOPs: {acked} of {estops} acknowledged by the station, the slowest in {:.0} ms", slowest.as_secs_f64() * 1e3);
+        println!("  router: {restarts} restarts, resident memory at most {rss_max:.0} MB");
+        Ok(())
+    })();
+    for p in [&mut station, &mut router] {
+        apdl_runtime::process::terminate(p.id());
+        let _ = p.wait();
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    result
+}
+

@@ -38,6 +38,7 @@ pub const EXAMPLES: &[(&str, &[(&str, &str)])] = &[
     ),
     ("apdl-bench-api", &[("Setpoint round trips and telemetry delay through Zenoh", "apdl bench api --queries 1000")]),
     ("apdl-bench-site", &[("The same through a secured site's router (TLS)", "apdl bench site --queries 1000")]),
+    ("apdl-bench-site-load", &[("Five minutes of gain reads through the router, 100 ESTOPs meanwhile", "apdl bench site-load --for 5m --estops 100")]),
     ("apdl-bench-ais", &[("The AIS decoder's lines a second", "apdl bench ais --lines 1000000")]),
     ("apdl-bench-soak", &[("Ten minutes of load, after a quiet minute", "apdl bench soak --for 10m")]),
     ("apdl-target", &[
@@ -90,7 +91,10 @@ pub const EXAMPLES: &[(&str, &[(&str, &str)])] = &[
     ("apdl-plot", &[("PNG plots of a recording", "apdl plot run.mcap --out plots")]),
     ("apdl-router", &[("The site's router", "apdl router --zenoh-config site/router.json5")]),
     ("apdl-site", &[("A secured site with one station and the AIS node", "apdl site init site --router-host gw.port.example --station apdl-1 --ais")]),
-    ("apdl-site-init", &[("A secured site with one station and the AIS node", "apdl site init site --router-host gw.port.example --station apdl-1 --ais")]),
+    ("apdl-site-init", &[
+        ("A secured site with one station and the AIS node", "apdl site init site --router-host gw.port.example --station apdl-1 --ais"),
+        ("Clients on port 7448 and stations on 7500", "apdl site init site --port 7448 --station-port 7500"),
+    ]),
     ("apdl-site-add-station", &[("A second station", "apdl site add-station site apdl-2")]),
     ("apdl-site-add-ais", &[("The AIS node, to a site made without it", "apdl site add-ais site")]),
     ("apdl-site-add-user", &[("An operator", "apdl site add-user site alice --role operator")]),
