@@ -417,24 +417,31 @@ fn round_trips(client: &apdl_bridge::client::Client, n: u64) -> anyhow::Result<H
     Ok(rtt)
 }
 
+/// A fresh secured site for bench `name` in the temporary folder: clients on `port`,
+/// stations on `port + 1`, one station. Returns its folder and the station's unit.
+fn bench_site(name: &str, port: u16) -> anyhow::Result<(std::path::PathBuf, String)> {
+    let pid = std::process::id();
+    let dir = std::env::temp_dir().join(format!("apdl-bench-{name}-{pid}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let unit = format!("bench-{name}-{pid}");
+    let init = Command::new(std::env::current_exe()?)
+        .args(["site", "init"])
+        .arg(&dir)
+        .args(["--router-host", "127.0.0.1", "--port", &port.to_string(), "--station-port", &(port + 1).to_string(), "--station", &unit])
+        .stdout(std::process::Stdio::null())
+        .status()?;
+    anyhow::ensure!(init.success(), "apdl site init failed");
+    Ok((dir, unit))
+}
+
 /// `apdl bench site`: the same station reached two ways, in one run.
 fn site(queries: u64, samples: u64) -> anyhow::Result<()> {
     use apdl_api::{Message, keys, v1};
     use apdl_bridge::client::Client;
     use zenoh::Wait;
     let exe = std::env::current_exe()?;
-    let pid = std::process::id();
-    let dir = std::env::temp_dir().join(format!("apdl-bench-site-{pid}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    let unit = format!("bench-site-{pid}");
     let (port, router_port) = (27864u16, 27865u16);
-    let init = Command::new(&exe)
-        .args(["site", "init"])
-        .arg(&dir)
-        .args(["--router-host", "127.0.0.1", "--port", &router_port.to_string(), "--station-port", &(router_port + 1).to_string(), "--station", &unit])
-        .stdout(std::process::Stdio::null())
-        .status()?;
-    anyhow::ensure!(init.success(), "apdl site init failed");
+    let (dir, unit) = bench_site("site", router_port)?;
     let mut procs = Vec::new();
     let result = (|| -> anyhow::Result<[(Histogram, Histogram); 2]> {
         let measure = |client: &Client| -> anyhow::Result<(Histogram, Histogram)> {
@@ -500,17 +507,7 @@ fn site_load(duration: Duration, clients: u32, estops: u32) -> anyhow::Result<()
     anyhow::ensure!(estops >= 1 && clients >= 1, "--clients and --estops must be at least 1");
     let exe = std::env::current_exe()?;
     let pid = std::process::id();
-    let dir = std::env::temp_dir().join(format!("apdl-bench-site-load-{pid}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    let unit = format!("bench-load-{pid}");
-    let port = 27867u16;
-    let init = Command::new(&exe)
-        .args(["site", "init"])
-        .arg(&dir)
-        .args(["--router-host", "127.0.0.1", "--port", &port.to_string(), "--station-port", &(port + 1).to_string(), "--station", &unit])
-        .stdout(std::process::Stdio::null())
-        .status()?;
-    anyhow::ensure!(init.success(), "apdl site init failed");
+    let (dir, unit) = bench_site("site-load", 27867)?;
     let router_log = dir.join("router.log");
     let start_router = || -> std::io::Result<std::process::Child> {
         let log = std::fs::OpenOptions::new().create(true).append(true).open(&router_log)?;

@@ -212,15 +212,22 @@ fn self_check_of(a: &RouterArgs) -> anyhow::Result<Option<Vec<(String, zenoh::Co
 }
 
 /// Sessions the router opens to itself, one listener after the other, every
-/// [`CHECK_EVERY`]: when the last time all were admitted, and why the last one was not.
+/// [`CHECK_EVERY`].
 struct SelfCheck {
-    /// (when all were last admitted, why the last one was not, whether any ever was).
-    state: std::sync::Arc<Mutex<(Instant, String, bool)>>,
+    state: std::sync::Arc<Mutex<Checked>>,
+}
+
+struct Checked {
+    /// When all listeners last admitted one (the start, before the first check).
+    admitted: Instant,
+    /// Why the last that failed did.
+    error: String,
+    ever_admitted: bool,
 }
 
 impl SelfCheck {
     fn start(checks: Vec<(String, zenoh::Config)>) -> std::io::Result<Self> {
-        let state = std::sync::Arc::new(Mutex::new((Instant::now(), String::new(), false)));
+        let state = std::sync::Arc::new(Mutex::new(Checked { admitted: Instant::now(), error: String::new(), ever_admitted: false }));
         let shared = std::sync::Arc::clone(&state);
         std::thread::Builder::new()
             .name("admission-check".into())
@@ -239,12 +246,12 @@ impl SelfCheck {
                     if let Ok(mut s) = shared.lock() {
                         match failed {
                             None => {
-                                if !s.2 {
+                                if !s.ever_admitted {
                                     eprintln!("apdl router: admits: a session of its own on each listener");
                                 }
-                                (s.0, s.2) = (Instant::now(), true);
+                                (s.admitted, s.ever_admitted) = (Instant::now(), true);
                             }
-                            Some(why) => s.1 = why,
+                            Some(why) => s.error = why,
                         }
                     }
                     std::thread::sleep(CHECK_EVERY);
@@ -254,14 +261,14 @@ impl SelfCheck {
     }
 
     fn since_good(&self, now: Instant) -> Duration {
-        self.state.lock().map_or(Duration::MAX, |s| now.saturating_duration_since(s.0))
+        self.state.lock().map_or(Duration::MAX, |s| now.saturating_duration_since(s.admitted))
     }
 
     fn ever_admitted(&self) -> bool {
-        self.state.lock().is_ok_and(|s| s.2)
+        self.state.lock().is_ok_and(|s| s.ever_admitted)
     }
 
     fn last_error(&self) -> String {
-        self.state.lock().map(|s| s.1.clone()).unwrap_or_default()
+        self.state.lock().map(|s| s.error.clone()).unwrap_or_default()
     }
 }
