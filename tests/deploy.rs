@@ -28,6 +28,10 @@ fn the_units_pass_systemd_analyze_verify() {
         paths.push(dir.join(name));
     }
     assert_eq!(paths.len(), 5, "router, plant, controller, bridge and the station target");
+    // The router's address filter, as the drop-in it is installed as.
+    let allow = dir.join("apdl-router.service.d");
+    std::fs::create_dir_all(&allow).unwrap();
+    std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy/systemd/router-allow/allow.conf"), allow.join("allow.conf")).unwrap();
     let out = Command::new("systemd-analyze").arg("verify").args(&paths).output().unwrap();
     let said = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     // systemd-analyze exits 0 on unknown keys and bad values, so what it says is the verdict.

@@ -364,10 +364,12 @@ fn a_hung_controller_does_not_drop_the_pitch() {
     // Telemetry resumes; the pitch stayed where it was, and the torque has no kick.
     while sub.try_recv().ok().flatten().is_some() {}
     let mut prev: Option<[f64; 2]> = None;
+    let mut sag = 0.0f64;
     for _ in 0..200 {
         let t = next(&sub);
         within_torque_limits(&t);
         let th = pair(&t.theta);
+        sag = sag.max((th[1] - pitch).abs());
         assert!((th[1] - pitch).abs() < 0.05, "pitch went from {pitch} to {}", th[1]);
         let q = pair(&t.torque_nm);
         if let Some(p) = prev {
@@ -375,6 +377,7 @@ fn a_hung_controller_does_not_drop_the_pitch() {
         }
         prev = Some(q);
     }
+    println!("pitch {:.2e} rad from where it was, at most, after the hang", sag);
 }
 
 fn status_until(c: &apdl_bridge::client::Client, what: &str, mut pred: impl FnMut(&v1::Status) -> bool) -> v1::Status {

@@ -799,5 +799,111 @@ fn only_the_ais_node_publishes_ships() {
     let denied: Vec<&str> = log.lines().filter(|l| l.starts_with("apdl router: denied: ")).collect();
     assert!(denied.iter().any(|l| l.contains("observer") && l.contains("apdl/ais/vessels/211234560")), "{log}");
     assert!(denied.iter().any(|l| l.contains(&format!("station-{a}")) && l.contains("apdl/ais/vessels")), "{log}");
-    assert!(log.contains("more denied in that second"), "the flood of forged puts was not rate-limited:\n{log}");
+    assert!(log.contains("more denied or refused in that second"), "the flood of forged puts was not rate-limited:\n{log}");
+}
+
+/// The first status of `unit` that `ok` accepts, within `within`: (it, when).
+fn status_until(c: &Client, within: Duration, ok: impl Fn(&v1::Status) -> bool) -> Option<(v1::Status, Duration)> {
+    let sub = c.session().declare_subscriber(keys::status(c.unit())).wait().unwrap();
+    let t = Instant::now();
+    while t.elapsed() < within {
+        let Ok(Some(sample)) = sub.recv_timeout(Duration::from_millis(200)) else { continue };
+        let s = v1::Status::decode(sample.payload().to_bytes().as_ref()).unwrap();
+        if ok(&s) {
+            return Some((s, t.elapsed()));
+        }
+    }
+    None
+}
+
+fn has_fault(s: &v1::Status, f: v1::Fault) -> bool {
+    s.fault_codes.contains(&(f as i32))
+}
+
+/// Issue 18: a stolen station file in use is raised by the station within 5 s (the router
+/// sees the identity held twice); a station alone while its router restarts keeps its mode
+/// and holds, and says so once reachable; `apdl site revoke` makes the stolen copies
+/// useless (even with the new password) and the new file connects.
+#[test]
+fn a_stolen_station_file_is_raised_and_revoked() {
+    let a = unit("stolen");
+    let site = Site::init("stolen", &[&a], &[]);
+    let log = site.file("router.log");
+    let router = site.router_logged(&log);
+    let _station = site.station(&a);
+    let operator = site.client("operator", &a);
+    ready(&operator);
+    let id = format!("station-{a}");
+
+    // The thief's copies of the file, the key and the certificate.
+    let thief = site.file("thief");
+    std::fs::create_dir_all(&thief).unwrap();
+    for ext in ["pem", "key"] {
+        std::fs::copy(site.file(&format!("tls/{id}.{ext}")), thief.join(format!("{id}.{ext}"))).unwrap();
+    }
+    let stolen_with = |file_text: &str| {
+        let text = file_text.replace(site.file(&format!("tls/{id}")).to_str().unwrap(), thief.join(&id).to_str().unwrap());
+        assert!(text.contains(thief.to_str().unwrap()));
+        text
+    };
+    let stolen = stolen_with(&std::fs::read_to_string(site.file(&format!("{id}.json5"))).unwrap());
+    let impostor = zenoh::open(zenoh::Config::from_json5(&stolen).unwrap()).wait().unwrap();
+    let _sits_in = impostor.declare_queryable(keys::mode(&a)).callback(|_| {}).wait().unwrap();
+    let (s, after) = status_until(&operator, Duration::from_secs(10), |s| has_fault(s, v1::Fault::IdentityShared)).expect("no identity-shared fault within 10 s");
+    println!("identity-shared raised {:.2} s after the stolen file connected: {}", after.as_secs_f64(), s.identity_shared);
+    assert!(after <= Duration::from_secs(5) && s.identity_shared.starts_with("2 sessions: "), "{after:?} {s:?}");
+    let (ok, out) = cli(&["status", "--unit", &a, "--zenoh-config", site.file("operator.json5").to_str().unwrap()]);
+    assert!(ok && out.contains("IDENTITY SHARED") && out.contains("identity-shared"), "{out}");
+    let said = std::fs::read_to_string(&log).unwrap();
+    assert!(said.contains(&format!("identity {id} is held by 2 sessions")), "{said}");
+    drop(_sits_in);
+    impostor.close().wait().unwrap();
+    assert!(status_until(&operator, Duration::from_secs(5), |s| !has_fault(s, v1::Fault::IdentityShared)).is_some(), "the fault stayed after the stolen session left");
+
+    // The router restarts: the station, alone meanwhile, keeps its mode and holds.
+    assert!(operator.mode(v1::Mode::Estop).unwrap().accepted);
+    // Stopped and at rest.
+    std::thread::sleep(Duration::from_secs(1));
+    let (held, _) = status_until(&operator, HUNG, |s| s.mode == v1::Mode::Estop as i32 && s.theta.is_some()).unwrap();
+    drop(router);
+    std::thread::sleep(Duration::from_secs(3));
+    let router = site.router_logged(&log);
+    let operator = site.client("operator", &a);
+    let t = Instant::now();
+    ready(&operator);
+    println!("the station answered {:.2} s after the restarted router admitted the operator", t.elapsed().as_secs_f64());
+    let (back, _) = status_until(&operator, HUNG, |s| s.recent_faults.iter().any(|f| f.fault == "site-unreachable") && !has_fault(s, v1::Fault::SiteUnreachable))
+        .expect("the station did not say it was alone");
+    let (h, b) = (held.theta.unwrap(), back.theta.unwrap());
+    // Held within 1e-4 rad (the stop law's hold wanders by a few 1e-5 under the disturbance).
+    let still = (h.azimuth - b.azimuth).abs().max((h.pitch - b.pitch).abs());
+    assert!(back.mode == v1::Mode::Estop as i32 && still < 1e-4, "{held:?} -> {back:?}");
+    println!("held through the router's restart to {still:.1e} rad");
+
+    // Revoked: the stolen copies are refused, with the old password and with the new one.
+    let (ok, out) = cli(&["site", "revoke", site.dir.to_str().unwrap(), &id]);
+    assert!(ok && out.contains("revoked") && out.contains("restart the router"), "{out}");
+    let (ok, out) = cli(&["site", "revoke", site.dir.to_str().unwrap(), "station-nobody"]);
+    assert!(!ok && out.contains("no user or station `station-nobody`"), "{out}");
+    drop(router);
+    let _router = site.router_logged(&log);
+    let once = |text: &str| {
+        let mut c = zenoh::Config::from_json5(text).unwrap();
+        c.insert_json5("mode", "\"client\"").unwrap();
+        zenoh::open(c).wait().is_ok()
+    };
+    let renewed = std::fs::read_to_string(site.file(&format!("{id}.json5"))).unwrap();
+    assert!(!once(&stolen), "the stolen file still connects");
+    assert!(!once(&stolen_with(&renewed)), "the revoked certificate connects with the new password");
+    assert!(once(&renewed), "the new file does not connect");
+    let (before, rest) = renewed.split_once("\"password\": \"").unwrap();
+    assert!(!once(&format!("{before}\"password\": \"wrong{rest}")), "a wrong password connects");
+    // The router's audit log names both refusals.
+    let said = std::fs::read_to_string(&log).unwrap();
+    assert!(said.contains("apdl router: refused a connection: ") && said.contains("apdl router: refused a session: "), "{said}");
+    println!("{}", said.lines().filter(|l| l.contains("refused")).collect::<Vec<_>>().join("\n"));
+    drop(_station);
+    let _station = site.station(&a);
+    let operator = site.client("operator", &a);
+    ready(&operator);
 }

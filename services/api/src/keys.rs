@@ -30,6 +30,11 @@ pub fn journal(unit: &str) -> String {
     format!("apdl/{unit}/journal")
 }
 
+/// Where the router says who holds `unit`'s identity, when more than one session does.
+pub fn identity(unit: &str) -> String {
+    format!("apdl/{unit}/identity")
+}
+
 pub fn ships(unit: &str) -> String {
     format!("apdl/{unit}/ships")
 }

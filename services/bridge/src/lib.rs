@@ -9,6 +9,7 @@ pub mod config;
 pub mod follow;
 pub mod journal;
 pub mod run;
+mod site;
 
 pub use config::BridgeConfig;
 pub use run::run;

@@ -132,8 +132,10 @@ impl RecentFaults {
     }
 }
 
-fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaults, follower: &Follower) -> v1::Status {
-    let faults = t.faults | follower.fault_bits();
+/// The station's status: the controller's latest sample, and the bridge's own faults
+/// (`bridge_faults`: the followed ship's, the site's) with who holds the identity if shared.
+fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaults, follower: &Follower, bridge_faults: u32, identity_shared: String) -> v1::Status {
+    let faults = t.faults | bridge_faults;
     v1::Status {
         mode: mode_to_proto(t.mode),
         faults: convert::fault_names(faults),
@@ -157,6 +159,7 @@ fn status_of(t: &Telemetry, controller: &str, age: Duration, recent: &RecentFaul
         theta: ax(t.theta_rad),
         drive_faults: apdl_core::drive::fault_text(t.drive_error_codes),
         bus: bus_to_proto(&t.bus),
+        identity_shared,
     }
 }
 
@@ -626,7 +629,8 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
     // takes peer mode: a Zenoh client cannot open a session without its router.)
     zenoh_config.insert_json5("connect/exit_on_failure", "false").map_err(zenoh_error("configuring Zenoh"))?;
     crate::config::check_listen_ports(&zenoh_config)?;
-    let session = zenoh::open(zenoh_config).wait().map_err(zenoh_error("opening the Zenoh session"))?;
+    let session = zenoh::open(zenoh_config.clone()).wait().map_err(zenoh_error("opening the Zenoh session"))?;
+    let mut site = crate::site::SiteWatch::start(&session, &zenoh_config, unit);
     let (tx, rx) = mpsc::channel::<Forward>();
     let edge = Arc::new(Edge {
         checks: checks::Edge { limits: config.limits, geometry: config.geometry, station: config.station },
@@ -732,9 +736,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
         }
         settle(&edge, &reply_rx, &gains_rx, &mut waiting, &mut estop_groups, &mut follower)?;
         keep_following(&edge, &mut follower, &mut waiting, &mut next_id, &command_tx, &mode_tx);
+        site.check(&session);
+        let bridge_faults = follower.fault_bits() | site.fault_bits();
         while let Some(t) = telemetry_rx.try_next()? {
             let now = Instant::now();
-            recent.observe(t.faults, t.t_s, now);
+            recent.observe(t.faults | bridge_faults, t.t_s, now);
             if t.repeats_last != 0 && latest.is_some() {
                 latest = latest.map(|(l, _)| (Telemetry { faults: t.faults, mode: t.mode, ..l }, now));
                 continue;
@@ -753,11 +759,11 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
             None => (Telemetry { mode: u32::MAX, ..Telemetry::default() }, Duration::MAX),
         };
         let stale = age > STALE_AFTER;
-        let key = (t.mode, t.faults | follower.fault_bits(), t.gains_version, stale);
+        let key = (t.mode, t.faults | bridge_faults, t.gains_version, stale);
         if key != last_key || last_status.elapsed() >= Duration::from_secs(1) {
             let controller = edge.active_kind().map_or("unknown", |(_, k)| k.name());
             let age = if latest.is_some() { age } else { Duration::from_secs(u32::MAX as u64) };
-            let _ = status_pub.put(status_of(&t, controller, age, &recent, &follower).encode_to_vec()).wait();
+            let _ = status_pub.put(status_of(&t, controller, age, &recent, &follower, bridge_faults, site.identity_shared()).encode_to_vec()).wait();
             last_key = key;
             last_status = Instant::now();
         }

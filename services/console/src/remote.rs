@@ -267,6 +267,13 @@ pub fn status(a: StatusArgs) -> anyhow::Result<()> {
         s.compute.map_or(0.0, |c| c.p99_us),
         if s.faults.is_empty() { "none".into() } else { s.faults.join(",") }
     );
+    if !s.identity_shared.is_empty() {
+        println!(
+            "IDENTITY SHARED: the router sees this station's identity held by {}: its station file may be stolen; revoke it with `apdl site revoke DIR station-{}` and restart the router",
+            s.identity_shared,
+            a.remote.unit
+        );
+    }
     if let Some(b) = &s.bus {
         println!(
             "drives' bus (since the plant started): {} exchanges, {} without a good answer ({:.2} %: none back in time, a wrong working counter or a drive out of OP), lost {}, latest good round trip {:.0} us",

@@ -43,8 +43,14 @@ pub const TARGET_STALE: u32 = 1 << 16;
 pub const DRIVE_FAULT: u32 = 1 << 17;
 /// Plant: the drives stopped answering on the bus (working counter wrong, frames lost).
 pub const DRIVE_LOST: u32 = 1 << 18;
+/// Bridge: the router sees another session holding this station's identity (its station
+/// file may be stolen: `apdl site revoke`).
+pub const IDENTITY_SHARED: u32 = 1 << 19;
+/// Bridge: the station reaches none of the routers it connects to; it keeps its mode and
+/// holds, and no command reaches it.
+pub const SITE_UNREACHABLE: u32 = 1 << 20;
 
-const NAMES: [(u32, &str); 19] = [
+const NAMES: [(u32, &str); 21] = [
     (TORQUE_TIMEOUT, "torque-timeout"),
     (STALE_STATE, "stale-state"),
     (BAD_STATE, "bad-state"),
@@ -64,6 +70,8 @@ const NAMES: [(u32, &str); 19] = [
     (TARGET_STALE, "target-stale"),
     (DRIVE_FAULT, "drive-fault"),
     (DRIVE_LOST, "drive-lost"),
+    (IDENTITY_SHARED, "identity-shared"),
+    (SITE_UNREACHABLE, "site-unreachable"),
 ];
 
 /// Names of the bits set in `bits`.

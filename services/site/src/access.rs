@@ -49,6 +49,9 @@ fn station_rules(unit: &str) -> Vec<Value> {
         rule(&format!("{id}-publishes"), "ingress", &["put"], &[keys::telemetry(unit), keys::status(unit)]),
         rule(&format!("{id}-serves"), "ingress", &["declare_queryable", "reply"], &served),
         rule(&format!("{id}-is-alive"), "ingress", &["liveliness_token"], &[keys::alive(unit)]),
+        // The router's word when another session holds this identity (only it publishes there).
+        rule(&format!("{id}-hears-its-holders"), "ingress", &["declare_subscriber"], &[keys::identity(unit)]),
+        rule(&format!("{id}-is-told-its-holders"), "egress", &["put"], &[keys::identity(unit)]),
         rule(&format!("{id}-is-asked"), "egress", &["query"], &served),
         // Told of every subscription under apdl/ (`apdl/*/status` too, which a rule on its
         // own keys would not include); what reaches each subscriber is that one's rules.

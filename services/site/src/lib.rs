@@ -32,6 +32,20 @@ struct Site {
     /// Whether the site has its AIS node (`ais-node`).
     #[serde(default)]
     ais: bool,
+    /// The certificates revoked (`apdl site revoke`), which the router refuses.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    revoked: Vec<Revoked>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Revoked {
+    /// Whose certificate it was.
+    name: String,
+    /// Its serial number, hexadecimal.
+    serial: String,
+    /// When it was revoked (UTC, RFC 3339).
+    at: String,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -81,6 +95,15 @@ pub enum SiteCommand {
         /// The site's folder.
         dir: PathBuf,
         /// A user's name, or `station-UNIT`.
+        name: String,
+    },
+    /// Revokes a user's or a station's certificate and password, as when its file is
+    /// stolen: the router refuses both from its next start; a new key, certificate and
+    /// password replace them (install the new file where it runs).
+    Revoke {
+        /// The site's folder.
+        dir: PathBuf,
+        /// A user's name, `station-UNIT`, or `ais-node`.
         name: String,
     },
 }
@@ -134,20 +157,53 @@ pub fn site(c: SiteCommand) -> anyhow::Result<()> {
         SiteCommand::Remove { dir, name } => remove(&dir, &name),
         SiteCommand::Passwd { dir, name } => {
             let (dir, site) = open(&dir)?;
-            let config = if let Some(unit) = name.strip_prefix("station-").filter(|u| site.stations.iter().any(|s| s == u)) {
-                let password = set_password(&dir, &name)?;
-                write_json(&config_file(&dir, &station_identity(unit)), &station_config(&dir, &site, unit, &password), true)?
-            } else if site.users.iter().any(|u| u.name == name) || (site.ais && name == AIS_IDENTITY) {
-                let password = set_password(&dir, &name)?;
-                write_json(&config_file(&dir, &name), &client_config(&dir, &site, &name, &password), true)?
-            } else {
-                anyhow::bail!("the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
-            };
+            let config = new_password(&dir, &site, &name)?;
             println!("new password for `{name}` in {} and {}", dir.join("credentials.txt").display(), config.display());
             println!("restart the router to apply it; the old password works until then");
             Ok(())
         }
+        SiteCommand::Revoke { dir, name } => revoke(&dir, &name),
     }
+}
+
+/// A new password for a user or station, and its file rewritten with it.
+fn new_password(dir: &Path, site: &Site, name: &str) -> anyhow::Result<PathBuf> {
+    if let Some(unit) = name.strip_prefix("station-").filter(|u| site.stations.iter().any(|s| s == u)) {
+        let password = set_password(dir, name)?;
+        write_json(&config_file(dir, &station_identity(unit)), &station_config(dir, site, unit, &password), true)
+    } else if site.users.iter().any(|u| u.name == name) || (site.ais && name == AIS_IDENTITY) {
+        let password = set_password(dir, name)?;
+        write_json(&config_file(dir, name), &client_config(dir, site, name, &password), true)
+    } else {
+        anyhow::bail!("the site has no user or station `{name}` (it has: {})", known(site).join(", "));
+    }
+}
+
+/// Revokes `name`'s certificate (the site's list of revoked certificates, which the
+/// router's listeners refuse in the TLS handshake) and password, and gives it new ones.
+fn revoke(dir: &Path, name: &str) -> anyhow::Result<()> {
+    let (dir, mut site) = open(dir)?;
+    anyhow::ensure!(known(&site).iter().any(|k| k == name), "the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
+    let tls = dir.join("tls");
+    let serial = pki::serial_of(&tls.join(format!("{name}.pem")))?;
+    let at = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
+    site.revoked.push(Revoked { name: name.to_owned(), serial: serial.clone(), at });
+    let revoked = site
+        .revoked
+        .iter()
+        .map(|r| Ok((r.serial.clone(), humantime::parse_rfc3339(&r.at).with_context(|| format!("in site.toml: `{}` (revoked {}) is no RFC 3339 time", r.at, r.name))?)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    pki::write_revocations(&tls, &revoked, site.revoked.len() as u64)?;
+    pki::new_leaf(&tls, name, &[])?;
+    let file = new_password(&dir, &site, name)?;
+    finish(
+        &dir,
+        &site,
+        &format!(
+            "revoked `{name}`'s certificate (serial {serial}) and password; its new ones are in {}: install it (with tls/{name}.pem and .key) where `{name}` runs, and restart what uses it",
+            file.display()
+        ),
+    )
 }
 
 /// Takes a user or a station out of the site: password, key, certificate, file, rules.
@@ -203,6 +259,7 @@ fn init(a: InitArgs) -> anyhow::Result<()> {
         stations: a.stations,
         users: vec![User { name: "operator".into(), role: Role::Operator }, User { name: "observer".into(), role: Role::Observer }],
         ais: a.ais,
+        revoked: Vec::new(),
     };
     if site.ais {
         add_user(&dir, &site, AIS_IDENTITY)?;
@@ -372,12 +429,22 @@ fn connecting_tls(dir: &Path, name: &str) -> Value {
     })
 }
 
+/// A listener of the router: its port, the handshake's timeout, and the site's revoked
+/// certificates if it has any (a key of apdl's patch of Zenoh's TLS link, vendor/).
+fn listen_endpoint(dir: &Path, site: &Site, port: u16) -> String {
+    let mut e = format!("tls/0.0.0.0:{port}#tls_handshake_timeout_ms={TLS_HANDSHAKE_TIMEOUT_MS}");
+    if !site.revoked.is_empty() {
+        e += &format!(";revoked_certificates_file={}", dir.join("tls").join(pki::REVOKED_FILE).display());
+    }
+    e
+}
+
 fn router_config(dir: &Path, site: &Site) -> Value {
     let tls = dir.join("tls");
     let users: Vec<(String, Role)> = site.users.iter().map(|u| (u.name.clone(), u.role)).collect();
     json!({
         "mode": "router",
-        "listen": { "endpoints": ports(site).iter().map(|p| format!("tls/0.0.0.0:{p}#tls_handshake_timeout_ms={TLS_HANDSHAKE_TIMEOUT_MS}")).collect::<Vec<_>>() },
+        "listen": { "endpoints": ports(site).iter().map(|p| listen_endpoint(dir, site, *p)).collect::<Vec<_>>() },
         // Nobody learns another session's address from the router: everyone meets only here.
         "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
         "transport": {
@@ -398,12 +465,19 @@ fn router_config(dir: &Path, site: &Site) -> Value {
     })
 }
 
+/// How a station or client that lost the router tries again: from a quarter of a second,
+/// at most each second (Zenoh's default backs off to 4 s), so it rejoins a restarted
+/// router within about a second.
+fn rejoin() -> Value {
+    json!({ "period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2 })
+}
+
 /// A station's bridge: a peer that listens nowhere and reaches the site only through the router.
 fn station_config(dir: &Path, site: &Site, unit: &str, password: &str) -> Value {
     let id = station_identity(unit);
     json!({
         "mode": "peer",
-        "connect": { "endpoints": station_endpoints(site) },
+        "connect": { "endpoints": station_endpoints(site), "retry": rejoin() },
         "listen": { "endpoints": [] },
         // No gossip and TLS only: the station never dials a session around the router.
         "scouting": { "multicast": { "enabled": false }, "gossip": { "enabled": false } },
@@ -417,7 +491,7 @@ fn station_config(dir: &Path, site: &Site, unit: &str, password: &str) -> Value 
 fn client_config(dir: &Path, site: &Site, name: &str, password: &str) -> Value {
     json!({
         "mode": "client",
-        "connect": { "endpoints": connect_endpoints(site) },
+        "connect": { "endpoints": connect_endpoints(site), "retry": rejoin() },
         "scouting": { "multicast": { "enabled": false } },
         "transport": {
             "link": { "protocols": ["tls"], "tls": connecting_tls(dir, name) },

@@ -46,14 +46,20 @@ fn listen(a: &RouterArgs) -> Vec<String> {
     a.listen.clone().unwrap_or_else(|| vec!["tcp/127.0.0.1:7448".to_owned()])
 }
 
+/// Where Zenoh reports what the audit log prints: its access control's decisions, TLS
+/// handshakes that failed, and sessions refused in its own handshake.
+const ACCESS_CONTROL: &str = "zenoh::net::routing::interceptor::access_control";
+const TLS_LINK: &str = "zenoh_link_tls";
+const ESTABLISHMENT: &str = "zenoh_transport::unicast::establishment::accept";
+
 /// Denials printed a second at most; the rest are counted and the count printed.
 const DENIALS_PER_S: u32 = 10;
 
-/// What the router's access control denies, as an operator audits it: one line per
-/// denial (`apdl router: denied: <session> on <user> is unauthorized to <what> on <key>`),
-/// at most [`DENIALS_PER_S`] a second, then how many more there were. Zenoh reports its
-/// decisions only as trace events of its access-control interceptor; this layer takes
-/// those and nothing else.
+/// What the router's access control denies and which connections and sessions it refuses,
+/// as an operator audits it: one line each (`apdl router: denied: <session> on <user> is
+/// unauthorized to <what> on <key>`, `refused a connection: ...`, `refused a session:
+/// ...`), at most [`DENIALS_PER_S`] a second, then how many more there were. Zenoh reports
+/// them only as trace, warning and debug events; this layer takes those and nothing else.
 struct Denials {
     window: Mutex<(Instant, u32)>,
 }
@@ -77,32 +83,46 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for Denials {
     fn on_event(&self, event: &tracing::Event<'_>, _: tracing_subscriber::layer::Context<'_, S>) {
         let mut m = Message(String::new());
         event.record(&mut m);
-        // Zenoh also decides every action in advance when it first meets a key (its cache),
-        // in these same words: those decisions are no operation anyone tried. It makes them
-        // in one go on one thread, the liveliness subscriber last.
-        if m.0.contains("caching permissions for") {
-            CACHING.set(true);
-            return;
-        }
-        if CACHING.get() {
-            if m.0.contains("Declare Liveliness Subscriber (") {
-                CACHING.set(false);
+        let line = match event.metadata().target() {
+            t if t.starts_with(ACCESS_CONTROL) => {
+                // Zenoh also decides every action in advance when it first meets a key (its
+                // cache), in these same words: those decisions are no operation anyone tried.
+                // It makes them in one go on one thread, the liveliness subscriber last.
+                if m.0.contains("caching permissions for") {
+                    CACHING.set(true);
+                    return;
+                }
+                if CACHING.get() {
+                    if m.0.contains("Declare Liveliness Subscriber (") {
+                        CACHING.set(false);
+                    }
+                    return;
+                }
+                if !m.0.contains(" is unauthorized to ") {
+                    return;
+                }
+                format!("denied: {}", m.0.trim_start_matches("Using cached result: "))
             }
-            return;
-        }
-        if !m.0.contains(" is unauthorized to ") {
-            return;
-        }
+            // A connection whose TLS handshake failed (a certificate not from the site's CA or
+            // revoked, silence until the timeout); Zenoh's hint is about descriptors.
+            t if t.starts_with(TLS_LINK) => format!("refused a connection: {}", m.0.split(". Hint: increase").next().unwrap_or_default()),
+            // A session that opened TLS but failed Zenoh's handshake (a wrong password; Zenoh
+            // does not say from where), not one it accepted.
+            t if t.starts_with(ESTABLISHMENT) && !m.0.starts_with("New transport link accepted") => {
+                format!("refused a session: {}", m.0.split(" at /").next().unwrap_or_default())
+            }
+            _ => return,
+        };
         let mut w = self.window.lock().expect("denials");
         if w.0.elapsed() >= Duration::from_secs(1) {
             if w.1 > DENIALS_PER_S {
-                eprintln!("apdl router: {} more denied in that second", w.1 - DENIALS_PER_S);
+                eprintln!("apdl router: {} more denied or refused in that second", w.1 - DENIALS_PER_S);
             }
             *w = (Instant::now(), 0);
         }
         w.1 += 1;
         if w.1 <= DENIALS_PER_S {
-            eprintln!("apdl router: denied: {}", m.0.trim_start_matches("Using cached result: "));
+            eprintln!("apdl router: {line}");
         }
     }
 }
@@ -111,7 +131,10 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for Denials {
 /// always (instead of `zenoh::try_init_log_from_env`).
 pub fn init_logging() {
     use tracing_subscriber::prelude::*;
-    let acl = tracing_subscriber::filter::Targets::new().with_target("zenoh::net::routing::interceptor::access_control", tracing::Level::TRACE);
+    let acl = tracing_subscriber::filter::Targets::new()
+        .with_target(ACCESS_CONTROL, tracing::Level::TRACE)
+        .with_target(TLS_LINK, tracing::Level::WARN)
+        .with_target(ESTABLISHMENT, tracing::Level::DEBUG);
     let env = tracing_subscriber::EnvFilter::try_from_default_env().ok().map(|f| tracing_subscriber::fmt::layer().with_filter(f));
     let _ = tracing_subscriber::registry().with(Denials { window: Mutex::new((Instant::now(), 0)) }.with_filter(acl)).with(env).try_init();
 }
@@ -139,6 +162,7 @@ pub fn router(a: RouterArgs) -> anyhow::Result<()> {
             None
         }
     };
+    let _holders = IdentityWatch::start(session.clone()).map_err(|e| anyhow::anyhow!("starting the identity watch: {e}"))?;
     // Under systemd: ready once it listens, then the watchdog fed only while the router
     // still admits a session of its own (or, without a self-check, while it is not frozen).
     let mut systemd = apdl_runtime::notify::Notifier::from_env();
@@ -270,5 +294,70 @@ impl SelfCheck {
 
     fn last_error(&self) -> String {
         self.state.lock().map(|s| s.error.clone()).unwrap_or_default()
+    }
+}
+
+/// How often the router looks at who holds which identity.
+const HOLDERS_EVERY: Duration = Duration::from_secs(1);
+
+/// One session per station (and for the AIS node): the router lists its sessions' links
+/// and their certificates' names (Zenoh's session admin space, `@/<zid>/session/**`),
+/// and an identity held by two sessions is said in its log and, each second, to the
+/// station on `apdl/<unit>/identity` (which shows it as the fault `identity-shared`).
+struct IdentityWatch;
+
+impl IdentityWatch {
+    fn start(session: zenoh::Session) -> std::io::Result<Self> {
+        std::thread::Builder::new().name("identity-watch".into()).spawn(move || {
+            let mut shared: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+            while !session.is_closed() {
+                let now = holders(&session);
+                for (identity, sessions) in now.iter().filter(|(_, s)| s.len() > 1) {
+                    if shared.get(identity) != Some(sessions) {
+                        eprintln!(
+                            "apdl router: identity {identity} is held by {} sessions: {}; its file may be in other hands: revoke it with `apdl site revoke DIR {identity}`",
+                            sessions.len(),
+                            sessions.join(", ")
+                        );
+                    }
+                    tell(&session, identity, sessions);
+                }
+                for (identity, _) in shared.iter().filter(|(i, _)| now.get(*i).is_none_or(|s| s.len() < 2)) {
+                    eprintln!("apdl router: identity {identity} is held by one session or none again");
+                    tell(&session, identity, now.get(identity).map_or(&[][..], Vec::as_slice));
+                }
+                shared = now.into_iter().filter(|(_, s)| s.len() > 1).collect();
+                std::thread::sleep(HOLDERS_EVERY);
+            }
+        })?;
+        Ok(Self)
+    }
+}
+
+/// The single-session identities (stations', the AIS node's) of the router's sessions:
+/// for each, "<remote address> (zid <id>)" per session.
+fn holders(session: &zenoh::Session) -> std::collections::BTreeMap<String, Vec<String>> {
+    let mut by: std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>> = Default::default();
+    let Ok(replies) = session.get(format!("@/{}/session/transport/unicast/*/link/*", session.zid())).timeout(HOLDERS_EVERY).wait() else {
+        return Default::default();
+    };
+    while let Ok(reply) = replies.recv() {
+        let Ok(sample) = reply.result() else { continue };
+        let key = sample.key_expr().as_str();
+        let Some(zid) = key.split("/transport/unicast/").nth(1).and_then(|r| r.split('/').next()) else { continue };
+        let Ok(link) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) else { continue };
+        let Some(identity) = link["auth_identifier"].as_str().filter(|i| i.starts_with("station-") || *i == crate::AIS_IDENTITY) else { continue };
+        let from = link["dst"].as_str().unwrap_or("?");
+        by.entry(identity.to_owned()).or_default().entry(zid.to_owned()).or_insert_with(|| format!("{from} (zid {zid})"));
+    }
+    by.into_iter().map(|(i, s)| (i, s.into_values().collect())).collect()
+}
+
+/// Tells a station who holds its identity (nothing for the AIS node, which has no status).
+fn tell(session: &zenoh::Session, identity: &str, sessions: &[String]) {
+    use apdl_api::Message;
+    if let Some(unit) = identity.strip_prefix("station-") {
+        let h = apdl_api::v1::IdentityHolders { identity: identity.to_owned(), sessions: sessions.to_vec() };
+        let _ = session.put(apdl_api::keys::identity(unit), h.encode_to_vec()).wait();
     }
 }

@@ -100,6 +100,7 @@ pub const EXAMPLES: &[(&str, &[(&str, &str)])] = &[
     ("apdl-site-add-user", &[("An operator", "apdl site add-user site alice --role operator")]),
     ("apdl-site-remove", &[("Take a user out", "apdl site remove site alice")]),
     ("apdl-site-passwd", &[("A new password for a user", "apdl site passwd site alice")]),
+    ("apdl-site-revoke", &[("Revoke a stolen station file (its certificate and password); then restart the router", "apdl site revoke site station-apdl-1")]),
     ("apdl-view", &[("The station live in Foxglove, ships on the map", "apdl view")]),
     ("apdl-completions", &[("Bash completions", "apdl completions bash > ~/.local/share/bash-completion/completions/apdl")]),
     ("apdl-man", &[("These pages", "apdl man --out man")]),
