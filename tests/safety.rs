@@ -342,8 +342,8 @@ fn a_second_station_on_a_unit_is_refused() {
     }
 }
 
-/// Finding 5: a hung controller (SIGSTOP for 2 s). The drive holds the pitch, status says
-/// its data is stale, and the loop resumes without a kick.
+/// Finding 5: a hung controller (SIGSTOP for 2 s). The drive holds the pitch (within 1e-3
+/// rad), status says its data is stale, and the loop resumes without a kick.
 #[test]
 fn a_hung_controller_does_not_drop_the_pitch() {
     let (_procs, c, pid) = by_hand("hang", Role::Controller);
@@ -370,7 +370,8 @@ fn a_hung_controller_does_not_drop_the_pitch() {
         within_torque_limits(&t);
         let th = pair(&t.theta);
         sag = sag.max((th[1] - pitch).abs());
-        assert!((th[1] - pitch).abs() < 0.05, "pitch went from {pitch} to {}", th[1]);
+        // The drive's hold has an integral: 1e-4 rad here, where a PD sagged 1.3e-2.
+        assert!((th[1] - pitch).abs() < 1e-3, "pitch went from {pitch} to {}", th[1]);
         let q = pair(&t.torque_nm);
         if let Some(p) = prev {
             assert!((q[1] - p[1]).abs() < 30.0, "torque kick {p:?} -> {q:?}");

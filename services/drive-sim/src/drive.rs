@@ -5,7 +5,7 @@
 //! written) is one period: the torque written in cycle k acts over the period after it, and
 //! cycle k reads the state latched at the end of cycle k-1.
 
-use apdl_core::plant::{PlantConfig, RigidBodyModel, Simulator};
+use apdl_core::plant::{Hold, PlantConfig, RigidBodyModel, Simulator};
 use apdl_core::{Axes, State4};
 
 use crate::coe::{self, Dictionary, abort};
@@ -339,10 +339,8 @@ impl Axis {
     }
 }
 
-/// The drive's quick stop and its hold: a PD about where it began on top of gravity
-/// compensation, as the simulated plant's drive does (`apdl_plant::SimulatedDriver`).
-const HOLD_KP_PER_S2: f64 = 100.0;
-const HOLD_KD_PER_S: f64 = 20.0;
+/// A faulted axis's brake, emulated by the drive's loop (the drive's quick stop and its
+/// hold are [`Hold`], as the simulated plant's drive's: `apdl_plant::SimulatedDriver`).
 const BRAKE_KP_PER_S2: f64 = 3600.0;
 const BRAKE_KD_PER_S: f64 = 120.0;
 
@@ -355,6 +353,7 @@ pub struct Drives {
     limit_nm: Axes,
     period_s: f64,
     hold_at: Option<Axes>,
+    hold: Hold,
     pub cycles: u64,
     /// A fault to inject: (axis, CiA 402 error code, seconds after both drives were first
     /// enabled).
@@ -375,6 +374,7 @@ impl Drives {
             limit_nm: Axes::from(plant.torque_limit_nm.unwrap_or([f64::MAX; 2])),
             period_s,
             hold_at: None,
+            hold: Hold::default(),
             cycles: 0,
             inject: None,
             enabled_at_s: None,
@@ -427,6 +427,7 @@ impl Drives {
         let torque = if enabled.iter().all(|&e| e) {
             self.sim.set_brake(false);
             self.hold_at = None;
+            self.hold.release();
             Axes::new(self.axes[0].target_nm(), self.axes[1].target_nm())
         } else if stopping || (enabled.iter().any(|&e| e) && !self.sim.brake_engaged()) {
             // One axis stopping, or faulted while the other runs: an axis not enabled is
@@ -440,10 +441,12 @@ impl Drives {
             if let Some(at) = self.hold_at.as_mut() {
                 (0..2).filter(|&i| enabled[i]).for_each(|i| at[i] = x[i]);
             }
+            (0..2).filter(|&i| enabled[i]).for_each(|i| self.hold.follow(i, x[i]));
             Axes::from_fn(|i, _| if enabled[i] { self.axes[i].target_nm() } else if faulted[i] { brake[i] } else { hold[i] })
         } else {
             self.sim.set_brake(true);
             self.hold_at = None;
+            self.hold.release();
             Axes::zeros()
         };
         self.sim.advance_to(&torque, self.sim.time_s() + self.period_s);
@@ -457,8 +460,8 @@ impl Drives {
         }
         let x = self.sim.state();
         let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
-        let at = *self.hold_at.get_or_insert(theta);
-        let tau = self.sim.holding_torque(&self.model) - self.model.mass(&theta) * (HOLD_KP_PER_S2 * (theta - at) + HOLD_KD_PER_S * rate);
+        self.hold_at.get_or_insert(theta);
+        let tau = self.hold.torque(&self.model, &theta, &rate, &self.sim.holding_torque(&self.model), self.period_s);
         apdl_core::math::clamp_finite(&tau, &self.limit_nm)
     }
 

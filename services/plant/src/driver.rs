@@ -1,7 +1,7 @@
 //! What the loop drives. The simulator is the only implementation today; a hardware drive
 //! takes its place behind the same trait.
 
-use apdl_core::plant::{Measurement, PlantConfig, RigidBodyModel, Simulator};
+use apdl_core::plant::{Hold, Measurement, PlantConfig, RigidBodyModel, Simulator};
 use apdl_core::{Axes, State4};
 
 /// Counters of the bus, for telemetry and the summary.
@@ -87,11 +87,8 @@ pub trait PlantDriver {
     fn has_velocity(&self) -> bool;
 }
 
-/// The drive's quick stop: a PD on the position where it began (ω_n = 10 rad/s,
-/// critically damped) on top of gravity compensation; below [`BRAKE_AT_RAD_S`] the
-/// mechanism is at rest.
-const FALLBACK_KP_PER_S2: f64 = 100.0;
-const FALLBACK_KD_PER_S: f64 = 20.0;
+/// The drive's quick stop is [`Hold`] (a PID where it began, on gravity compensation);
+/// below [`BRAKE_AT_RAD_S`] the mechanism is at rest.
 const BRAKE_AT_RAD_S: f64 = 0.02;
 
 /// The core's simulator as a driver.
@@ -102,8 +99,9 @@ pub struct SimulatedDriver {
     /// What the drive's own compensation knows: the nominal model.
     model: RigidBodyModel,
     torque_limit_nm: Axes,
-    /// Where the quick stop began.
-    hold_at: Option<Axes>,
+    /// The quick stop's hold, and the simulator's time at its last step.
+    hold: Hold,
+    held_at_s: f64,
 }
 
 impl SimulatedDriver {
@@ -114,7 +112,8 @@ impl SimulatedDriver {
             encoder_only: config.encoder,
             model: config.nominal,
             torque_limit_nm: Axes::from(config.torque_limit_nm.unwrap_or([f64::MAX; 2])),
-            hold_at: None,
+            hold: Hold::default(),
+            held_at_s: f64::NAN,
         }
     }
 
@@ -139,16 +138,16 @@ impl PlantDriver for SimulatedDriver {
         // The drive measures its own velocity (the motor's encoder), whatever it publishes.
         let x = self.sim.state();
         let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
-        let at = *self.hold_at.get_or_insert(theta);
-        let mass = self.model.mass(&theta);
-        let tau = self.sim.holding_torque(&self.model) - mass * (FALLBACK_KP_PER_S2 * (theta - at) + FALLBACK_KD_PER_S * rate);
+        let now = self.sim.time_s();
+        let tau = self.hold.torque(&self.model, &theta, &rate, &self.sim.holding_torque(&self.model), now - self.held_at_s);
+        self.held_at_s = now;
         apdl_core::math::clamp_finite(&tau, &self.torque_limit_nm)
     }
 
     fn at_rest(&self) -> bool {
         let x = self.sim.state();
         let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
-        rate.amax() < BRAKE_AT_RAD_S && self.hold_at.is_none_or(|at| (theta - at).amax() < 0.05)
+        rate.amax() < BRAKE_AT_RAD_S && self.hold.at().is_none_or(|at| (theta - at).amax() < 0.05)
     }
 
     fn engage_brake(&mut self) {
@@ -157,7 +156,8 @@ impl PlantDriver for SimulatedDriver {
 
     fn release(&mut self) {
         self.sim.set_brake(false);
-        self.hold_at = None;
+        self.hold.release();
+        self.held_at_s = f64::NAN;
     }
 
     fn faults(&self) -> u32 {
