@@ -104,8 +104,12 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for Denials {
                 format!("denied: {}", m.0.trim_start_matches("Using cached result: "))
             }
             // A connection whose TLS handshake failed (a certificate not from the site's CA or
-            // revoked, silence until the timeout); Zenoh's hint is about descriptors.
-            t if t.starts_with(TLS_LINK) => format!("refused a connection: {}", m.0.split(". Hint: increase").next().unwrap_or_default()),
+            // revoked, silence until the timeout): the accept loop's warning, whose hint is
+            // about descriptors. (The link's other warnings, e.g. the self-check's, are not.)
+            t if t.starts_with(TLS_LINK) => match m.0.split_once(". Hint: increase") {
+                Some((why, _)) => format!("refused a connection: {why}"),
+                None => return,
+            },
             // A session that opened TLS but failed Zenoh's handshake (a wrong password; Zenoh
             // does not say from where), not one it accepted.
             t if t.starts_with(ESTABLISHMENT) && !m.0.starts_with("New transport link accepted") => {
