@@ -866,14 +866,16 @@ fn a_stolen_station_file_is_raised_and_revoked() {
     std::thread::sleep(Duration::from_secs(1));
     let (held, _) = status_until(&operator, HUNG, |s| s.mode == v1::Mode::Estop as i32 && s.theta.is_some()).unwrap();
     drop(router);
+    let killed = Instant::now();
     std::thread::sleep(Duration::from_secs(3));
     let router = site.router_logged(&log);
     let operator = site.client("operator", &a);
     let t = Instant::now();
     ready(&operator);
     println!("the station answered {:.2} s after the restarted router admitted the operator", t.elapsed().as_secs_f64());
-    let (back, _) = status_until(&operator, HUNG, |s| s.recent_faults.iter().any(|f| f.fault == "site-unreachable") && !has_fault(s, v1::Fault::SiteUnreachable))
-        .expect("the station did not say it was alone");
+    // Alone since the router went (not at the station's start).
+    let alone = |s: &v1::Status| s.recent_faults.iter().any(|f| f.fault == "site-unreachable" && f.age_s < killed.elapsed().as_secs_f64());
+    let (back, _) = status_until(&operator, HUNG, |s| alone(s) && !has_fault(s, v1::Fault::SiteUnreachable)).expect("the station did not say it was alone");
     let (h, b) = (held.theta.unwrap(), back.theta.unwrap());
     // Held within 1e-4 rad (the stop law's hold wanders by a few 1e-5 under the disturbance).
     let still = (h.azimuth - b.azimuth).abs().max((h.pitch - b.pitch).abs());

@@ -9,8 +9,10 @@ use apdl_api::{Message, keys, v1};
 use apdl_core::faults;
 use zenoh::Wait;
 
-/// How often the bridge asks Zenoh whether it reaches a router.
+/// How often the bridge asks Zenoh whether it reaches a router, and how long it must reach
+/// none before it says so (a session opens before its TLS handshake is done).
 const CHECK_EVERY: Duration = Duration::from_secs(1);
+const ALONE_AFTER: Duration = Duration::from_secs(2);
 /// The router repeats its word each second while the identity is shared: older than this,
 /// it no longer holds.
 const HOLDERS_FRESH_FOR: Duration = Duration::from_secs(3);
@@ -23,7 +25,9 @@ pub struct SiteWatch {
     /// (`apdl up` on its own) has no router to miss.
     connects: bool,
     /// Since when no router (or peer it connects to) is reached; None while one is.
-    alone_since: Option<Instant>,
+    unreached_since: Option<Instant>,
+    /// Whether that has been said (it lasted [`ALONE_AFTER`]).
+    alone: bool,
     checked: Instant,
     holders: Holders,
     _subscriber: Option<zenoh::pubsub::Subscriber<()>>,
@@ -47,7 +51,7 @@ impl SiteWatch {
             })
             .wait()
             .ok();
-        Self { connects, alone_since: None, checked: Instant::now() - CHECK_EVERY, holders, _subscriber: subscriber, said: String::new() }
+        Self { connects, unreached_since: None, alone: false, checked: Instant::now(), holders, _subscriber: subscriber, said: String::new() }
     }
 
     /// Looks again (at most each [`CHECK_EVERY`]) and says in the log what changed.
@@ -58,23 +62,26 @@ impl SiteWatch {
         self.checked = Instant::now();
         let info = session.info();
         let reached = info.routers_zid().wait().next().is_some() || info.peers_zid().wait().next().is_some();
-        match (reached, self.alone_since) {
-            (false, None) => {
-                eprintln!("apdl bridge: reaches no router: the station keeps its mode and holds; no command reaches it until it is back");
-                self.alone_since = Some(Instant::now());
-            }
-            (true, Some(since)) => {
+        if reached {
+            if let Some(since) = self.unreached_since.take().filter(|_| self.alone) {
                 eprintln!("apdl bridge: reaches its router again, after {:.1} s alone", since.elapsed().as_secs_f64());
-                self.alone_since = None;
             }
-            _ => {}
+            self.alone = false;
+        } else {
+            let since = *self.unreached_since.get_or_insert_with(Instant::now);
+            if !self.alone && since.elapsed() >= ALONE_AFTER {
+                eprintln!("apdl bridge: reaches no router: the station keeps its mode and holds; no command reaches it until it is back");
+                self.alone = true;
+            }
         }
         let shared = self.identity_shared();
         if shared != self.said {
             if shared.is_empty() {
                 eprintln!("apdl bridge: its identity is held by this session alone again");
             } else {
-                eprintln!("apdl bridge: the router sees this station's identity held by {shared}: its station file may be stolen (`apdl site revoke`)");
+                eprintln!(
+                    "apdl bridge: the router sees this station's identity held by {shared}: its station file may be stolen (`apdl site revoke`), unless this station restarted and its old session lingers (that ends within Zenoh's lease, 10 s)"
+                );
             }
             self.said = shared;
         }
@@ -89,8 +96,8 @@ impl SiteWatch {
     }
 
     pub fn fault_bits(&self) -> u32 {
-        let alone = if self.alone_since.is_some() { faults::SITE_UNREACHABLE } else { 0 };
-        let shared = if self.said.is_empty() { 0 } else { faults::IDENTITY_SHARED };
+        let alone = if self.alone { faults::SITE_UNREACHABLE } else { 0 };
+        let shared = if self.identity_shared().is_empty() { 0 } else { faults::IDENTITY_SHARED };
         alone | shared
     }
 }

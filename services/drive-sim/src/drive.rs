@@ -441,7 +441,8 @@ impl Drives {
             if let Some(at) = self.hold_at.as_mut() {
                 (0..2).filter(|&i| enabled[i]).for_each(|i| at[i] = x[i]);
             }
-            (0..2).filter(|&i| enabled[i]).for_each(|i| self.hold.follow(i, x[i]));
+            (0..2).filter(|&i| enabled[i]).for_each(|i| self.hold.leave(i, Some(x[i])));
+            (0..2).filter(|&i| faulted[i]).for_each(|i| self.hold.leave(i, None));
             Axes::from_fn(|i, _| if enabled[i] { self.axes[i].target_nm() } else if faulted[i] { brake[i] } else { hold[i] })
         } else {
             self.sim.set_brake(true);
@@ -461,8 +462,7 @@ impl Drives {
         let x = self.sim.state();
         let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
         self.hold_at.get_or_insert(theta);
-        let tau = self.hold.torque(&self.model, &theta, &rate, &self.sim.holding_torque(&self.model), self.period_s);
-        apdl_core::math::clamp_finite(&tau, &self.limit_nm)
+        self.hold.torque(&self.model, &theta, &rate, &self.sim.holding_torque(&self.model), &self.limit_nm, self.period_s)
     }
 
     /// A faulted axis's brake, emulated as a stiff hold where the stop began (ω_n 60 rad/s,

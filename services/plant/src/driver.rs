@@ -139,9 +139,9 @@ impl PlantDriver for SimulatedDriver {
         let x = self.sim.state();
         let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
         let now = self.sim.time_s();
-        let tau = self.hold.torque(&self.model, &theta, &rate, &self.sim.holding_torque(&self.model), now - self.held_at_s);
+        let tau = self.hold.torque(&self.model, &theta, &rate, &self.sim.holding_torque(&self.model), &self.torque_limit_nm, now - self.held_at_s);
         self.held_at_s = now;
-        apdl_core::math::clamp_finite(&tau, &self.torque_limit_nm)
+        tau
     }
 
     fn at_rest(&self) -> bool {

@@ -185,6 +185,8 @@ fn revoke(dir: &Path, name: &str) -> anyhow::Result<()> {
     let (dir, mut site) = open(dir)?;
     anyhow::ensure!(known(&site).iter().any(|k| k == name), "the site has no user or station `{name}` (it has: {})", known(&site).join(", "));
     let tls = dir.join("tls");
+    // The list's path goes into the router's endpoints, whose syntax these would break.
+    anyhow::ensure!(!dir.display().to_string().contains([';', '=', '#']), "{}: a site whose path has `;`, `=` or `#` cannot name its revoked certificates to the router; move it", dir.display());
     let serial = pki::serial_of(&tls.join(format!("{name}.pem")))?;
     let at = humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string();
     site.revoked.push(Revoked { name: name.to_owned(), serial: serial.clone(), at });
@@ -200,8 +202,15 @@ fn revoke(dir: &Path, name: &str) -> anyhow::Result<()> {
         &dir,
         &site,
         &format!(
-            "revoked `{name}`'s certificate (serial {serial}) and password; its new ones are in {}: install it (with tls/{name}.pem and .key) where `{name}` runs, and restart what uses it",
-            file.display()
+            "revoked `{name}`'s certificate (serial {serial}) and password\n\
+             to the router's machine: {}, {} and {} (readable by the router's user), then restart the router\n\
+             to `{name}`: {} with {} and {}, then restart what uses it",
+            dir.join("router.json5").display(),
+            dir.join("credentials.txt").display(),
+            tls.join(pki::REVOKED_FILE).display(),
+            file.display(),
+            tls.join(format!("{name}.pem")).display(),
+            tls.join(format!("{name}.key")).display(),
         ),
     )
 }
@@ -430,7 +439,8 @@ fn connecting_tls(dir: &Path, name: &str) -> Value {
 }
 
 /// A listener of the router: its port, the handshake's timeout, and the site's revoked
-/// certificates if it has any (a key of apdl's patch of Zenoh's TLS link, vendor/).
+/// certificates if it has any (a key of apdl's patch of Zenoh's TLS link, vendor/; the
+/// site's folder has no `;`, `=` or `#`, which `revoke` checks).
 fn listen_endpoint(dir: &Path, site: &Site, port: u16) -> String {
     let mut e = format!("tls/0.0.0.0:{port}#tls_handshake_timeout_ms={TLS_HANDSHAKE_TIMEOUT_MS}");
     if !site.revoked.is_empty() {

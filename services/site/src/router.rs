@@ -112,7 +112,9 @@ impl<S: tracing::Subscriber> tracing_subscriber::Layer<S> for Denials {
             },
             // A session that opened TLS but failed Zenoh's handshake (a wrong password; Zenoh
             // does not say from where), not one it accepted.
-            t if t.starts_with(ESTABLISHMENT) && !m.0.starts_with("New transport link accepted") => {
+            // Debug only: Zenoh says some failures twice, as an error first; a link closed
+            // for MAX_LINKS is a reconnection racing its own old link, not a refusal.
+            t if t.starts_with(ESTABLISHMENT) && *event.metadata().level() == tracing::Level::DEBUG && !m.0.starts_with("New transport link accepted") && !m.0.contains("MAX_LINKS") => {
                 format!("refused a session: {}", m.0.split(" at /").next().unwrap_or_default())
             }
             _ => return,
@@ -319,7 +321,7 @@ impl IdentityWatch {
                 for (identity, sessions) in now.iter().filter(|(_, s)| s.len() > 1) {
                     if shared.get(identity) != Some(sessions) {
                         eprintln!(
-                            "apdl router: identity {identity} is held by {} sessions: {}; its file may be in other hands: revoke it with `apdl site revoke DIR {identity}`",
+                            "apdl router: identity {identity} is held by {} sessions: {}; its file may be in other hands: revoke it with `apdl site revoke DIR {identity}` (unless it restarted and its old session lingers: that ends within the lease, 10 s)",
                             sessions.len(),
                             sessions.join(", ")
                         );
