@@ -763,7 +763,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
         if key != last_key || last_status.elapsed() >= Duration::from_secs(1) {
             let controller = edge.active_kind().map_or("unknown", |(_, k)| k.name());
             let age = if latest.is_some() { age } else { Duration::from_secs(u32::MAX as u64) };
-            let _ = status_pub.put(status_of(&t, controller, age, &recent, &follower, bridge_faults, site.identity_shared()).encode_to_vec()).wait();
+            let _ = status_pub.put(status_of(&t, controller, age, &recent, &follower, bridge_faults, site.identity_shared().to_owned()).encode_to_vec()).wait();
             last_key = key;
             last_status = Instant::now();
         }

@@ -31,8 +31,9 @@ pub struct SiteWatch {
     checked: Instant,
     holders: Holders,
     _subscriber: Option<zenoh::pubsub::Subscriber<()>>,
-    /// The holders last reported in the log, so that each change is said once.
-    said: String,
+    /// Who holds the identity besides this session, as last looked ("" for nobody): said
+    /// in the log when it changes.
+    shared: String,
 }
 
 impl SiteWatch {
@@ -51,7 +52,7 @@ impl SiteWatch {
             })
             .wait()
             .ok();
-        Self { connects, unreached_since: None, alone: false, checked: Instant::now(), holders, _subscriber: subscriber, said: String::new() }
+        Self { connects, unreached_since: None, alone: false, checked: Instant::now(), holders, _subscriber: subscriber, shared: String::new() }
     }
 
     /// Looks again (at most each [`CHECK_EVERY`]) and says in the log what changed.
@@ -74,8 +75,8 @@ impl SiteWatch {
                 self.alone = true;
             }
         }
-        let shared = self.identity_shared();
-        if shared != self.said {
+        let shared = self.holders_now();
+        if shared != self.shared {
             if shared.is_empty() {
                 eprintln!("apdl bridge: its identity is held by this session alone again");
             } else {
@@ -83,12 +84,17 @@ impl SiteWatch {
                     "apdl bridge: the router sees this station's identity held by {shared}: its station file may be stolen (`apdl site revoke`), unless this station restarted and its old session lingers (that ends within Zenoh's lease, 10 s)"
                 );
             }
-            self.said = shared;
+            self.shared = shared;
         }
     }
 
-    /// Who holds this station's identity, when more than this session does ("" otherwise).
-    pub fn identity_shared(&self) -> String {
+    /// Who holds this station's identity, when more than this session does ("" otherwise),
+    /// as last looked.
+    pub fn identity_shared(&self) -> &str {
+        &self.shared
+    }
+
+    fn holders_now(&self) -> String {
         match &*self.holders.lock().expect("holders") {
             Some((at, h)) if at.elapsed() < HOLDERS_FRESH_FOR && h.sessions.len() > 1 => format!("{} sessions: {}", h.sessions.len(), h.sessions.join(", ")),
             _ => String::new(),
@@ -97,7 +103,7 @@ impl SiteWatch {
 
     pub fn fault_bits(&self) -> u32 {
         let alone = if self.alone { faults::SITE_UNREACHABLE } else { 0 };
-        let shared = if self.identity_shared().is_empty() { 0 } else { faults::IDENTITY_SHARED };
+        let shared = if self.shared.is_empty() { 0 } else { faults::IDENTITY_SHARED };
         alone | shared
     }
 }

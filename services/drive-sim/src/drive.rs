@@ -352,7 +352,6 @@ pub struct Drives {
     model: RigidBodyModel,
     limit_nm: Axes,
     period_s: f64,
-    hold_at: Option<Axes>,
     hold: Hold,
     pub cycles: u64,
     /// A fault to inject: (axis, CiA 402 error code, seconds after both drives were first
@@ -373,7 +372,6 @@ impl Drives {
             model: plant.nominal,
             limit_nm: Axes::from(plant.torque_limit_nm.unwrap_or([f64::MAX; 2])),
             period_s,
-            hold_at: None,
             hold: Hold::default(),
             cycles: 0,
             inject: None,
@@ -426,7 +424,6 @@ impl Drives {
         let stopping = self.axes.iter().any(|a| a.state == State::QuickStopActive);
         let torque = if enabled.iter().all(|&e| e) {
             self.sim.set_brake(false);
-            self.hold_at = None;
             self.hold.release();
             Axes::new(self.axes[0].target_nm(), self.axes[1].target_nm())
         } else if stopping || (enabled.iter().any(|&e| e) && !self.sim.brake_engaged()) {
@@ -438,15 +435,11 @@ impl Drives {
             // An axis that is enabled holds where it is when its own stop begins, not where
             // the other's began.
             let x = self.sim.state();
-            if let Some(at) = self.hold_at.as_mut() {
-                (0..2).filter(|&i| enabled[i]).for_each(|i| at[i] = x[i]);
-            }
             (0..2).filter(|&i| enabled[i]).for_each(|i| self.hold.leave(i, Some(x[i])));
             (0..2).filter(|&i| faulted[i]).for_each(|i| self.hold.leave(i, None));
             Axes::from_fn(|i, _| if enabled[i] { self.axes[i].target_nm() } else if faulted[i] { brake[i] } else { hold[i] })
         } else {
             self.sim.set_brake(true);
-            self.hold_at = None;
             self.hold.release();
             Axes::zeros()
         };
@@ -461,7 +454,6 @@ impl Drives {
         }
         let x = self.sim.state();
         let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
-        self.hold_at.get_or_insert(theta);
         self.hold.torque(&self.model, &theta, &rate, &self.sim.holding_torque(&self.model), &self.limit_nm, self.period_s)
     }
 
@@ -470,7 +462,7 @@ impl Drives {
     fn brake_hold(&mut self) -> Axes {
         let x = self.sim.state();
         let (theta, rate) = (Axes::new(x[0], x[1]), Axes::new(x[2], x[3]));
-        let at = *self.hold_at.get_or_insert(theta);
+        let at = self.hold.anchor(&theta);
         self.sim.holding_torque(&self.model) - self.model.mass(&theta) * (BRAKE_KP_PER_S2 * (theta - at) + BRAKE_KD_PER_S * rate)
     }
 

@@ -168,7 +168,7 @@ pub fn router(a: RouterArgs) -> anyhow::Result<()> {
             None
         }
     };
-    let _holders = IdentityWatch::start(session.clone()).map_err(|e| anyhow::anyhow!("starting the identity watch: {e}"))?;
+    watch_identities(session.clone()).map_err(|e| anyhow::anyhow!("starting the identity watch: {e}"))?;
     // Under systemd: ready once it listens, then the watchdog fed only while the router
     // still admits a session of its own (or, without a self-check, while it is not frozen).
     let mut systemd = apdl_runtime::notify::Notifier::from_env();
@@ -310,34 +310,30 @@ const HOLDERS_EVERY: Duration = Duration::from_secs(1);
 /// and their certificates' names (Zenoh's session admin space, `@/<zid>/session/**`),
 /// and an identity held by two sessions is said in its log and, each second, to the
 /// station on `apdl/<unit>/identity` (which shows it as the fault `identity-shared`).
-struct IdentityWatch;
-
-impl IdentityWatch {
-    fn start(session: zenoh::Session) -> std::io::Result<Self> {
-        std::thread::Builder::new().name("identity-watch".into()).spawn(move || {
-            let mut shared: std::collections::BTreeMap<String, Vec<String>> = Default::default();
-            while !session.is_closed() {
-                let now = holders(&session);
-                for (identity, sessions) in now.iter().filter(|(_, s)| s.len() > 1) {
-                    if shared.get(identity) != Some(sessions) {
-                        eprintln!(
-                            "apdl router: identity {identity} is held by {} sessions: {}; its file may be in other hands: revoke it with `apdl site revoke DIR {identity}` (unless it restarted and its old session lingers: that ends within the lease, 10 s)",
-                            sessions.len(),
-                            sessions.join(", ")
-                        );
-                    }
-                    tell(&session, identity, sessions);
+fn watch_identities(session: zenoh::Session) -> std::io::Result<()> {
+    std::thread::Builder::new().name("identity-watch".into()).spawn(move || {
+        let mut shared: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+        while !session.is_closed() {
+            let now = holders(&session);
+            for (identity, sessions) in now.iter().filter(|(_, s)| s.len() > 1) {
+                if shared.get(identity) != Some(sessions) {
+                    eprintln!(
+                        "apdl router: identity {identity} is held by {} sessions: {}; its file may be in other hands: revoke it with `apdl site revoke DIR {identity}` (unless it restarted and its old session lingers: that ends within the lease, 10 s)",
+                        sessions.len(),
+                        sessions.join(", ")
+                    );
                 }
-                for (identity, _) in shared.iter().filter(|(i, _)| now.get(*i).is_none_or(|s| s.len() < 2)) {
-                    eprintln!("apdl router: identity {identity} is held by one session or none again");
-                    tell(&session, identity, now.get(identity).map_or(&[][..], Vec::as_slice));
-                }
-                shared = now.into_iter().filter(|(_, s)| s.len() > 1).collect();
-                std::thread::sleep(HOLDERS_EVERY);
+                tell(&session, identity, sessions);
             }
-        })?;
-        Ok(Self)
-    }
+            for (identity, _) in shared.iter().filter(|(i, _)| now.get(*i).is_none_or(|s| s.len() < 2)) {
+                eprintln!("apdl router: identity {identity} is held by one session or none again");
+                tell(&session, identity, now.get(identity).map_or(&[][..], Vec::as_slice));
+            }
+            shared = now.into_iter().filter(|(_, s)| s.len() > 1).collect();
+            std::thread::sleep(HOLDERS_EVERY);
+        }
+    })?;
+    Ok(())
 }
 
 /// The single-session identities (stations', the AIS node's) of the router's sessions:

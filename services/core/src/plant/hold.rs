@@ -27,8 +27,7 @@ impl Hold {
     /// first call), given its angles, rates and the drive's gravity compensation; `dt_s`
     /// since the last call.
     pub fn torque(&mut self, model: &RigidBodyModel, theta: &Axes, rate: &Axes, gravity_nm: &Axes, limit_nm: &Axes, dt_s: f64) -> Axes {
-        let at = *self.at.get_or_insert(*theta);
-        let error = theta - at;
+        let error = theta - self.anchor(theta);
         let tau = gravity_nm - model.mass(theta) * (KP_PER_S2 * error + KD_PER_S * rate + KI_PER_S3 * self.integral);
         let held = crate::math::clamp_finite(&tau, limit_nm);
         if dt_s.is_finite() && dt_s > 0.0 {
@@ -39,6 +38,11 @@ impl Hold {
             }
         }
         held
+    }
+
+    /// Where the hold began, `theta` if it begins now.
+    pub fn anchor(&mut self, theta: &Axes) -> Axes {
+        *self.at.get_or_insert(*theta)
     }
 
     /// Where the hold began, if it has.
