@@ -33,16 +33,17 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             let start = tune::evaluate(&condition.scanner(&base), &tune::default_start(kind), None)?.0;
             let t = tune::search(&base, kind, condition, a.iterations).with_context(|| format!("searching {kind} under {condition}"))?;
             eprintln!(
-                "{kind:<8} {condition:<14} objective {start:+.3} -> {:+.3} in {} evaluations, {:.1} s",
+                "{kind:<8} {condition:<14} objective {start:+.3} -> {:+.3} in {} evaluations ({}), {:.1} s",
                 t.objective,
                 t.evaluations,
+                if t.converged { "converged" } else { "budget spent" },
                 started.elapsed().as_secs_f64()
             );
             sets.tuned.push(t);
         }
     }
     let text = format!(
-        "# Written by `apdl tune search{}`: one Nelder-Mead search per controller and condition.\n{}",
+        "# Written by `apdl tune search{}`: one Nelder-Mead search per controller and condition,\n# the station's gain envelope applied (refused sets score 1e6), runs the supervisor stopped penalised.\n{}",
         if a.controller.is_none() && a.condition.is_none() { " --out deploy/tuned.toml" } else { "" },
         toml::to_string(&sets)?
     );

@@ -2,11 +2,11 @@
 //!
 //! The same procedure for each: Nelder-Mead (argmin) over the controller's gains, in log
 //! coordinates, from the shipped defaults, against one objective on the five initial
-//! states of the study. Under encoder sensing the differentiator's L is searched too.
+//! states of the study. Under encoder sensing the observer's bandwidth is searched too.
 
 use apdl_core::config::{ConfigError, ControllerKind, FixedTimeGains, Gains, PdGains, SofntsmGains};
-use apdl_core::estimate::{DEFAULT_LIPSCHITZ_RAD_S3, DifferentiatorConfig};
-use argmin::core::{CostFunction, Executor, State};
+use apdl_core::estimate::{DEFAULT_OBSERVER_BANDWIDTH_RAD_S, DifferentiatorConfig};
+use argmin::core::{CostFunction, Executor, State, TerminationReason, TerminationStatus};
 use argmin::solver::neldermead::NelderMead;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -50,6 +50,9 @@ pub struct TunedSet {
     pub condition: Condition,
     pub objective: f64,
     pub evaluations: u64,
+    /// The simplex shrank below its tolerance before the iteration budget ran out.
+    #[serde(default)]
+    pub converged: bool,
     pub gains: Gains,
     /// Searched under encoder sensing only.
     pub differentiator: Option<DifferentiatorConfig>,
@@ -134,18 +137,15 @@ pub fn evaluate(config: &StudyConfig, gains: &Gains, differentiator: Option<Diff
 struct Problem<'a> {
     config: &'a StudyConfig,
     start: Gains,
-    search_l: bool,
+    search_bandwidth: bool,
     evaluations: std::sync::atomic::AtomicU64,
 }
 
 impl Problem<'_> {
     fn candidate(&self, x: &[f64]) -> (Gains, Option<DifferentiatorConfig>) {
         let gains = decode(&self.start, x);
-        let diff = self.search_l.then(|| DifferentiatorConfig::Levant {
-            lipschitz_rad_s3: x[x.len() - 1].clamp(-10.0, 25.0).exp(),
-            steady_lipschitz_rad_s3: None,
-            model_input: true,
-        });
+        // The station's default estimator (the observer), its bandwidth searched.
+        let diff = self.search_bandwidth.then(|| DifferentiatorConfig::Observer { bandwidth_rad_s: x[x.len() - 1].clamp(1.0, 8.0).exp(), filter_angle: true });
         (gains, diff)
     }
 }
@@ -172,10 +172,10 @@ impl CostFunction for Problem<'_> {
 pub fn search(base: &StudyConfig, kind: ControllerKind, condition: Condition, iterations: u64) -> Result<TunedSet, ConfigError> {
     let config = condition.scanner(base);
     let start = default_start(kind);
-    let search_l = condition.uses_encoder();
+    let search_bandwidth = condition.uses_encoder();
     let mut x0 = encode(&start);
-    if search_l {
-        x0.push(DEFAULT_LIPSCHITZ_RAD_S3.ln());
+    if search_bandwidth {
+        x0.push(DEFAULT_OBSERVER_BANDWIDTH_RAD_S.ln());
     }
     // Initial simplex: the start and one point per coordinate, a factor e^0.5 away.
     let mut simplex = vec![x0.clone()];
@@ -184,14 +184,15 @@ pub fn search(base: &StudyConfig, kind: ControllerKind, condition: Condition, it
         p[i] += 0.5;
         simplex.push(p);
     }
-    let problem = Problem { config: &config, start, search_l, evaluations: Default::default() };
+    let problem = Problem { config: &config, start, search_bandwidth, evaluations: Default::default() };
     let solver = NelderMead::new(simplex).with_sd_tolerance(1e-4).map_err(|e| err(&e))?;
     let result = Executor::new(problem, solver).configure(|s| s.max_iters(iterations)).run().map_err(|e| err(&e))?;
     let best = result.state().get_best_param().cloned().unwrap_or(x0);
     let problem = result.problem.problem.as_ref().expect("the executor keeps its problem");
     let (gains, differentiator) = problem.candidate(&best);
     let evaluations = problem.evaluations.load(std::sync::atomic::Ordering::Relaxed);
-    Ok(TunedSet { condition, objective: result.state().get_best_cost(), evaluations, gains, differentiator })
+    let converged = matches!(result.state().get_termination_status(), TerminationStatus::Terminated(TerminationReason::SolverConverged));
+    Ok(TunedSet { condition, objective: result.state().get_best_cost(), evaluations, converged, gains, differentiator })
 }
 
 fn err(e: &dyn std::fmt::Display) -> ConfigError {

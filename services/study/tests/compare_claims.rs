@@ -24,13 +24,12 @@ fn rnfttsm_default_under(condition: Condition) -> Vec<RunMetrics> {
 }
 
 /// The real loop: settling, torque limits and steps as on the scanner; the steady error
-/// within 8e-6 rad with the defaults (the observer: 6.8e-6 measured) and 1e-5 with the
-/// tuned set (searched with the Levant differentiator: 8.8e-6), not the 5e-6,
-/// which no setting we found reaches behind the delay with a count of encoder noise
-/// (README, Control).
+/// within 8e-6 rad with the defaults and with the tuned set (both 6.7e-6 measured, the
+/// tuned set's observer bandwidth searched), not the 5e-6, which no setting we
+/// found reaches behind the delay with a count of encoder noise (README, Control).
 #[test]
 fn rnfttsm_on_the_real_loop_settles_within_limits_with_default_and_tuned_gains() {
-    for (what, metrics, rms) in [("default gains", rnfttsm_default_under(Condition::Real), 8e-6), ("tuned gains", rnfttsm_under(Condition::Real), 1e-5)] {
+    for (what, metrics, rms) in [("default gains", rnfttsm_default_under(Condition::Real), 8e-6), ("tuned gains", rnfttsm_under(Condition::Real), 8e-6)] {
         for (i, m) in metrics.iter().enumerate() {
             for axis in 0..2 {
                 let ts = m.settling_time_s[axis].unwrap_or(f64::INFINITY);
