@@ -70,7 +70,7 @@ fn lockstep_loop_reproduces_the_offline_simulation() {
         let b = dir.join(format!("{controller}-sim.csv"));
         let u = unit(&format!("ls-{controller}"));
         let mut up = Command::new(env!("CARGO_BIN_EXE_apdl"))
-            .args(["up", "--lockstep", "--scenario", "paper", "--initial", "1", "--for", "6s", "--torque-limit", "10000,10000", "--peak-torque", "10000,10000", "--controller", controller, "--unit", &u, "--record"])
+            .args(["up", "--lockstep", "--scenario", "paper", "--initial", "1", "--for", "6s", "--torque-limit", "10000,10000", "--peak-torque", "10000,10000", "--paper-surface", "--controller", controller, "--unit", &u, "--record"])
             .arg(&a)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::piped())

@@ -437,6 +437,14 @@ pub struct ControllerOptions {
     /// The drive's delay and torque loop as the controller knows them: the rate estimator
     /// and the supervisor propagate over each period with the torque that will act then.
     pub actuator: crate::plant::ActuatorConfig,
+    /// The sliding surface never asks for more deceleration than the torque limit gives
+    /// (`control::surface::feasible_part`). Default true; the study applies it only where its
+    /// plant has a torque limit (the paper's actuator is ideal).
+    pub saturation_aware: bool,
+    /// What each axis can always accelerate within the torque limit, rad/s²: set by the
+    /// supervisor from its feasible acceleration when `saturation_aware`; None: unbounded.
+    #[serde(skip)]
+    pub feasible_accel_rad_s2: Option<[f64; 2]>,
 }
 
 impl Default for ControllerOptions {
@@ -446,6 +454,8 @@ impl Default for ControllerOptions {
             acceleration_source: AccelerationSource::Measured,
             differentiator: crate::estimate::DifferentiatorConfig::default(),
             actuator: crate::plant::ActuatorConfig::default(),
+            saturation_aware: true,
+            feasible_accel_rad_s2: None,
         }
     }
 }

@@ -117,6 +117,9 @@ pub struct Supervision {
     pub inertia_ratio_range: [f64; 2],
     /// Let the paper's law as printed (`literal = true`) run on this station.
     pub allow_literal_law: bool,
+    /// The law's surface brakes within the torque limit (README, Control); false: the
+    /// paper's surface (4.1), to reproduce its study.
+    pub saturation_aware: bool,
     /// Seconds the drive holds the mechanism at rest by its quick stop, with no controller,
     /// before it engages the holding brake and disables itself (a brief timeout never
     /// cycles the brake).
@@ -133,6 +136,7 @@ impl Default for Supervision {
             max_error_rad: std::f64::consts::PI,
             inertia_ratio_range: crate::supervisor::envelope::DEFAULT_INERTIA_RATIO_RANGE,
             allow_literal_law: false,
+            saturation_aware: true,
             brake_after_s: 2.0,
             hang_after_s: 2.0,
         }
@@ -398,7 +402,7 @@ impl StationConfig {
     /// The supervisor of this station, starting as `idle`.
     pub fn supervisor(&self, idle: Idle) -> SupervisorConfig {
         let period = 1.0 / self.rate_hz;
-        let mut options = ControllerOptions { torque_limit_nm: self.limits.torque_nm, actuator: self.actuator, ..ControllerOptions::default() };
+        let mut options = ControllerOptions { torque_limit_nm: self.limits.torque_nm, actuator: self.actuator, saturation_aware: self.supervision.saturation_aware, ..ControllerOptions::default() };
         if let Some(d) = self.differentiator {
             options.differentiator = d;
         }

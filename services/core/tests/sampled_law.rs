@@ -76,3 +76,56 @@ fn no_torque_kick_at_zero_error() {
     assert!(literal[0].abs() > 1000.0, "literal jump {literal:?}");
     assert!(sampled[0].abs() < 5.0, "sampled jump {sampled:?}");
 }
+
+/// The saturation-aware part of the surface: on σ = e2 + part = 0 the error brakes at
+/// exactly the feasible deceleration (constant, as on the time-optimal curve), and an error
+/// closing faster than that takes the curve through itself, which still stops at the goal.
+#[test]
+fn the_feasible_part_brakes_at_the_feasible_deceleration_and_stops_at_the_goal() {
+    use apdl_core::control::surface::feasible_part;
+    let a: f64 = 6.35;
+    // On the curve e2 = -√(2a e1) (the error closing), σ = 0 and ė2 = -rate = a: the same
+    // deceleration at every distance, from half a radian to a micro-radian.
+    for e1 in [0.5_f64, 0.1, 1e-2, 1e-3, 1e-4, 1e-6] {
+        for sign in [1.0_f64, -1.0] {
+            let e2 = -sign * (2.0 * a * e1).sqrt();
+            let (part, rate) = feasible_part(sign * e1, e2, a).unwrap();
+            assert!((e2 + part).abs() < 1e-12, "off the curve at e1 = {}", sign * e1);
+            assert!((rate + sign * a).abs() < 1e-9, "deceleration {} at e1 = {}", -sign * rate, sign * e1);
+        }
+    }
+    // Too fast for a: 5 rad/s with 0.45 rad to go needs 27.8 rad/s²; σ is 0 on that curve.
+    let (part, rate) = feasible_part(-0.45, 5.0, a).unwrap();
+    assert!((5.0 + part).abs() < 1e-12 && (rate - 5.0 * 5.0 / 0.9).abs() < 1e-9, "part {part}, rate {rate}");
+    // Moving away from the goal: the curve at a (σ then asks to turn back).
+    assert!((feasible_part(0.2, 0.3, a).unwrap().0 - (2.0 * a * 0.2_f64).sqrt()).abs() < 1e-12);
+    // Nothing feasible, or at the goal: no part (the paper's surface stays).
+    assert!(feasible_part(0.2, 0.0, 0.0).is_none() && feasible_part(0.0, 1.0, a).is_none() && feasible_part(0.1, 0.0, f64::INFINITY).is_none());
+}
+
+/// The blend of the paper's and the feasible part is smooth (its rate is the derivative of
+/// its value along the motion, so u_eq has no step where the two parts meet), equals the
+/// paper's part near the goal and the feasible part far from it.
+#[test]
+fn the_blended_surface_is_smooth_and_keeps_the_papers_gain_at_the_goal() {
+    use apdl_core::control::surface::blend_parts;
+    let (k, a, dt) = (150.0_f64, 6.35_f64, 1e-7);
+    let parts = |e: f64| (k * e, (2.0 * a * e).sqrt());
+    let mut e = 1e-6;
+    while e < 0.5 {
+        let e2 = -0.7 * (2.0 * a * e).sqrt();
+        let (p, f) = parts(e);
+        let (s, rate) = blend_parts(p, k * e2, f, (a / (2.0 * e)).sqrt() * e2);
+        let (p1, f1) = parts(e + e2 * dt);
+        let (s1, _) = blend_parts(p1, 0.0, f1, 0.0);
+        let numeric = (s1 - s) / dt;
+        assert!((numeric - rate).abs() <= 1e-4 * rate.abs() + 1e-9, "rate {rate} vs {numeric} at e1 = {e}");
+        assert!(s <= p.min(f) && s > 0.8 * p.min(f), "blend {s} of {p} and {f} at e1 = {e}");
+        e *= 1.3;
+    }
+    let near = blend_parts(k * 1e-6, 0.0, (2.0 * a * 1e-6).sqrt(), 0.0).0;
+    assert!((near / (k * 1e-6) - 1.0).abs() < 1e-6, "at 1e-6 rad the blend is the paper's part: {near}");
+    let far = blend_parts(k * 0.5, 0.0, (2.0 * a * 0.5).sqrt(), 0.0).0;
+    assert!((far / (2.0 * a * 0.5).sqrt() - 1.0).abs() < 1e-4, "at 0.5 rad the blend is the feasible part: {far}");
+    assert_eq!(blend_parts(-0.3, 2.0, -0.1, 1.0).0.signum(), -1.0);
+}

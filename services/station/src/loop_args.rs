@@ -64,6 +64,10 @@ pub struct LoopArgs {
     /// only for a simulated mechanism (e.g. the paper's study, which has no limit).
     #[arg(long, value_parser = parse_pair, default_value = "250,120", allow_hyphen_values = true)]
     pub peak_torque: [f64; 2],
+    /// The law's sliding surface as the paper has it, not kept within the torque limit
+    /// (to reproduce `apdl simulate`'s paper study; README, Control).
+    #[arg(long)]
+    pub paper_surface: bool,
     /// The plant publishes encoder angles only (no velocity, no acceleration); the
     /// controller differentiates them.
     #[arg(long)]

@@ -34,6 +34,7 @@ pub const STATION_OPTIONS: &[StationOption] = &[
     option("torque_limit", "limits.torque_nm"),
     option("peak_torque", "limits.peak_torque_nm"),
     option("timeout_periods", "supervision.timeout_periods"),
+    option("paper_surface", "supervision.saturation_aware"),
     option("encoder", "simulation.encoder_counts"),
     option("encoder_counts", "simulation.encoder_counts"),
     option("controller", "gains.controller"),
@@ -107,6 +108,7 @@ pub fn from_options(common: &LoopArgs, choice: &ControllerChoice) -> anyhow::Res
     s.limits.torque_nm = common.torque_limit;
     s.limits.peak_torque_nm = common.peak_torque;
     s.supervision.timeout_periods = common.timeout_periods;
+    s.supervision.saturation_aware = !common.paper_surface;
     s.simulation.encoder_counts = common.encoder.then_some(common.encoder_counts);
     Ok(s)
 }
@@ -188,6 +190,7 @@ impl LoopArgs {
         self.torque_limit = s.limits.torque_nm;
         self.peak_torque = s.limits.peak_torque_nm;
         self.timeout_periods = s.supervision.timeout_periods;
+        self.paper_surface = !s.supervision.saturation_aware;
         self.encoder = s.simulation.encoder_counts.is_some();
         if let Some(c) = s.simulation.encoder_counts {
             self.encoder_counts = c;

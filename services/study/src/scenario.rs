@@ -317,7 +317,10 @@ pub fn run_one(config: &StudyConfig, gains: &Gains, initial: usize, steps: u64) 
         .initial_states
         .get(initial.wrapping_sub(1))
         .ok_or_else(|| ConfigError::new("initial", format!("must be 1..={}", config.initial_states.len())))?;
-    let supervision = SupervisorConfig::new(config.period_s(), config.options, config.plant.nominal, Idle::Paper);
+    // The surface brakes within a torque limit only where the plant has one: the ideal
+    // actuator's clamp is there to keep the torque finite, not a limit to brake within.
+    let options = ControllerOptions { saturation_aware: config.options.saturation_aware && config.plant.torque_limit_nm.is_some(), ..config.options };
+    let supervision = SupervisorConfig::new(config.period_s(), options, config.plant.nominal, Idle::Paper);
     let mut supervisor = Supervisor::new(gains, supervision)?;
     let mut plant_config = config.plant.clone();
     if !config.inertia_ratios.is_empty() {

@@ -24,9 +24,9 @@ fn rnfttsm_default_under(condition: Condition) -> Vec<RunMetrics> {
 }
 
 /// The real loop: settling, torque limits and steps as on the scanner; the steady error
-/// within 8e-6 rad with the defaults and with the tuned set (both 6.7e-6 measured, the
-/// tuned set's observer bandwidth searched), not the issue's 5e-6, which no setting we
-/// found reaches behind the delay with a count of encoder noise (README, Control).
+/// within 8e-6 rad with the defaults (6.9e-6 measured) and with the tuned set (6.7e-6, its
+/// observer bandwidth searched), not the issue's 5e-6, which no setting we found reaches
+/// behind the delay with a count of encoder noise (README, Control).
 #[test]
 fn rnfttsm_on_the_real_loop_settles_within_limits_with_default_and_tuned_gains() {
     for (what, metrics, rms) in [("default gains", rnfttsm_default_under(Condition::Real), 8e-6), ("tuned gains", rnfttsm_under(Condition::Real), 8e-6)] {
@@ -102,18 +102,18 @@ fn rnfttsm_in_the_papers_condition_has_sub_micro_radian_error_and_no_kicks() {
 #[test]
 fn no_windup_after_a_long_saturated_start() {
     let base = StudyConfig::default();
-    // RNFTTSM at δ̄ = 1: its only memory is the TDDO, and that is what this test is about.
-    // At the default δ̄ = 3 the saturated run overshoots by 7.8e-3 rad under these limits
-    // (a quarter of the scanner's), with and without the low-pass (7.5e-3 at λ = 1) and at
-    // any c: not windup but a reaching law that asks more than the torque allows, the
-    // saturation-aware reaching law the real-loop issue leaves open (README, Control).
+    // RNFTTSM at δ̄ = 1 on the paper's surface (`saturation_aware = false`): its only
+    // memory is the TDDO, and that is what this test is about. At the default δ̄ = 3 that
+    // surface overshoots by 7.8e-3 rad under these limits (a quarter of the scanner's): not
+    // windup but a surface that brakes harder than the torque allows, which the
+    // saturation-aware surface removes (the next tests; README, Control).
     let rnfttsm = apdl_core::config::FixedTimeGains { switching_gain: [1.0; 2], ..apdl_core::config::FixedTimeGains::paper_rnfttsm() };
     for gains in [Gains::Rnfttsm(rnfttsm), Gains::Sofntsm(SofntsmGains::default())] {
         let free = RunMetrics::of(&run_one(&base, &gains, 2, base.steps()).unwrap(), 1e-3);
         let mut tight = base.clone();
         let limit = [60.0, 40.0];
         tight.plant.torque_limit_nm = Some(limit);
-        tight.options = ControllerOptions { torque_limit_nm: limit, ..base.options };
+        tight.options = ControllerOptions { torque_limit_nm: limit, saturation_aware: false, ..base.options };
         let run = run_one(&tight, &gains, 2, tight.steps()).unwrap();
         let saturated = run.samples.iter().take(1000).filter(|s| s.output.limited.iter().any(|l| *l)).count();
         assert!(saturated > 300, "{}: saturated in only {saturated} of the first 1000 periods", gains.kind());
@@ -170,4 +170,30 @@ fn every_sliding_mode_law_settles_in_the_four_conditions() {
             }
         }
     }
+}
+
+/// The saturation-aware surface (README, Control): under the scanner's torque limits the
+/// defaults reach every goal without overshooting it by more than the settling tolerance
+/// and settle within 1 s; the paper's surface there (`saturation_aware = false`) arrives
+/// too fast to brake and overshoots by 4.4e-3 rad from x(0) no. 4 under `both`, and takes
+/// up to 1.22 s.
+#[test]
+fn under_torque_limits_the_surface_brakes_within_the_torque() {
+    let gains = ControllerKind::Rnfttsm.paper_gains();
+    for condition in [Condition::TorqueLimits, Condition::Both, Condition::Real] {
+        let config = condition.scanner(&StudyConfig::default());
+        assert!(config.options.saturation_aware);
+        for ic in 1..=5 {
+            let m = RunMetrics::of(&run_one(&config, &gains, ic, config.steps()).unwrap(), 1e-3);
+            for axis in 0..2 {
+                let ts = m.settling_time_s[axis].unwrap_or(f64::INFINITY);
+                assert!(ts <= 1.0, "{condition}, x(0) no. {ic} axis {axis}: settles at {ts} s");
+                assert!(m.overshoot_rad[axis] <= 1e-3, "{condition}, x(0) no. {ic} axis {axis}: overshoot {}", m.overshoot_rad[axis]);
+            }
+        }
+    }
+    let mut paper_surface = Condition::Both.scanner(&StudyConfig::default());
+    paper_surface.options.saturation_aware = false;
+    let m = RunMetrics::of(&run_one(&paper_surface, &gains, 4, paper_surface.steps()).unwrap(), 1e-3);
+    assert!(m.overshoot_rad[1] > 2e-3, "the paper's surface under both, x(0) no. 4: {m:?}");
 }

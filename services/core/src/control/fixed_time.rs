@@ -1,7 +1,7 @@
 //! RNFTTSM (4.41 to 4.44) and NFTTSM (4.19, 4.20, 4.23): one type, with or without TDDO.
 
 use super::{Controller, ControlOutput, GainSwapError, StepInput, Tracking, accept_gains, finish, rejected_output, tracking};
-use super::surface::{gamma_saturated, gamma_smoothed, reaching, reaching_capped, regular_term, root_band_rad, sigma, sigma_smoothed};
+use super::surface::{blend_parts, feasible_part, gamma_saturated, gamma_smoothed, reaching, reaching_capped, regular_term, root_band_rad, sigma, sigma_smoothed};
 use super::tddo::Tddo;
 use crate::config::{ControllerKind, ControllerOptions, FixedTimeGains, Gains};
 use crate::plant::RigidBodyModel;
@@ -16,7 +16,8 @@ use crate::Axes;
 /// sampled-time-safe law: the surface's root is smoothed below |e1| = ε
 /// ([`super::surface::smoothed_root`]) and the reaching law's gain is capped at c/T
 /// ([`reaching_capped`]); outside two thin bands around e1 = 0 and σ = 0 it is the
-/// paper's law unchanged.
+/// paper's law unchanged. Under a torque limit the surface is also kept within the
+/// deceleration the torque gives ([`feasible_part`], [`blend_parts`]).
 #[derive(Debug, Clone)]
 pub struct FixedTimeSlidingMode {
     gains: FixedTimeGains,
@@ -88,14 +89,25 @@ impl Controller for FixedTimeSlidingMode {
                 s[i] = sigma_smoothed(e1[i], e2[i], g.beta[i], eps); // (4.1), smoothed root
                 gamma = gamma_smoothed(e1[i], e2[i], g.beta[i], g.h[i], eps);
             }
+            // Bracket of u_eq (4.20, 4.42). Erratum: -θ̈_d added; ė2 = ẋ2 - θ̈_d, and the
+            // paper's u_eq omits it (PAPER-NOTES). A tracking controller needs it.
+            nominal[i] = f[i] + regular_term(e1[i], e2[i], g.beta[i]) + gamma - r.theta_ddot_rad_s2[i];
+            // Saturation-aware (departure): σ and u_eq follow the smaller of the surface (4.1)
+            // and the time-optimal curve the torque can brake on, blended smoothly.
+            if !g.literal
+                && let Some((part, part_rate)) = self.options.feasible_accel_rad_s2.and_then(|a| feasible_part(e1[i], e2[i], a[i]))
+            {
+                let paper = s[i] - e2[i];
+                let paper_rate = regular_term(e1[i], e2[i], g.beta[i]) + gamma;
+                let (blended, rate) = blend_parts(paper, paper_rate, part, part_rate);
+                s[i] = e2[i] + blended;
+                nominal[i] = f[i] + rate - r.theta_ddot_rad_s2[i];
+            }
             let reach = if g.literal {
                 reaching(s[i], g.k1[i], g.k2[i], p_over_q, m_over_n, g.switching_gain[i]) // (4.22)
             } else {
                 reaching_capped(s[i], g.k1[i], g.k2[i], p_over_q, m_over_n, g.switching_gain[i], cap)
             };
-            // Bracket of u_eq (4.20, 4.42). Erratum: -θ̈_d added; ė2 = ẋ2 - θ̈_d, and the
-            // paper's u_eq omits it (PAPER-NOTES). A tracking controller needs it.
-            nominal[i] = f[i] + regular_term(e1[i], e2[i], g.beta[i]) + gamma - r.theta_ddot_rad_s2[i];
             // Bracket of u_re (4.23 with Ξ, 4.44 with δ̄).
             robust[i] = reach;
         }

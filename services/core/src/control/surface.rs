@@ -98,6 +98,53 @@ pub fn gamma_smoothed(e1: f64, e2: f64, beta: f64, h: f64, eps: f64) -> f64 {
     sat(total - regular_term(e1, e2, beta), h)
 }
 
+/// The surface's e1 part where the torque bounds the deceleration, sgn(e1) √(2a|e1|), and
+/// its time derivative √(a / (2|e1|)) e2; None without a positive `accel_rad_s2` or at e1 = 0.
+///
+/// Departure from the paper (saturation-aware surface). On σ = 0 the paper's surface (4.1)
+/// brakes the error at 2β²(|e1| + 1)³ + 6β²|e1|(|e1| + 1)² (128 rad/s² at e1 = 0 for β = 8),
+/// far beyond what a torque-limited scanner has (6 to 14 rad/s²): a large move reaches it
+/// too fast to stop and overshoots. On σ = e2 + this part = 0 the error brakes at exactly
+/// a = `accel_rad_s2`, the time-optimal curve. An error closing faster than that curve
+/// allows takes the curve through itself, a = e2²/(2|e1|): the least deceleration that still
+/// stops at the goal (the reaching law, far weaker, would cross the goal first). The law
+/// blends it with the paper's part ([`blend_parts`]).
+#[inline]
+pub fn feasible_part(e1: f64, e2: f64, accel_rad_s2: f64) -> Option<(f64, f64)> {
+    let a = e1.abs();
+    if !(accel_rad_s2.is_finite() && accel_rad_s2 > 0.0) || a == 0.0 {
+        return None;
+    }
+    let closing = e1 * e2 < 0.0;
+    let accel = if closing { accel_rad_s2.max(e2 * e2 / (2.0 * a)) } else { accel_rad_s2 };
+    Some(((2.0 * accel * a).sqrt().copysign(e1), (accel / (2.0 * a)).sqrt() * e2))
+}
+
+/// Order of the smooth minimum in [`blend_parts`].
+pub const BLEND_ORDER: i32 = 4;
+
+/// The smaller of the paper's part `p` and the feasible part `f` of the surface (same sign),
+/// smoothly: s = sgn(p) (|p|⁻ⁿ + |f|⁻ⁿ)^(-1/n), n = [`BLEND_ORDER`], and its time derivative
+/// from theirs, ṡ = (s/p)ⁿ⁺¹ ṗ + (s/f)ⁿ⁺¹ ḟ. A hard minimum would switch slopes where the
+/// two meet and kick u_eq by M0 a (110 N m in azimuth). Near e1 = 0, |p| ≈ (c/T)|e1| is far
+/// below |f| ≈ √(2a|e1|): s = p (1 + (p/f)ⁿ)^(-1/n) = p (1 - O(|e1|²)), so the law's gain at
+/// the goal, and the sampled-loop analysis there (`control::stability`), are the paper's
+/// smoothed law's. Far out, s → f: the error brakes at the feasible deceleration.
+#[inline]
+pub fn blend_parts(p: f64, p_rate: f64, f: f64, f_rate: f64) -> (f64, f64) {
+    let (ap, af) = (p.abs(), f.abs());
+    if ap == 0.0 || !(af > 0.0) {
+        return (p, p_rate);
+    }
+    let n = f64::from(BLEND_ORDER);
+    // Scaled by the smaller part, so nothing overflows for parts far apart.
+    let small = ap.min(af);
+    let (rp, rf) = (small / ap, small / af);
+    let s = small * (rp.powi(BLEND_ORDER) + rf.powi(BLEND_ORDER)).powf(-1.0 / n);
+    let (wp, wf) = ((s / ap).powi(BLEND_ORDER + 1), (s / af).powi(BLEND_ORDER + 1));
+    (s.copysign(p), wp * p_rate + wf * f_rate)
+}
+
 /// The reaching law's right-hand side with its gain on σ capped at c/T:
 /// sgn(σ) min(|k1 sig^{p/q}(σ) + k2 sig^{m/n}(σ) + K sgn(σ)|, (c/T)|σ|).
 ///

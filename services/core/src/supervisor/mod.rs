@@ -222,7 +222,9 @@ fn travel_time_s(d: f64, v: f64, a: f64, j: f64) -> f64 {
 impl Supervisor {
     pub fn new(gains: &Gains, config: SupervisorConfig) -> Result<Self, ConfigError> {
         config.validate()?;
-        let law = control::build_law(gains, &config.options, &config.model)?;
+        // The law knows what the torque can do (its surface stays within it).
+        let options = ControllerOptions { feasible_accel_rad_s2: config.options.saturation_aware.then(|| config.feasible_accel_rad_s2()), ..config.options };
+        let law = control::build_law(gains, &options, &config.model)?;
         let here = match config.idle {
             Idle::Hold(a) => a,
             Idle::Paper => PaperReference.sample(0.0).theta_rad,
