@@ -424,3 +424,40 @@ fn the_summary_breaks_the_cycle_into_stages_and_the_bridge_keeps_off_the_loop() 
     assert!(stderr.contains("state to controller"), "the table is printed with --summary: {stderr}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The CPUs a process may run on, as /proc lists them.
+fn cpus_of(pid: u32) -> Option<String> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status.lines().find_map(|l| l.strip_prefix("Cpus_allowed_list:")).map(|v| v.trim().to_string())
+}
+
+#[test]
+fn loop_cpu_puts_plant_and_controller_on_one_core_and_the_rest_elsewhere() {
+    let allowed = apdl_runtime::cpus::allowed().unwrap();
+    let cpu = *allowed.last().unwrap();
+    let u = unit("loop-cpu");
+    let up = Proc::start(&["up", "--for", "20s", "--unit", &u, "--endpoint", &kit::free_endpoint(), "--loop-cpu", &cpu.to_string()]);
+    let started = Instant::now();
+    let roles = ["controller", "plant", "bridge"];
+    let pids = loop {
+        let pids: Vec<Option<u32>> = roles.iter().map(|r| apdl_runtime::process::child_of(up.0.id(), r)).collect();
+        if pids.iter().all(Option::is_some) || started.elapsed() > HUNG {
+            break pids;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let placed: Vec<Option<String>> = pids.iter().map(|p| cpus_of((*p)?)).collect();
+    let console = cpus_of(up.0.id());
+    assert!(up.sigterm().success());
+    let others: Vec<usize> = allowed.iter().copied().filter(|&c| c != cpu || allowed.len() == 1).collect();
+    let (on_loop, elsewhere) = (Some(apdl_runtime::cpus::list(&[cpu])), Some(apdl_runtime::cpus::list(&others)));
+    assert_eq!(placed, [on_loop.clone(), on_loop, elsewhere.clone()], "controller, plant, bridge");
+    assert_eq!(console, elsewhere, "the console");
+
+    // A CPU this process may not use, and spinning on the shared core: refused, nothing started.
+    for (bad, expected) in [(vec!["--loop-cpu", "4096"], "may run on CPUs"), (vec!["--loop-cpu", "0", "--spin", "plant"], "take turns")] {
+        let out = Command::new(env!("CARGO_BIN_EXE_apdl")).args(["up", "--for", "1s", "--unit", &unit("loop-cpu-bad")]).args(&bad).stdin(std::process::Stdio::null()).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && stderr.contains(expected) && stderr.contains("nothing was started"), "{bad:?}: {stderr}");
+    }
+}

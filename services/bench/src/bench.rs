@@ -34,6 +34,10 @@ enum What {
         /// `spin` (both busy-poll: the fastest, each owning a core).
         #[arg(long, default_value = "event")]
         wait: WaitMode,
+        /// Both sides' two processes on this CPU (`apdl up --loop-cpu`, the systemd
+        /// units' placement); by default the kernel places them.
+        #[arg(long, value_name = "CPU")]
+        loop_cpu: Option<usize>,
     },
     /// Zenoh command round trip and telemetry latency; deadline misses with and without a
     /// full-rate telemetry subscriber.
@@ -99,7 +103,7 @@ enum What {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     match a.what {
-        What::Link { rate, duration, runs, wait } => link(rate, duration, runs, wait),
+        What::Link { rate, duration, runs, wait, loop_cpu } => link(rate, duration, runs, wait, loop_cpu),
         What::Pong { unit, wait } => pong(&Unit::new(&unit)?, wait),
         What::Api { rate, queries, duration } => api(rate, queries, duration),
         What::Soak { duration, quiet } => crate::soak::soak(duration, quiet),
@@ -142,19 +146,25 @@ fn wait_word(w: WaitMode) -> &'static str {
 
 /// The pair against the bare transport, `runs` times in turn: each run a bare ping-pong of
 /// `duration`, then the pair (with its bridge) for as long; the ratios of each run, and
-/// their median.
-fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode) -> anyhow::Result<()> {
+/// their median. With `loop_cpu`, the ping-pong's two processes and the pair's run there.
+fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode, loop_cpu: Option<usize>) -> anyhow::Result<()> {
     anyhow::ensure!(runs >= 1, "--runs must be at least 1");
     anyhow::ensure!(rate.is_finite() && rate > 0.0, "--rate must be a rate in Hz > 0");
+    let allowed = apdl_runtime::cpus::allowed()?;
+    if let Some(cpu) = loop_cpu {
+        anyhow::ensure!(allowed.contains(&cpu), "--loop-cpu {cpu}: this process may run on CPUs {} only", apdl_runtime::cpus::list(&allowed));
+        anyhow::ensure!(wait == WaitMode::Event, "--loop-cpu shares one core between the two sides, which takes `--wait event`");
+    }
     let pings = (duration.as_secs_f64() * rate).round() as u64;
     let mut ratios = Vec::new();
-    println!("round trip, microseconds ({} wait, {rate} Hz, {runs} runs of {:?} each)", wait_word(wait), duration);
+    let placed = loop_cpu.map_or_else(|| "placed by the kernel".to_string(), |c| format!("both sides on CPU {c}"));
+    println!("round trip, microseconds ({} wait, {rate} Hz, {runs} runs of {:?} each, {placed})", wait_word(wait), duration);
     println!("  {:<30} {:>9} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max", "misses");
     let nan = PercentileSummary { p50: f64::NAN, p99: f64::NAN, p999: f64::NAN, max: f64::NAN, mean: f64::NAN };
     let mut last = None;
     for run in 1..=runs {
-        let (b, bare_misses) = bare_ping_pong(rate, pings, wait)?;
-        let s = pair(rate, duration, wait)?;
+        let (b, bare_misses) = bare_ping_pong(rate, pings, wait, loop_cpu, &allowed)?;
+        let s = pair(rate, duration, wait, loop_cpu)?;
         let p = s.figures.latency_us.unwrap_or(nan);
         let row = |name: String, x: &PercentileSummary, misses: String| println!("  {name:<30} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {misses:>9}", x.p50, x.p99, x.p999, x.max);
         row(format!("{run}: bare ping-pong ({pings})"), &b, bare_misses.to_string());
@@ -182,12 +192,19 @@ fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode) -> anyhow::Res
 /// The bare transport with the pair's pacing: this process publishes a [`PlantState`] at
 /// each period's deadline (sleeping to it with the plant's timer slack, or spinning) and
 /// waits for a [`TorqueCommand`] from an echo process, nothing else. Returns the round
-/// trips and how many came later than half a period (the plant's budget).
-fn bare_ping_pong(rate: f64, pings: u64, wait: WaitMode) -> anyhow::Result<(PercentileSummary, u64)> {
+/// trips and how many came later than half a period (the plant's budget). With
+/// `loop_cpu`, both processes run there (this one is given back `allowed` after).
+fn bare_ping_pong(rate: f64, pings: u64, wait: WaitMode, loop_cpu: Option<usize>, allowed: &[usize]) -> anyhow::Result<(PercentileSummary, u64)> {
     let exe = std::env::current_exe()?;
     let pid = std::process::id();
     let unit = Unit::new(&format!("bench-pp-{pid}"))?;
-    let mut echo = Command::new(&exe).args(["bench", "pong", "--unit", unit.as_str(), "--wait", wait_word(wait)]).spawn()?;
+    let mut pong = Command::new(&exe);
+    pong.args(["bench", "pong", "--unit", unit.as_str(), "--wait", wait_word(wait)]);
+    if let Some(cpu) = loop_cpu {
+        apdl_runtime::cpus::confine(&mut pong, &[cpu]);
+        apdl_runtime::cpus::confine_self(&[cpu])?;
+    }
+    let mut echo = pong.spawn()?;
     let node = services::node(&format!("bench-ping-{pid}"))?;
     let tx = services::state_sender(&node, &unit)?;
     let rx = services::torque_receiver(&node, &unit)?;
@@ -230,11 +247,14 @@ fn bare_ping_pong(rate: f64, pings: u64, wait: WaitMode) -> anyhow::Result<(Perc
     }
     apdl_runtime::process::terminate(echo.id());
     let _ = echo.wait();
+    if loop_cpu.is_some() {
+        apdl_runtime::cpus::confine_self(allowed)?;
+    }
     Ok((bare.summary(), late))
 }
 
 /// The pair, through `apdl up` (with its bridge), and the summary it wrote.
-fn pair(rate: f64, duration: Duration, wait: WaitMode) -> anyhow::Result<StationSummary> {
+fn pair(rate: f64, duration: Duration, wait: WaitMode, loop_cpu: Option<usize>) -> anyhow::Result<StationSummary> {
     let exe = std::env::current_exe()?;
     let pid = std::process::id();
     let summary = std::env::temp_dir().join(format!("apdl-bench-{pid}.json"));
@@ -245,6 +265,7 @@ fn pair(rate: f64, duration: Duration, wait: WaitMode) -> anyhow::Result<Station
         .args(["up", "--rate", &rate.to_string(), "--for", &format!("{}ms", duration.as_millis()), "--spin", spin])
         .args(["--unit", &format!("bench-up-{pid}"), "--endpoint", &format!("tcp/127.0.0.1:{port}"), "--summary"])
         .arg(&summary)
+        .args(loop_cpu.map(|c| format!("--loop-cpu={c}")))
         .stdin(std::process::Stdio::null())
         .output()?;
     anyhow::ensure!(out.status.success(), "apdl up failed: {}\n{}", out.status, String::from_utf8_lossy(&out.stderr));

@@ -1,6 +1,7 @@
 //! Real-time plumbing shared by the loop processes. Nothing here allocates after setup.
 
 pub mod clock;
+pub mod cpus;
 pub mod episodes;
 pub mod histogram;
 pub mod notify;

@@ -38,6 +38,11 @@ pub struct Args {
     /// cuts its wake-up from ~30 us to ~1 us.
     #[arg(long, value_enum, default_value = "none")]
     pub spin: Spin,
+    /// Run the plant and the controller on this CPU, the bridge and this console on the
+    /// others, as the systemd units do (deploy/systemd): the two take turns, so one core
+    /// carries both (README, The hard loop).
+    #[arg(long, value_name = "CPU")]
+    pub loop_cpu: Option<usize>,
     /// Do not start the Zenoh bridge.
     #[arg(long)]
     pub no_bridge: bool,
@@ -85,6 +90,32 @@ fn wait_mode(spins: bool) -> WaitMode {
     if spins { WaitMode::Spin } else { WaitMode::Event }
 }
 
+/// Where the processes of a station run: the loop's CPU, and the rest for the others.
+struct Placement {
+    loop_cpus: Vec<usize>,
+    others: Vec<usize>,
+}
+
+impl Placement {
+    /// `--loop-cpu`, checked against the CPUs this process may use and against `--spin`.
+    fn of(loop_cpu: Option<usize>, spin: Spin) -> anyhow::Result<Option<Self>> {
+        let Some(cpu) = loop_cpu else { return Ok(None) };
+        let allowed = apdl_runtime::cpus::allowed().context("--loop-cpu: reading this process's CPUs")?;
+        anyhow::ensure!(
+            allowed.contains(&cpu),
+            "--loop-cpu {cpu}: this process may run on CPUs {} only; nothing was started",
+            apdl_runtime::cpus::list(&allowed)
+        );
+        // A spinning process on the shared core would never let the other one run.
+        anyhow::ensure!(
+            spin == Spin::None,
+            "--loop-cpu puts the plant and the controller on one core, where they take turns; --spin would keep one of them from ever running there (give each its own core instead: deploy/systemd/10khz); nothing was started"
+        );
+        let others: Vec<usize> = allowed.iter().copied().filter(|&c| c != cpu).collect();
+        Ok(Some(Self { loop_cpus: vec![cpu], others: if others.is_empty() { vec![cpu] } else { others } }))
+    }
+}
+
 /// The station from its file, or else from the options.
 fn station_of(a: &mut Args) -> anyhow::Result<StationConfig> {
     let s = match &a.config {
@@ -110,6 +141,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         print!("{}", station_file::to_text(&station)?);
         return Ok(());
     }
+    let placement = Placement::of(a.loop_cpu, a.spin)?;
     // A summary that could not be written is refused now, not after the run.
     if let Some(dir) = a.common.summary.as_deref().and_then(Path::parent).filter(|d| !d.as_os_str().is_empty() && !d.is_dir()) {
         anyhow::bail!("--summary: the folder {} does not exist; nothing was started", dir.display());
@@ -145,13 +177,22 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
     let child_cmd = |role: &str| {
         let mut c = Command::new(&exe);
         c.args([role, "--spec", "-"]);
+        if let Some(p) = &placement {
+            apdl_runtime::cpus::confine(&mut c, &p.loop_cpus);
+        }
         c
     };
     let bridge_cmd = || {
         let mut b = Command::new(&exe);
         b.arg("bridge").arg("--config").arg(&station_path).arg("--summary").arg(&bridge_summary);
+        if let Some(p) = &placement {
+            apdl_runtime::cpus::confine(&mut b, &p.others);
+        }
         b
     };
+    if let Some(p) = &placement {
+        apdl_runtime::cpus::confine_self(&p.others).context("--loop-cpu: moving the console off the loop's core")?;
+    }
     let active_gains = services::gains_receiver(&node, &a.common.unit)?;
     let mut bridge = if a.no_bridge { None } else { Some(Supervised::start("bridge", Policy::Always, bridge_cmd(), None)?) };
     let mut controller = Supervised::start("controller", Policy::Always, child_cmd("controller"), Some(&controller_spec(None)?))?;

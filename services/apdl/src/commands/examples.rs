@@ -21,6 +21,7 @@ pub const EXAMPLES: &[(&str, &[(&str, &str)])] = &[
         ("One whose ships are placed from its surveyed position", "apdl up --station-position 53.54,9.97,12"),
         ("A station described by its file", "apdl up --config deploy/station.toml"),
         ("Five seconds, then its figures and where each cycle's time went", "apdl up --for 5s --summary s.json"),
+        ("The plant and the controller on CPU 1, the rest elsewhere (as the systemd units)", "apdl up --loop-cpu 1"),
     ]),
     ("apdl-plant", &[
         ("The simulated plant alone (apdl up starts it for you)", "apdl plant --unit apdl-1"),
@@ -33,6 +34,7 @@ pub const EXAMPLES: &[(&str, &[(&str, &str)])] = &[
         "apdl-bench-link",
         &[
             ("Bare ping-pong then the pair, three times ten seconds, and where a cycle's time goes", "apdl bench link --for 10s"),
+            ("The same with both sides' two processes on CPU 1 (the systemd units' placement)", "apdl bench link --for 10s --loop-cpu 1"),
             ("The same at 10 kHz, both sides spinning (each owns a core)", "apdl bench link --rate 10000 --wait spin --for 5s"),
         ],
     ),
