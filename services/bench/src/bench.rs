@@ -150,10 +150,10 @@ fn wait_word(w: WaitMode) -> &'static str {
 fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode, loop_cpu: Option<usize>) -> anyhow::Result<()> {
     anyhow::ensure!(runs >= 1, "--runs must be at least 1");
     anyhow::ensure!(rate.is_finite() && rate > 0.0, "--rate must be a rate in Hz > 0");
-    let allowed = apdl_runtime::cpus::allowed()?;
     if let Some(cpu) = loop_cpu {
-        anyhow::ensure!(allowed.contains(&cpu), "--loop-cpu {cpu}: this process may run on CPUs {} only", apdl_runtime::cpus::list(&allowed));
-        anyhow::ensure!(wait == WaitMode::Event, "--loop-cpu shares one core between the two sides, which takes `--wait event`");
+        let allowed = apdl_runtime::cpus::allowed().context("--loop-cpu: reading this process's CPUs")?;
+        anyhow::ensure!(allowed.contains(&cpu), "--loop-cpu {cpu}: this process may run on CPUs {} only; nothing was started", apdl_runtime::cpus::list(&allowed));
+        anyhow::ensure!(wait == WaitMode::Event, "--loop-cpu shares one core between the two sides, which requires `--wait event`; nothing was started");
     }
     let pings = (duration.as_secs_f64() * rate).round() as u64;
     let mut ratios = Vec::new();
@@ -163,7 +163,7 @@ fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode, loop_cpu: Opti
     let nan = PercentileSummary { p50: f64::NAN, p99: f64::NAN, p999: f64::NAN, max: f64::NAN, mean: f64::NAN };
     let mut last = None;
     for run in 1..=runs {
-        let (b, bare_misses) = bare_ping_pong(rate, pings, wait, loop_cpu, &allowed)?;
+        let (b, bare_misses) = bare_ping_pong(rate, pings, wait, loop_cpu)?;
         let s = pair(rate, duration, wait, loop_cpu)?;
         let p = s.figures.latency_us.unwrap_or(nan);
         let row = |name: String, x: &PercentileSummary, misses: String| println!("  {name:<30} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {misses:>9}", x.p50, x.p99, x.p999, x.max);
@@ -193,17 +193,20 @@ fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode, loop_cpu: Opti
 /// each period's deadline (sleeping to it with the plant's timer slack, or spinning) and
 /// waits for a [`TorqueCommand`] from an echo process, nothing else. Returns the round
 /// trips and how many came later than half a period (the plant's budget). With
-/// `loop_cpu`, both processes run there (this one is given back `allowed` after).
-fn bare_ping_pong(rate: f64, pings: u64, wait: WaitMode, loop_cpu: Option<usize>, allowed: &[usize]) -> anyhow::Result<(PercentileSummary, u64)> {
+/// `loop_cpu`, both processes run there (this one only until it returns).
+fn bare_ping_pong(rate: f64, pings: u64, wait: WaitMode, loop_cpu: Option<usize>) -> anyhow::Result<(PercentileSummary, u64)> {
     let exe = std::env::current_exe()?;
     let pid = std::process::id();
     let unit = Unit::new(&format!("bench-pp-{pid}"))?;
     let mut pong = Command::new(&exe);
     pong.args(["bench", "pong", "--unit", unit.as_str(), "--wait", wait_word(wait)]);
-    if let Some(cpu) = loop_cpu {
-        apdl_runtime::cpus::confine(&mut pong, &[cpu]);
-        apdl_runtime::cpus::confine_self(&[cpu])?;
-    }
+    let _placed = match loop_cpu {
+        Some(cpu) => {
+            apdl_runtime::cpus::confine(&mut pong, &[cpu]);
+            Some(apdl_runtime::cpus::Confined::to(&[cpu])?)
+        }
+        None => None,
+    };
     let mut echo = pong.spawn()?;
     let node = services::node(&format!("bench-ping-{pid}"))?;
     let tx = services::state_sender(&node, &unit)?;
@@ -247,9 +250,6 @@ fn bare_ping_pong(rate: f64, pings: u64, wait: WaitMode, loop_cpu: Option<usize>
     }
     apdl_runtime::process::terminate(echo.id());
     let _ = echo.wait();
-    if loop_cpu.is_some() {
-        apdl_runtime::cpus::confine_self(allowed)?;
-    }
     Ok((bare.summary(), late))
 }
 

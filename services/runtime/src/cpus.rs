@@ -42,6 +42,24 @@ pub fn confine_self(cpus: &[usize]) -> std::io::Result<()> {
     apply(&set_of(cpus))
 }
 
+/// This thread confined to some CPUs until dropped, then given back the ones it had.
+#[derive(Debug)]
+pub struct Confined(Vec<usize>);
+
+impl Confined {
+    pub fn to(cpus: &[usize]) -> std::io::Result<Self> {
+        let before = allowed()?;
+        confine_self(cpus)?;
+        Ok(Self(before))
+    }
+}
+
+impl Drop for Confined {
+    fn drop(&mut self) {
+        let _ = confine_self(&self.0);
+    }
+}
+
 /// Confines the process `command` starts to `cpus`, from before its first instruction
 /// (so also each restart made from the same command).
 pub fn confine(command: &mut Command, cpus: &[usize]) {
@@ -87,5 +105,19 @@ mod tests {
         assert_eq!(out.split_whitespace().last(), Some(last.to_string().as_str()), "{out}");
         // This process is untouched.
         assert_eq!(allowed().unwrap(), cpus);
+    }
+
+    #[test]
+    fn a_confined_thread_gets_its_cpus_back() {
+        std::thread::spawn(|| {
+            let cpus = allowed().unwrap();
+            {
+                let _c = Confined::to(&cpus[..1]).unwrap();
+                assert_eq!(allowed().unwrap(), cpus[..1]);
+            }
+            assert_eq!(allowed().unwrap(), cpus);
+        })
+        .join()
+        .unwrap();
     }
 }

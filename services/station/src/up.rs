@@ -112,6 +112,9 @@ impl Placement {
             "--loop-cpu puts the plant and the controller on one core, where they take turns; --spin would keep one of them from ever running there (give each its own core instead: deploy/systemd/10khz); nothing was started"
         );
         let others: Vec<usize> = allowed.iter().copied().filter(|&c| c != cpu).collect();
+        if others.is_empty() {
+            eprintln!("apdl up: CPU {cpu} is the only one this process may use: the bridge and the console share it with the loop");
+        }
         Ok(Some(Self { loop_cpus: vec![cpu], others: if others.is_empty() { vec![cpu] } else { others } }))
     }
 }
