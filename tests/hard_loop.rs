@@ -455,7 +455,8 @@ fn loop_cpu_puts_plant_and_controller_on_one_core_and_the_rest_elsewhere() {
     assert_eq!(console, elsewhere, "the console");
 
     // A CPU this process may not use, and spinning on the shared core: refused, nothing started.
-    for (bad, expected) in [(vec!["--loop-cpu", "4096"], "may run on CPUs"), (vec!["--loop-cpu", "0", "--spin", "plant"], "take turns")] {
+    let cpu = cpu.to_string();
+    for (bad, expected) in [(vec!["--loop-cpu", "4096"], "may run on CPUs"), (vec!["--loop-cpu", &cpu, "--spin", "plant"], "take turns")] {
         let out = Command::new(env!("CARGO_BIN_EXE_apdl")).args(["up", "--for", "1s", "--unit", &unit("loop-cpu-bad")]).args(&bad).stdin(std::process::Stdio::null()).output().unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && stderr.contains(expected) && stderr.contains("nothing was started"), "{bad:?}: {stderr}");

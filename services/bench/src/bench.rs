@@ -151,8 +151,7 @@ fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode, loop_cpu: Opti
     anyhow::ensure!(runs >= 1, "--runs must be at least 1");
     anyhow::ensure!(rate.is_finite() && rate > 0.0, "--rate must be a rate in Hz > 0");
     if let Some(cpu) = loop_cpu {
-        let allowed = apdl_runtime::cpus::allowed().context("--loop-cpu: reading this process's CPUs")?;
-        anyhow::ensure!(allowed.contains(&cpu), "--loop-cpu {cpu}: this process may run on CPUs {} only; nothing was started", apdl_runtime::cpus::list(&allowed));
+        apdl_runtime::cpus::allowed_with(cpu).map_err(|e| anyhow::anyhow!("--loop-cpu {cpu}: {e}; nothing was started"))?;
         anyhow::ensure!(wait == WaitMode::Event, "--loop-cpu shares one core between the two sides, which requires `--wait event`; nothing was started");
     }
     let pings = (duration.as_secs_f64() * rate).round() as u64;

@@ -37,6 +37,12 @@ pub fn allowed() -> std::io::Result<Vec<usize>> {
     }
 }
 
+/// The CPUs this thread may run on, if `cpu` is one of them; else why not.
+pub fn allowed_with(cpu: usize) -> Result<Vec<usize>, String> {
+    let allowed = allowed().map_err(|e| format!("reading this process's CPUs: {e}"))?;
+    if allowed.contains(&cpu) { Ok(allowed) } else { Err(format!("this process may run on CPUs {} only", list(&allowed))) }
+}
+
 /// Confines the calling thread (and what it starts from now on) to `cpus`.
 pub fn confine_self(cpus: &[usize]) -> std::io::Result<()> {
     apply(&set_of(cpus))
@@ -92,6 +98,14 @@ mod tests {
         assert_eq!(list(&[0, 1, 2, 3, 6]), "0-3,6");
         assert_eq!(list(&[1]), "1");
         assert_eq!(list(&[0, 2]), "0,2");
+    }
+
+    #[test]
+    fn a_cpu_outside_the_allowed_ones_is_named_as_such() {
+        let cpus = allowed().unwrap();
+        assert_eq!(allowed_with(cpus[0]).unwrap(), cpus);
+        let e = allowed_with(libc::CPU_SETSIZE as usize).unwrap_err();
+        assert!(e.contains(&format!("may run on CPUs {} only", list(&cpus))), "{e}");
     }
 
     #[test]

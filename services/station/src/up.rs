@@ -92,7 +92,7 @@ fn wait_mode(spins: bool) -> WaitMode {
 
 /// Where the processes of a station run: the loop's CPU, and the rest for the others.
 struct Placement {
-    loop_cpus: Vec<usize>,
+    loop_cpu: usize,
     others: Vec<usize>,
 }
 
@@ -100,12 +100,7 @@ impl Placement {
     /// `--loop-cpu`, checked against the CPUs this process may use and against `--spin`.
     fn of(loop_cpu: Option<usize>, spin: Spin) -> anyhow::Result<Option<Self>> {
         let Some(cpu) = loop_cpu else { return Ok(None) };
-        let allowed = apdl_runtime::cpus::allowed().context("--loop-cpu: reading this process's CPUs")?;
-        anyhow::ensure!(
-            allowed.contains(&cpu),
-            "--loop-cpu {cpu}: this process may run on CPUs {} only; nothing was started",
-            apdl_runtime::cpus::list(&allowed)
-        );
+        let allowed = apdl_runtime::cpus::allowed_with(cpu).map_err(|e| anyhow::anyhow!("--loop-cpu {cpu}: {e}; nothing was started"))?;
         // A spinning process on the shared core would never let the other one run.
         anyhow::ensure!(
             spin == Spin::None,
@@ -115,7 +110,7 @@ impl Placement {
         if others.is_empty() {
             eprintln!("apdl up: CPU {cpu} is the only one this process may use: the bridge and the console share it with the loop");
         }
-        Ok(Some(Self { loop_cpus: vec![cpu], others: if others.is_empty() { vec![cpu] } else { others } }))
+        Ok(Some(Self { loop_cpu: cpu, others: if others.is_empty() { vec![cpu] } else { others } }))
     }
 }
 
@@ -181,7 +176,7 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         let mut c = Command::new(&exe);
         c.args([role, "--spec", "-"]);
         if let Some(p) = &placement {
-            apdl_runtime::cpus::confine(&mut c, &p.loop_cpus);
+            apdl_runtime::cpus::confine(&mut c, &[p.loop_cpu]);
         }
         c
     };
