@@ -219,12 +219,15 @@ pub fn run_observed(
         take_commands(&mut sup, &mut summary, &mut telemetry)?;
         let mut state = state_rx.newest()?;
         if state.is_none() && config.wait == WaitMode::Event {
+            // The state's wake-ups are cleared before the sleep, not after it: a state that
+            // wakes the loop is read at once, and one sent after the clearing wakes it again.
+            state_rx.wait(Duration::ZERO)?;
+            state = state_rx.newest()?;
+        }
+        if state.is_none() && config.wait == WaitMode::Event {
             // Woken by the state, or by a command (taken at once, between cycles, so it
             // waits for no cycle): then round again.
             let ready = apdl_runtime::wakeup::wait_any(&listeners, Duration::from_nanos(period_ns));
-            if ready & 1 != 0 {
-                state_rx.wait(Duration::ZERO)?;
-            }
             if ready & 0b110 != 0 {
                 command_rx.wait(Duration::ZERO)?;
                 mode_rx.wait(Duration::ZERO)?;

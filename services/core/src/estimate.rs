@@ -33,8 +33,12 @@ pub enum DifferentiatorConfig {
     /// A linear observer of angle, rate and unmodelled acceleration driven by the model
     /// ([`Observer`]): the servo drive's position observer.
     Observer {
-        /// Bandwidth of the observer, rad/s: its three error poles at e^(-ω T).
+        /// Bandwidth of the observer, rad/s: three of its error poles at e^(-ω T).
         bandwidth_rad_s: f64,
+        /// Bandwidth of its estimate of ḋ, the rate of the unmodelled acceleration, rad/s:
+        /// the fourth pole, at e^(-ω_d T). 0: d held constant (three states).
+        #[serde(default = "default_drift_bandwidth")]
+        drift_bandwidth_rad_s: f64,
         /// Use the observer's angle in the law instead of the raw encoder reading, which
         /// a count of quantisation and noise would otherwise feed into the loop's stiffest gain.
         #[serde(default = "yes")]
@@ -46,13 +50,22 @@ fn yes() -> bool {
     true
 }
 
+fn default_drift_bandwidth() -> f64 {
+    DEFAULT_DRIFT_BANDWIDTH_RAD_S
+}
+
 impl Default for DifferentiatorConfig {
     fn default() -> Self {
-        Self::Observer { bandwidth_rad_s: DEFAULT_OBSERVER_BANDWIDTH_RAD_S, filter_angle: true }
+        Self::observer(DEFAULT_OBSERVER_BANDWIDTH_RAD_S)
     }
 }
 
 impl DifferentiatorConfig {
+    /// The observer at `bandwidth_rad_s`, its angle filtered, its ḋ at the default bandwidth.
+    pub fn observer(bandwidth_rad_s: f64) -> Self {
+        Self::Observer { bandwidth_rad_s, filter_angle: true, drift_bandwidth_rad_s: DEFAULT_DRIFT_BANDWIDTH_RAD_S }
+    }
+
     /// The scheduled, model-assisted Levant differentiator with its default L.
     pub fn levant() -> Self {
         Self::Levant { lipschitz_rad_s3: DEFAULT_LIPSCHITZ_RAD_S3, model_input: true, steady_lipschitz_rad_s3: Some(DEFAULT_STEADY_LIPSCHITZ_RAD_S3) }
@@ -63,6 +76,13 @@ impl DifferentiatorConfig {
 /// the least steady RMS for RNFTTSM's defaults under `real` (100: 7.7e-6 rad, 120: 6.8e-6,
 /// 150: 7.7e-6); the angle's noise through a wider one, the lag of a narrower one.
 pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
+
+/// Default bandwidth of the observer's ḋ, rad/s: none, d held constant (README, Control).
+/// At 3 rad/s with the observer at 110 the study's `real` falls from 6.9e-6 rad to 5.7e-6,
+/// but a ship tracked in the hard loop behind the real drive from p99 1.4e-5 to 6-7e-5: a
+/// slow axis in friction's falling (Stribeck) branch hunts against it. 8 rad/s and more
+/// hunt in the study too.
+pub const DEFAULT_DRIFT_BANDWIDTH_RAD_S: f64 = 0.0;
 
 /// Default L at rest, rad/s³: with one count of encoder noise L = 20 gives about a third
 /// of the steady error of L = 60 (README, Control).
@@ -89,8 +109,13 @@ impl DifferentiatorConfig {
                     "must be finite, > 0 and at most lipschitz_rad_s3",
                 )
             }
-            Self::Observer { bandwidth_rad_s: w, .. } => {
-                crate::config::ensure(w.is_finite() && *w > 0.0, "differentiator.bandwidth_rad_s", "must be finite and > 0")
+            Self::Observer { bandwidth_rad_s: w, drift_bandwidth_rad_s: wd, .. } => {
+                crate::config::ensure(w.is_finite() && *w > 0.0, "differentiator.bandwidth_rad_s", "must be finite and > 0")?;
+                crate::config::ensure(
+                    wd.is_finite() && *wd >= 0.0 && wd <= w,
+                    "differentiator.drift_bandwidth_rad_s",
+                    "must be finite, >= 0 and at most bandwidth_rad_s",
+                )
             }
             Self::BackwardDifference => Ok(()),
         }
@@ -158,51 +183,60 @@ impl Levant {
     }
 }
 
-/// A linear observer of x = [θ, θ̇, d] per axis, d the acceleration the model does not
-/// explain (held constant over a period), driven by the model's acceleration a = f + g u
-/// under the torque that acts (Ellis, Observers in Control Systems, 2002, ch. 5):
+/// A linear observer of x = [θ, θ̇, d, ḋ] per axis, d the acceleration the model does not
+/// explain (its rate ḋ held constant over a period), driven by the model's acceleration
+/// a = f + g u under the torque that acts (Ellis, Observers in Control Systems, 2002, ch. 5):
 ///
-///   predict:  x⁻ = A x + B a,  A = [1 T T²/2; 0 1 T; 0 0 1],  B = [T²/2, T, 0]
+///   predict:  x⁻ = A x + B a,  A = [1 T T²/2 T³/6; 0 1 T T²/2; 0 0 1 T; 0 0 0 1],
+///             B = [T²/2, T, 0, 0]
 ///   correct:  x = x⁻ + ℓ (θ_measured - θ⁻)
 ///
-/// ℓ puts the three poles of the estimation error e⁺ = (I - ℓC) A e at z = e^(-ωT)
-/// (Ackermann's formula on the pair (A, CA)). Departure from the paper, which assumes θ̇
-/// and θ̈ measured (Assumption 3): unlike the sliding-mode differentiator, a count of
-/// quantisation or noise moves the estimate by a bounded, linear amount below the observer's
-/// bandwidth, so the loop's stiff gains near e = 0 see a smooth angle instead of counts.
+/// ℓ puts the poles of the estimation error e⁺ = (I - ℓC) A e at z = e^(-ωT), three
+/// times, and e^(-ω_d T) (Ackermann's formula on the pair (A, CA)). Departure from the
+/// paper, which assumes θ̇ and θ̈ measured (Assumption 3): unlike the sliding-mode
+/// differentiator, a count of quantisation or noise moves the estimate by a bounded, linear
+/// amount below the observer's bandwidth, so the loop's stiff gains near e = 0 see a smooth
+/// angle instead of counts. With d held constant (ω_d = 0, the default: ℓ's last entry 0,
+/// the three-state observer) a slowly varying d is estimated 3/ω late; a slow fourth pole
+/// follows its rate (README, Control: what it gains and where it hunts).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Observer {
-    x: [[f64; 3]; 2],
-    /// ℓ and the (period, bandwidth) it was computed for.
-    gain: [f64; 3],
-    made_for: (f64, f64),
+    x: [[f64; 4]; 2],
+    /// ℓ and the (period, bandwidth, ḋ's bandwidth) it was computed for.
+    gain: [f64; 4],
+    made_for: (f64, f64, f64),
     started: bool,
 }
 
 impl Observer {
-    /// The gain ℓ placing the error's poles at e^(-ωT), triple.
-    pub fn gain(period_s: f64, bandwidth_rad_s: f64) -> [f64; 3] {
-        use nalgebra::{Matrix3, RowVector3, Vector3};
-        let t = period_s;
-        let a = Matrix3::new(1.0, t, 0.5 * t * t, 0.0, 1.0, t, 0.0, 0.0, 1.0);
-        let c = RowVector3::new(1.0, 0.0, 0.0);
+    /// The gain ℓ placing the error's poles at e^(-ωT) (triple) and e^(-ω_d T). Computed
+    /// in the states scaled by T^i ([θ, Tθ̇, T²d, T³ḋ], where A has no T), which keeps O
+    /// well conditioned at any period.
+    pub fn gain(period_s: f64, bandwidth_rad_s: f64, drift_bandwidth_rad_s: f64) -> [f64; 4] {
+        use nalgebra::{Matrix4, RowVector4, Vector4};
+        let a = Matrix4::new(1.0, 1.0, 0.5, 1.0 / 6.0, 0.0, 1.0, 1.0, 0.5, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        let c = RowVector4::new(1.0, 0.0, 0.0, 0.0);
         let ca = c * a;
-        let o = Matrix3::from_rows(&[ca, ca * a, ca * a * a]);
-        let p = (-bandwidth_rad_s * t).exp();
-        let shifted = a - Matrix3::identity() * p;
-        let phi = shifted * shifted * shifted;
-        let l = o.try_inverse().map_or(Vector3::zeros(), |inv| phi * inv * Vector3::new(0.0, 0.0, 1.0));
-        [l[0], l[1], l[2]]
+        let o = Matrix4::from_rows(&[ca, ca * a, ca * a * a, ca * a * a * a]);
+        let shifted = |w: f64| a - Matrix4::identity() * (-w * period_s).exp();
+        let fast = shifted(bandwidth_rad_s);
+        let phi = fast * fast * fast * shifted(drift_bandwidth_rad_s);
+        let l = o.try_inverse().map_or(Vector4::zeros(), |inv| phi * inv * Vector4::new(0.0, 0.0, 0.0, 1.0));
+        let t = period_s;
+        // ω_d = 0 leaves ḋ uncorrected: exactly the three-state observer.
+        let last = if drift_bandwidth_rad_s > 0.0 { l[3] / (t * t * t) } else { 0.0 };
+        [l[0], l[1] / t, l[2] / (t * t), last]
     }
 
     /// The angles sampled now; returns (θ, θ̇, d) estimated at this instant.
-    pub fn correct(&mut self, theta: &Axes, period_s: f64, bandwidth_rad_s: f64) -> (Axes, Axes, Axes) {
-        if self.made_for != (period_s, bandwidth_rad_s) {
-            self.gain = Self::gain(period_s, bandwidth_rad_s);
-            self.made_for = (period_s, bandwidth_rad_s);
+    pub fn correct(&mut self, theta: &Axes, period_s: f64, bandwidth_rad_s: f64, drift_bandwidth_rad_s: f64) -> (Axes, Axes, Axes) {
+        let made_for = (period_s, bandwidth_rad_s, drift_bandwidth_rad_s);
+        if self.made_for != made_for {
+            self.gain = Self::gain(period_s, bandwidth_rad_s, drift_bandwidth_rad_s);
+            self.made_for = made_for;
         }
         if !self.started {
-            self.x = [[theta[0], 0.0, 0.0], [theta[1], 0.0, 0.0]];
+            self.x = [[theta[0], 0.0, 0.0, 0.0], [theta[1], 0.0, 0.0, 0.0]];
             self.started = true;
         }
         for i in 0..2 {
@@ -219,9 +253,9 @@ impl Observer {
     pub fn predict(&mut self, known: &Axes, period_s: f64) {
         let t = period_s;
         for i in 0..2 {
-            let [th, w, d] = self.x[i];
+            let [th, w, d, r] = self.x[i];
             let accel = known[i] + d;
-            self.x[i] = [th + t * w + 0.5 * t * t * accel, w + t * accel, d];
+            self.x[i] = [th + t * w + t * t * (0.5 * accel + t * r / 6.0), w + t * accel + 0.5 * t * t * r, d + t * r, r];
         }
     }
 }
@@ -250,7 +284,7 @@ impl BackwardDifference {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RateEstimator {
     Levant { state: Levant, lipschitz: f64, steady: Option<f64>, model_input: bool, error_rad: Axes },
-    Observer { state: Observer, bandwidth_rad_s: f64, filter_angle: bool, angle: Option<Axes> },
+    Observer { state: Observer, bandwidth_rad_s: f64, drift_bandwidth_rad_s: f64, filter_angle: bool, angle: Option<Axes> },
     BackwardDifference(BackwardDifference),
 }
 
@@ -264,8 +298,8 @@ impl RateEstimator {
                 model_input,
                 error_rad: Axes::from_element(f64::INFINITY),
             },
-            DifferentiatorConfig::Observer { bandwidth_rad_s, filter_angle } => {
-                Self::Observer { state: Observer::default(), bandwidth_rad_s, filter_angle, angle: None }
+            DifferentiatorConfig::Observer { bandwidth_rad_s, filter_angle, drift_bandwidth_rad_s } => {
+                Self::Observer { state: Observer::default(), bandwidth_rad_s, drift_bandwidth_rad_s, filter_angle, angle: None }
             }
             DifferentiatorConfig::BackwardDifference => Self::BackwardDifference(BackwardDifference::default()),
         }
@@ -293,8 +327,8 @@ impl RateEstimator {
                 let known = if *model_input { model_acceleration(model, theta, &rate, applied_nm) } else { Axes::zeros() };
                 (rate, unexplained + known)
             }
-            Self::Observer { state, bandwidth_rad_s, angle, .. } => {
-                let (th, rate, unexplained) = state.correct(theta, period_s, *bandwidth_rad_s);
+            Self::Observer { state, bandwidth_rad_s, drift_bandwidth_rad_s, angle, .. } => {
+                let (th, rate, unexplained) = state.correct(theta, period_s, *bandwidth_rad_s, *drift_bandwidth_rad_s);
                 *angle = Some(th);
                 (rate, unexplained + model_acceleration(model, &th, &rate, applied_nm))
             }
@@ -345,40 +379,74 @@ fn model_acceleration(model: &RigidBodyModel, theta: &Axes, rate: &Axes, torque_
 mod tests {
     use super::*;
 
-    /// The error map (I - ℓC)A has its three poles at e^(-ωT): its characteristic
-    /// polynomial is (z - p)³, read off its trace, principal minors and determinant.
+    /// The error map (I - ℓC)A has its poles at e^(-ωT) (triple) and e^(-ω_d T): its
+    /// characteristic polynomial, evaluated at a few z (in the scaled states, where the
+    /// map's entries are of order one), is (z - p)³ (z - p_d).
     #[test]
     fn the_observer_puts_its_poles_where_asked() {
-        use nalgebra::{Matrix3, RowVector3, Vector3};
-        for (t, w) in [(1e-3, 120.0), (1e-4, 500.0), (5e-3, 30.0)] {
-            let l = Observer::gain(t, w);
-            let a = Matrix3::new(1.0, t, 0.5 * t * t, 0.0, 1.0, t, 0.0, 0.0, 1.0);
-            let e = (Matrix3::identity() - Vector3::new(l[0], l[1], l[2]) * RowVector3::new(1.0, 0.0, 0.0)) * a;
-            let p: f64 = (-w * t).exp();
-            let minors = e[(0, 0)] * e[(1, 1)] - e[(0, 1)] * e[(1, 0)] + e[(0, 0)] * e[(2, 2)] - e[(0, 2)] * e[(2, 0)] + e[(1, 1)] * e[(2, 2)] - e[(1, 2)] * e[(2, 1)];
-            assert!((e.trace() - 3.0 * p).abs() < 1e-9, "trace at T {t}, ω {w}");
-            assert!((minors - 3.0 * p * p).abs() < 1e-9, "minors at T {t}, ω {w}");
-            assert!((e.determinant() - p.powi(3)).abs() < 1e-9, "determinant at T {t}, ω {w}");
+        use nalgebra::{Matrix4, RowVector4, Vector4};
+        for (t, w, wd) in [(1e-3, 100.0, 3.0), (1e-4, 500.0, 10.0), (5e-3, 30.0, 30.0), (1e-3, 120.0, 0.0)] {
+            let l = Observer::gain(t, w, wd);
+            let a = Matrix4::new(1.0, t, 0.5 * t * t, t * t * t / 6.0, 0.0, 1.0, t, 0.5 * t * t, 0.0, 0.0, 1.0, t, 0.0, 0.0, 0.0, 1.0);
+            let e = (Matrix4::identity() - Vector4::new(l[0], l[1], l[2], l[3]) * RowVector4::new(1.0, 0.0, 0.0, 0.0)) * a;
+            let d = Matrix4::from_diagonal(&Vector4::new(1.0, t, t * t, t * t * t));
+            let scaled = d * e * d.try_inverse().unwrap();
+            let (p, pd) = ((-w * t).exp(), (-wd * t).exp());
+            for z in [0.0, 0.5, -1.0, 2.0, 0.9] {
+                let det = (Matrix4::identity() * z - scaled).determinant();
+                let want = (z - p).powi(3) * (z - pd);
+                assert!((det - want).abs() < 1e-9, "T {t}, ω {w}, ω_d {wd}, z {z}: {det} vs {want}");
+            }
         }
+        // ω_d = 0: the three-state observer's gain, ḋ never corrected.
+        let l = Observer::gain(1e-3, 120.0, 0.0);
+        assert_eq!(l[3], 0.0);
+        assert!((l[0] - (1.0 - (-0.12f64).exp().powi(3))).abs() < 1e-12, "ℓ0 = 1 - p³: {l:?}");
+    }
+
+    /// A ramp in the unexplained acceleration: followed without lag with ḋ estimated; held
+    /// constant, d comes about 3/ω late.
+    #[test]
+    fn the_observer_follows_a_drifting_acceleration_with_its_fourth_state() {
+        let (t, rate, w) = (1e-3, 0.5, 100.0);
+        let run = |wd: f64| {
+            let mut obs = Observer::default();
+            let mut last = Axes::zeros();
+            // θ = rate t³/6: d = rate t.
+            for k in 0..8000 {
+                let time = k as f64 * t;
+                let th = rate * time.powi(3) / 6.0;
+                last = obs.correct(&Axes::new(th, th), t, w, wd).2;
+                obs.predict(&Axes::zeros(), t);
+            }
+            let d = rate * 7999.0 * t;
+            d - last[0]
+        };
+        assert!(run(3.0).abs() < 1e-6, "with ḋ: d late by {:e}", run(3.0));
+        let lag = run(0.0) / rate;
+        assert!((lag - 3.0 / w).abs() < 0.2 * 3.0 / w, "without ḋ: {lag} s late, not about 3/ω");
     }
 
     /// An unmodelled constant acceleration: the observer learns it, and the angle and rate
-    /// converge to the truth exactly (no steady lag on a parabola).
+    /// converge to the truth exactly (no steady lag on a parabola), with ḋ or without (8 s,
+    /// for ḋ's slow pole).
     #[test]
     fn the_observer_follows_an_unexplained_acceleration_without_lag() {
         let (t, accel) = (1e-3, 0.7);
-        let mut obs = Observer::default();
         let truth = |k: f64| (0.3 + 0.5 * accel * (k * t).powi(2), accel * k * t);
-        let mut last = (Axes::zeros(), Axes::zeros(), Axes::zeros());
-        for k in 0..2000 {
-            let (th, _) = truth(k as f64);
-            last = obs.correct(&Axes::new(th, -th), t, 120.0);
-            obs.predict(&Axes::zeros(), t);
+        for drift in [0.0, 3.0] {
+            let mut obs = Observer::default();
+            let mut last = (Axes::zeros(), Axes::zeros(), Axes::zeros());
+            for k in 0..8000 {
+                let (th, _) = truth(k as f64);
+                last = obs.correct(&Axes::new(th, -th), t, 120.0, drift);
+                obs.predict(&Axes::zeros(), t);
+            }
+            let (th, rate) = truth(7999.0);
+            assert!((last.0[0] - th).abs() < 1e-9 && (last.0[1] + th).abs() < 1e-9, "ω_d {drift}: angle {:?} vs {th}", last.0);
+            assert!((last.1[0] - rate).abs() < 1e-6, "ω_d {drift}: rate {:?} vs {rate}", last.1);
+            assert!((last.2[0] - accel).abs() < 1e-6 && (last.2[1] + accel).abs() < 1e-6, "ω_d {drift}: unexplained {:?}", last.2);
         }
-        let (th, rate) = truth(1999.0);
-        assert!((last.0[0] - th).abs() < 1e-9 && (last.0[1] + th).abs() < 1e-9, "angle {:?} vs {th}", last.0);
-        assert!((last.1[0] - rate).abs() < 1e-6, "rate {:?} vs {rate}", last.1);
-        assert!((last.2[0] - accel).abs() < 1e-6 && (last.2[1] + accel).abs() < 1e-6, "unexplained {:?}", last.2);
     }
 
     /// A still axis read through one count of noise: the observer's angle moves far less
@@ -398,7 +466,7 @@ mod tests {
         let (mut raw, mut filtered) = (0.0, 0.0);
         for k in 0..5000 {
             let reading = 1.0 + noise();
-            let (th, _, _) = obs.correct(&Axes::new(reading, reading), t, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
+            let (th, _, _) = obs.correct(&Axes::new(reading, reading), t, DEFAULT_OBSERVER_BANDWIDTH_RAD_S, DEFAULT_DRIFT_BANDWIDTH_RAD_S);
             obs.predict(&Axes::zeros(), t);
             if k >= 1000 {
                 raw += (reading - 1.0).powi(2);

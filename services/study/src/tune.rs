@@ -145,7 +145,7 @@ impl Problem<'_> {
     fn candidate(&self, x: &[f64]) -> (Gains, Option<DifferentiatorConfig>) {
         let gains = decode(&self.start, x);
         // The station's default estimator (the observer), its bandwidth searched.
-        let diff = self.search_bandwidth.then(|| DifferentiatorConfig::Observer { bandwidth_rad_s: x[x.len() - 1].clamp(1.0, 8.0).exp(), filter_angle: true });
+        let diff = self.search_bandwidth.then(|| DifferentiatorConfig::observer(x[x.len() - 1].clamp(1.0, 8.0).exp()));
         (gains, diff)
     }
 }
