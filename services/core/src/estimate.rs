@@ -79,9 +79,9 @@ pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
 
 /// Default bandwidth of the observer's ḋ, rad/s: none, d held constant (README, Control).
 /// At 3 rad/s with the observer at 110 the study's `real` falls from 6.9e-6 rad to 5.7e-6,
-/// but a ship tracked in the hard loop behind the real drive from p99 1.4e-5 to 6-7e-5: a
-/// slow axis in friction's falling (Stribeck) branch hunts against it. 8 rad/s and more
-/// hunt in the study too.
+/// but under a tracked ship the pitch, at rest, hunts against stiction (p99 1.4e-5 to
+/// 6-8e-5 rad, in the hard loop and in `tests/ship_tracking.rs`); 1 rad/s does not hunt and
+/// gives 6.1e-6, 1.5 starts to. 8 rad/s and more hunt in the study too.
 pub const DEFAULT_DRIFT_BANDWIDTH_RAD_S: f64 = 0.0;
 
 /// Default L at rest, rad/s³: with one count of encoder noise L = 20 gives about a third

@@ -1,0 +1,69 @@
+//! A ship tracked in simulated time behind the real drive: the hard-loop test's ship (2 km,
+//! 6 m/s) through the station's supervisor on the `real` plant, without the machine's
+//! timing in the loop.
+
+use apdl_core::config::ControllerKind;
+use apdl_core::estimate::{DEFAULT_OBSERVER_BANDWIDTH_RAD_S, DifferentiatorConfig};
+use apdl_core::plant::Simulator;
+use apdl_core::supervisor::{Command, Idle, Supervisor, SupervisorConfig, TargetSpec};
+use apdl_core::{Axes, State4};
+use apdl_study::{Condition, StudyConfig};
+
+/// Tracking error from 5 to 8 s after the setpoint (as the hard-loop test checks it):
+/// (p99 of the worse axis, the pitch's standard deviation), rad.
+fn track(differentiator: DifferentiatorConfig, inertia_ratio: f64) -> (f64, f64) {
+    let study = Condition::Real.scanner(&StudyConfig::default());
+    let t = study.period_s();
+    let options = apdl_core::config::ControllerOptions { differentiator, ..study.options };
+    let config = SupervisorConfig::new(t, options, study.plant.nominal, Idle::Hold(Axes::new(0.0, 0.5)));
+    let mut sup = Supervisor::new(&ControllerKind::Rnfttsm.paper_gains(), config).unwrap();
+    let plant_config = apdl_core::plant::PlantConfig { inertia_ratio: Some(inertia_ratio), ..study.plant.clone() };
+    let mut plant = Simulator::new(&plant_config, State4::new(0.0, 0.5, 0.0, 0.0));
+    let ship = TargetSpec { position_m: [1500.0, 1300.0, 25.0].into(), velocity_mps: [-4.0, 4.5, 0.0].into() };
+    let (mut worst, mut pitch) = (Vec::new(), Vec::new());
+    for k in 0..(8.5 / t) as u64 {
+        if k == 500 {
+            assert!(sup.command(&Command::Target(ship)).outcome.is_ok());
+        }
+        let truth = Axes::new(plant.state()[0], plant.state()[1]);
+        let cycle = sup.cycle(&plant.measure());
+        if k as f64 * t >= 5.5 {
+            let e = truth - cycle.reference.theta_rad;
+            worst.push(e.amax());
+            pitch.push(e[1]);
+        }
+        plant.advance_to(&cycle.output.torque_nm, (k + 1) as f64 * t);
+    }
+    worst.sort_by(f64::total_cmp);
+    let mean = pitch.iter().sum::<f64>() / pitch.len() as f64;
+    let std = (pitch.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / pitch.len() as f64).sqrt();
+    (worst[worst.len() * 99 / 100], std)
+}
+
+/// The default observer (d held constant): p99 1.7e-5, 9.1e-6 and 7.9e-6 rad measured at
+/// 0.7x, 1x and 1.5x inertia; the issue asks for 1e-4 in the hard loop.
+#[test]
+fn a_ship_behind_the_real_drive_is_tracked_within_3e_5_rad_in_simulated_time() {
+    for ratio in [0.7, 1.0, 1.5] {
+        let (p99, _) = track(DifferentiatorConfig::default(), ratio);
+        eprintln!("inertia {ratio}x: p99 {p99:.2e} rad");
+        assert!(p99 < 3e-5, "inertia {ratio}x: p99 {p99} rad");
+    }
+}
+
+/// Why the observer holds d constant by default: estimating ḋ at 3 rad/s (which lowers the
+/// study's `real` from 6.8e-6 to 5.7e-6 rad) makes the pitch, at rest under the ship, hunt
+/// against the 6 N m stiction (1.3 Hz; p99 8.3e-5 rad, pitch std 5.6e-5 against 3.4e-6);
+/// at 1 rad/s it does not (9.1e-6 either way).
+#[test]
+fn estimating_the_disturbances_rate_fast_hunts_against_stiction_at_rest() {
+    let with = |drift: f64, bandwidth: f64| {
+        track(DifferentiatorConfig::Observer { bandwidth_rad_s: bandwidth, filter_angle: true, drift_bandwidth_rad_s: drift }, 1.0)
+    };
+    let (held, held_std) = with(0.0, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
+    let (slow, _) = with(1.0, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
+    let (fast, fast_std) = with(3.0, 110.0);
+    eprintln!("p99: d held {held:.2e}, ḋ at 1 rad/s {slow:.2e}, at 3 rad/s {fast:.2e} rad; pitch std {held_std:.2e} and {fast_std:.2e}");
+    assert!(slow < 1.5 * held, "ḋ at 1 rad/s: p99 {slow} against {held}");
+    assert!(fast > 4.0 * held && fast_std > 10.0 * held_std, "ḋ at 3 rad/s did not hunt: p99 {fast}, pitch std {fast_std}");
+}
