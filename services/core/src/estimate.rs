@@ -37,7 +37,7 @@ pub enum DifferentiatorConfig {
         bandwidth_rad_s: f64,
         /// Bandwidth of its estimate of ḋ, the rate of the unmodelled acceleration, rad/s:
         /// the fourth pole, at e^(-ω_d T). 0: d held constant (three states).
-        #[serde(default = "default_drift_bandwidth")]
+        #[serde(default = "default_drift_bandwidth", skip_serializing_if = "is_zero")]
         drift_bandwidth_rad_s: f64,
         /// Use the observer's angle in the law instead of the raw encoder reading, which
         /// a count of quantisation and noise would otherwise feed into the loop's stiffest gain.
@@ -52,6 +52,10 @@ fn yes() -> bool {
 
 fn default_drift_bandwidth() -> f64 {
     DEFAULT_DRIFT_BANDWIDTH_RAD_S
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for DifferentiatorConfig {
@@ -74,14 +78,16 @@ impl DifferentiatorConfig {
 
 /// Default bandwidth of the observer, rad/s (README, Control): of 50 to 400, the one with
 /// the least steady RMS for RNFTTSM's defaults under `real` (100: 7.7e-6 rad, 120: 6.8e-6,
-/// 150: 7.7e-6); the angle's noise through a wider one, the lag of a narrower one.
+/// 150: 7.7e-6, before the saturation-aware surface; 6.9e-6 with it); the angle's noise
+/// through a wider one, the lag of a narrower one.
 pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
 
 /// Default bandwidth of the observer's ḋ, rad/s: none, d held constant (README, Control).
 /// At 3 rad/s with the observer at 110 the study's `real` falls from 6.9e-6 rad to 5.7e-6,
-/// but under a tracked ship the pitch, at rest, hunts against stiction (p99 1.4e-5 to
-/// 6-8e-5 rad, in the hard loop and in `tests/ship_tracking.rs`); 1 rad/s does not hunt and
-/// gives 6.1e-6, 1.5 starts to. 8 rad/s and more hunt in the study too.
+/// but under a tracked ship the pitch, at rest, hunts against stiction: in the hard loop
+/// (0.7x inertia) p99 1.35e-5 becomes 6.1-7.5e-5 rad, in `tests/ship_tracking.rs` (1x)
+/// 8.7e-6 becomes 8.3e-5. At 1 rad/s (observer at 120) nothing hunts and `real` gives
+/// 6.1e-6; 1.5 at 110 starts to. 8 rad/s and more hunt in the study too.
 pub const DEFAULT_DRIFT_BANDWIDTH_RAD_S: f64 = 0.0;
 
 /// Default L at rest, rad/s³: with one count of encoder noise L = 20 gives about a third

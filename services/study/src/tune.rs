@@ -144,8 +144,17 @@ struct Problem<'a> {
 impl Problem<'_> {
     fn candidate(&self, x: &[f64]) -> (Gains, Option<DifferentiatorConfig>) {
         let gains = decode(&self.start, x);
-        // The station's default estimator (the observer), its bandwidth searched.
-        let diff = self.search_bandwidth.then(|| DifferentiatorConfig::observer(x[x.len() - 1].clamp(1.0, 8.0).exp()));
+        // The station's estimator (the observer, as the study configures it), its bandwidth
+        // searched, never below its ḋ's.
+        let diff = self.search_bandwidth.then(|| {
+            let bandwidth_rad_s = x[x.len() - 1].clamp(1.0, 8.0).exp();
+            match self.config.options.differentiator {
+                DifferentiatorConfig::Observer { filter_angle, drift_bandwidth_rad_s, .. } => {
+                    DifferentiatorConfig::Observer { bandwidth_rad_s: bandwidth_rad_s.max(drift_bandwidth_rad_s), filter_angle, drift_bandwidth_rad_s }
+                }
+                _ => DifferentiatorConfig::observer(bandwidth_rad_s),
+            }
+        });
         (gains, diff)
     }
 }

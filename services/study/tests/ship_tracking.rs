@@ -21,8 +21,9 @@ fn track(differentiator: DifferentiatorConfig, inertia_ratio: f64) -> (f64, f64)
     let mut plant = Simulator::new(&plant_config, State4::new(0.0, 0.5, 0.0, 0.0));
     let ship = TargetSpec { position_m: [1500.0, 1300.0, 25.0].into(), velocity_mps: [-4.0, 4.5, 0.0].into() };
     let (mut worst, mut pitch) = (Vec::new(), Vec::new());
+    let setpoint_at = (0.5 / t).round() as u64;
     for k in 0..(8.5 / t) as u64 {
-        if k == 500 {
+        if k == setpoint_at {
             assert!(sup.command(&Command::Target(ship)).outcome.is_ok());
         }
         let truth = Axes::new(plant.state()[0], plant.state()[1]);
@@ -51,19 +52,21 @@ fn a_ship_behind_the_real_drive_is_tracked_within_3e_5_rad_in_simulated_time() {
     }
 }
 
-/// Why the observer holds d constant by default: estimating ḋ at 3 rad/s (which lowers the
-/// study's `real` from 6.8e-6 to 5.7e-6 rad) makes the pitch, at rest under the ship, hunt
-/// against the 6 N m stiction (1.3 Hz; p99 8.3e-5 rad, pitch std 5.6e-5 against 3.4e-6);
-/// at 1 rad/s it does not (9.1e-6 either way).
+/// Why the observer holds d constant by default: estimating ḋ at 3 rad/s (observer at 110
+/// rad/s, which lowers the study's `real` from 6.9e-6 to 5.7e-6 rad) makes the pitch, at
+/// rest under the ship, hunt against the 6 N m stiction (1.3 Hz; p99 8.3e-5 rad, pitch std
+/// 5.6e-5, against 8.7e-6 and 4.0e-6 without ḋ at 110); at 1 rad/s (observer at 120) it
+/// does not (9.1e-6 either way).
 #[test]
 fn estimating_the_disturbances_rate_fast_hunts_against_stiction_at_rest() {
     let with = |drift: f64, bandwidth: f64| {
         track(DifferentiatorConfig::Observer { bandwidth_rad_s: bandwidth, filter_angle: true, drift_bandwidth_rad_s: drift }, 1.0)
     };
-    let (held, held_std) = with(0.0, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
+    let (held, _) = with(0.0, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
     let (slow, _) = with(1.0, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
+    let (held_110, held_110_std) = with(0.0, 110.0);
     let (fast, fast_std) = with(3.0, 110.0);
-    eprintln!("p99: d held {held:.2e}, ḋ at 1 rad/s {slow:.2e}, at 3 rad/s {fast:.2e} rad; pitch std {held_std:.2e} and {fast_std:.2e}");
+    eprintln!("p99 at 120 rad/s: d held {held:.2e}, ḋ at 1 rad/s {slow:.2e}; at 110 rad/s: d held {held_110:.2e}, ḋ at 3 rad/s {fast:.2e} rad (pitch std {held_110_std:.2e} and {fast_std:.2e})");
     assert!(slow < 1.5 * held, "ḋ at 1 rad/s: p99 {slow} against {held}");
-    assert!(fast > 4.0 * held && fast_std > 10.0 * held_std, "ḋ at 3 rad/s did not hunt: p99 {fast}, pitch std {fast_std}");
+    assert!(fast > 4.0 * held_110 && fast_std > 10.0 * held_110_std, "ḋ at 3 rad/s did not hunt: p99 {fast}, pitch std {fast_std}");
 }
