@@ -223,16 +223,16 @@ pub fn run_observed(
             // wakes the loop is read at once, and one sent after the clearing wakes it again.
             state_rx.wait(Duration::ZERO)?;
             state = state_rx.newest()?;
-        }
-        if state.is_none() && config.wait == WaitMode::Event {
-            // Woken by the state, or by a command (taken at once, between cycles, so it
-            // waits for no cycle): then round again.
-            let ready = apdl_runtime::wakeup::wait_any(&listeners, Duration::from_nanos(period_ns));
-            if ready & 0b110 != 0 {
-                command_rx.wait(Duration::ZERO)?;
-                mode_rx.wait(Duration::ZERO)?;
+            if state.is_none() {
+                // Woken by the state, or by a command (taken at once, between cycles, so it
+                // waits for no cycle): then round again.
+                let ready = apdl_runtime::wakeup::wait_any(&listeners, Duration::from_nanos(period_ns));
+                if ready & 0b110 != 0 {
+                    command_rx.wait(Duration::ZERO)?;
+                    mode_rx.wait(Duration::ZERO)?;
+                }
+                state = state_rx.newest()?;
             }
-            state = state_rx.newest()?;
         }
         let now = monotonic_ns();
         // Again twice a second: iceoryx2 hands its history only to subscribers it has

@@ -78,12 +78,12 @@ impl DifferentiatorConfig {
 
 /// Default bandwidth of the observer, rad/s (README, Control): of 50 to 400, the one with
 /// the least steady RMS for RNFTTSM's defaults under `real` (100: 7.7e-6 rad, 120: 6.8e-6,
-/// 150: 7.7e-6, before the saturation-aware surface; 6.9e-6 with it); the angle's noise
+/// 150: 7.7e-6, before the saturation-aware surface; 6.8e-6 with it); the angle's noise
 /// through a wider one, the lag of a narrower one.
 pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
 
 /// Default bandwidth of the observer's ḋ, rad/s: none, d held constant (README, Control).
-/// At 3 rad/s with the observer at 110 the study's `real` falls from 6.9e-6 rad to 5.7e-6,
+/// At 3 rad/s with the observer at 110 the study's `real` falls from 6.8e-6 rad to 5.7e-6,
 /// but under a tracked ship the pitch, at rest, hunts against stiction: in the hard loop
 /// (0.7x inertia) p99 1.35e-5 becomes 6.1-7.5e-5 rad, in `tests/ship_tracking.rs` (1x)
 /// 8.7e-6 becomes 8.3e-5. At 1 rad/s (observer at 120) nothing hunts and `real` gives
@@ -229,9 +229,9 @@ impl Observer {
         let phi = fast * fast * fast * shifted(drift_bandwidth_rad_s);
         let l = o.try_inverse().map_or(Vector4::zeros(), |inv| phi * inv * Vector4::new(0.0, 0.0, 0.0, 1.0));
         let t = period_s;
-        // ω_d = 0 leaves ḋ uncorrected: exactly the three-state observer.
-        let last = if drift_bandwidth_rad_s > 0.0 { l[3] / (t * t * t) } else { 0.0 };
-        [l[0], l[1] / t, l[2] / (t * t), last]
+        // ω_d = 0: φ's last factor is A - I, whose last row is zero, so ℓ's last entry is
+        // exactly 0 and ḋ is never corrected (the three-state observer).
+        [l[0], l[1] / t, l[2] / (t * t), l[3] / (t * t * t)]
     }
 
     /// The angles sampled now; returns (θ, θ̇, d) estimated at this instant.

@@ -24,7 +24,7 @@ fn rnfttsm_default_under(condition: Condition) -> Vec<RunMetrics> {
 }
 
 /// The real loop: settling, torque limits and steps as on the scanner; the steady error
-/// within 8e-6 rad with the defaults (6.9e-6 measured) and with the tuned set (6.7e-6, its
+/// within 8e-6 rad with the defaults (6.8e-6 measured) and with the tuned set (6.8e-6, its
 /// observer bandwidth searched), not the 5e-6, which no setting we found reaches
 /// behind the delay with a count of encoder noise (README, Control).
 #[test]

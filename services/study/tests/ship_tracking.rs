@@ -53,7 +53,7 @@ fn a_ship_behind_the_real_drive_is_tracked_within_3e_5_rad_in_simulated_time() {
 }
 
 /// Why the observer holds d constant by default: estimating ḋ at 3 rad/s (observer at 110
-/// rad/s, which lowers the study's `real` from 6.9e-6 to 5.7e-6 rad) makes the pitch, at
+/// rad/s, which lowers the study's `real` from 6.8e-6 to 5.7e-6 rad) makes the pitch, at
 /// rest under the ship, hunt against the 6 N m stiction (1.3 Hz; p99 8.3e-5 rad, pitch std
 /// 5.6e-5, against 8.7e-6 and 4.0e-6 without ḋ at 110); at 1 rad/s (observer at 120) it
 /// does not (9.1e-6 either way).
