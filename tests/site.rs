@@ -774,8 +774,9 @@ fn only_the_ais_node_publishes_ships() {
         out
     };
     let deadline = Instant::now() + HUNG;
+    // A ship heard twice within 0.1 s is published again only on the node's next tick.
     let mut out = listed("operator");
-    while !out.contains("NORDIC STAR") && Instant::now() < deadline {
+    while !(out.contains("NORDIC STAR") && out.contains("ELBE PILOT")) && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(300));
         out = listed("operator");
     }
