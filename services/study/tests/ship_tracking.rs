@@ -9,9 +9,15 @@ use apdl_core::supervisor::{Command, Idle, Supervisor, SupervisorConfig, TargetS
 use apdl_core::{Axes, State4};
 use apdl_study::{Condition, StudyConfig};
 
+/// The hard-loop test's ship: 2 km out, 6 m/s, almost across the line of sight (the pitch
+/// stands nearly still under it, 3e-7 rad/s).
+const ACROSS_MPS: [f64; 3] = [-4.0, 4.5, 0.0];
+/// The same ship closing at 6 m/s along the line of sight (the pitch moves at 4e-5 rad/s).
+const CLOSING_MPS: [f64; 3] = [-4.53, -3.93, 0.0];
+
 /// Tracking error from 5 to 8 s after the setpoint (as the hard-loop test checks it):
 /// (p99 of the worse axis, the pitch's standard deviation), rad.
-fn track(differentiator: DifferentiatorConfig, inertia_ratio: f64) -> (f64, f64) {
+fn track(differentiator: DifferentiatorConfig, inertia_ratio: f64, velocity_mps: [f64; 3]) -> (f64, f64) {
     let study = Condition::Real.scanner(&StudyConfig::default());
     let t = study.period_s();
     let options = apdl_core::config::ControllerOptions { differentiator, ..study.options };
@@ -19,7 +25,7 @@ fn track(differentiator: DifferentiatorConfig, inertia_ratio: f64) -> (f64, f64)
     let mut sup = Supervisor::new(&ControllerKind::Rnfttsm.paper_gains(), config).unwrap();
     let plant_config = apdl_core::plant::PlantConfig { inertia_ratio: Some(inertia_ratio), ..study.plant.clone() };
     let mut plant = Simulator::new(&plant_config, State4::new(0.0, 0.5, 0.0, 0.0));
-    let ship = TargetSpec { position_m: [1500.0, 1300.0, 25.0].into(), velocity_mps: [-4.0, 4.5, 0.0].into() };
+    let ship = TargetSpec { position_m: [1500.0, 1300.0, 25.0].into(), velocity_mps: velocity_mps.into() };
     let (mut worst, mut pitch) = (Vec::new(), Vec::new());
     let setpoint_at = (0.5 / t).round() as u64;
     for k in 0..(8.5 / t) as u64 {
@@ -42,13 +48,16 @@ fn track(differentiator: DifferentiatorConfig, inertia_ratio: f64) -> (f64, f64)
 }
 
 /// The default observer (d held constant): p99 1.7e-5, 9.1e-6 and 7.9e-6 rad measured at
-/// 0.7x, 1x and 1.5x inertia; the issue asks for 1e-4 in the hard loop.
+/// 0.7x, 1x and 1.5x inertia across the line of sight, 5.5e-6 to 5.6e-6 closing; the issue
+/// asks for 1e-4 in the hard loop.
 #[test]
 fn a_ship_behind_the_real_drive_is_tracked_within_3e_5_rad_in_simulated_time() {
-    for ratio in [0.7, 1.0, 1.5] {
-        let (p99, _) = track(DifferentiatorConfig::default(), ratio);
-        eprintln!("inertia {ratio}x: p99 {p99:.2e} rad");
-        assert!(p99 < 3e-5, "inertia {ratio}x: p99 {p99} rad");
+    for (ship, velocity) in [("across", ACROSS_MPS), ("closing", CLOSING_MPS)] {
+        for ratio in [0.7, 1.0, 1.5] {
+            let (p99, _) = track(DifferentiatorConfig::default(), ratio, velocity);
+            eprintln!("{ship}, inertia {ratio}x: p99 {p99:.2e} rad");
+            assert!(p99 < 3e-5, "{ship}, inertia {ratio}x: p99 {p99} rad");
+        }
     }
 }
 
@@ -60,7 +69,7 @@ fn a_ship_behind_the_real_drive_is_tracked_within_3e_5_rad_in_simulated_time() {
 #[test]
 fn estimating_the_disturbances_rate_fast_hunts_against_stiction_at_rest() {
     let with = |drift: f64, bandwidth: f64| {
-        track(DifferentiatorConfig::Observer { bandwidth_rad_s: bandwidth, filter_angle: true, drift_bandwidth_rad_s: drift }, 1.0)
+        track(DifferentiatorConfig::Observer { bandwidth_rad_s: bandwidth, filter_angle: true, drift_bandwidth_rad_s: drift }, 1.0, ACROSS_MPS)
     };
     let (held, _) = with(0.0, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
     let (slow, _) = with(1.0, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
