@@ -394,8 +394,12 @@ fn the_view_shows_the_ships_on_the_map() {
             .unwrap()
     };
     let recorder = record(&[]);
-    // Once it listens, the ships report again.
-    std::thread::sleep(Duration::from_millis(1500));
+    // Once it listens (it makes the file right after its subscribers), the ships report again.
+    let deadline = Instant::now() + HUNG;
+    while !mcap.exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(500));
     send_paced(port, &feed("harbour.nmea")[8..12]);
     let out = recorder.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

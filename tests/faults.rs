@@ -347,17 +347,25 @@ fn a_paused_recorder_loses_nothing_or_says_exactly_what() {
 /// With no station, `apdl watch` says after a few seconds that nothing arrives.
 #[test]
 fn watch_with_no_station_says_nothing_arrives() {
-    let watch = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
+    let log = std::env::temp_dir().join(format!("apdl-test-{}-watch-nobody.log", std::process::id()));
+    let mut watch = std::process::Command::new(env!("CARGO_BIN_EXE_apdl"))
         .args(["watch", "--unit", "nobody", "--endpoint", &free_endpoint()])
         .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
+        .stderr(std::fs::File::create(&log).unwrap())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(4500));
+    // Its 3 s start once its session is open: read until it says so (or HUNG).
+    let said = "no telemetry from unit nobody yet after 3 s";
+    let deadline = Instant::now() + kit::HUNG;
+    let mut err = String::new();
+    while !err.contains(said) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(200));
+        err = std::fs::read_to_string(&log).unwrap_or_default();
+    }
     apdl_runtime::process::terminate(watch.id());
-    let out = watch.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("no telemetry from unit nobody yet after 3 s"), "{err}");
+    let _ = watch.wait();
+    let _ = std::fs::remove_file(&log);
+    assert!(err.contains(said), "{err}");
 }
 
 /// Not in a terminal's foreground, `apdl up` draws no live line: it logs changes as lines.

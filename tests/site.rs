@@ -789,18 +789,24 @@ fn only_the_ais_node_publishes_ships() {
     assert!(!ok, "an observer's target was answered: {refused}");
     assert_eq!(asked.load(std::sync::atomic::Ordering::SeqCst), 0, "an impostor was asked for vessels");
     // The router logged the denials, naming who and what, a few a second at most: a
-    // burst of forged puts, and one more a second later to close the count.
+    // burst of forged puts, then one more each 1.1 s until one comes a second after the
+    // burst's first (as the router saw them) and closes the count.
     for _ in 0..200 {
         impostors[1].put(keys::vessel("211234560"), forged.clone()).wait().unwrap();
     }
-    std::thread::sleep(Duration::from_millis(1100));
-    impostors[1].put(keys::vessel("211234560"), forged.clone()).wait().unwrap();
-    std::thread::sleep(Duration::from_millis(300));
-    let log = std::fs::read_to_string(&router_log).unwrap();
+    let closed = "more denied or refused in that second";
+    let deadline = Instant::now() + HUNG;
+    let mut log = String::new();
+    while !log.contains(closed) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(1100));
+        impostors[1].put(keys::vessel("211234560"), forged.clone()).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        log = std::fs::read_to_string(&router_log).unwrap();
+    }
     let denied: Vec<&str> = log.lines().filter(|l| l.starts_with("apdl router: denied: ")).collect();
     assert!(denied.iter().any(|l| l.contains("observer") && l.contains("apdl/ais/vessels/211234560")), "{log}");
     assert!(denied.iter().any(|l| l.contains(&format!("station-{a}")) && l.contains("apdl/ais/vessels")), "{log}");
-    assert!(log.contains("more denied or refused in that second"), "the flood of forged puts was not rate-limited:\n{log}");
+    assert!(log.contains(closed), "the flood of forged puts was not rate-limited:\n{log}");
 }
 
 /// The first status of `unit` that `ok` accepts, within `within`: (it, when).

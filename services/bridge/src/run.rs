@@ -266,9 +266,9 @@ struct Edge {
 }
 
 impl Edge {
-    /// Answers a command (None: refused before it was decoded) and journals the answer.
+    /// Journals the answer to a command (None: refused before it was decoded), then sends
+    /// it: a client that has its reply finds it in the journal.
     fn answer(&self, q: &Query, command: Option<&ControllerCommand>, r: &v1::CommandReply) {
-        let _ = q.reply(q.key_expr().clone(), r.encode_to_vec()).wait();
         let origin = journal::origin_of(q.attachment().map(|a| a.to_bytes()).as_deref());
         let key = q.key_expr().as_str();
         let what = match command {
@@ -276,6 +276,7 @@ impl Edge {
             None => journal::describe_payload(key, q.payload().map(|p| p.to_bytes()).as_deref()),
         };
         self.journal.lock().expect("journal").record(key, what, &origin, r);
+        let _ = q.reply(q.key_expr().clone(), r.encode_to_vec()).wait();
     }
 
     /// A read-only question's request (none: its default), or None once `q` has been
