@@ -325,27 +325,29 @@ pub fn run_observed(
         }
         // Update.
         let t0 = monotonic_ns();
-        stages.woken.record_ns(now.saturating_sub(state.published_ns));
-        stages.read.record_ns(t0 - now);
         let measurement = state.measurement();
         // A drive enabled and a bus briefly silent: the drives ride it out on the last torque.
         sup.plant_faults(state.faults & !faults::DRIVE_LOST, &measurement);
         let cycle = sup.cycle(&measurement);
         let t1 = monotonic_ns();
         let compute_ns = t1 - t0;
-        compute.record_ns(compute_ns);
-        // Write: the torque first, telemetry after it (it never delays the plant).
+        // Write: the torque first; the timings and telemetry after it (they never delay
+        // the plant).
         let answer = TorqueCommand { seq: state.seq, torque_nm: cycle.output.torque_nm.into(), faults: cycle.faults, _pad: 0, published_ns: t1 };
         torque_tx.send(answer, wake)?;
         let t2 = monotonic_ns();
+        stages.woken.record_ns(now.saturating_sub(state.published_ns));
+        stages.read.record_ns(t0 - now);
+        compute.record_ns(compute_ns);
         stages.torque.record_ns(t2 - t1);
         last = Some((state, answer));
         summary.cycles += 1;
         // Commands that came while this cycle waited for its state: taken now, after the
         // torque (never delaying it), so they wait at most one period.
+        let commands_from = monotonic_ns();
         take_commands(&mut sup, &mut summary, &mut telemetry)?;
         let t3 = monotonic_ns();
-        stages.commands.record_ns(t3 - t2);
+        stages.commands.record_ns(t3 - commands_from);
 
         let bits = cycle.faults | state.faults;
         note_faults(&mut summary, last_bits, bits, (monotonic_ns() - started_ns) as f64 * 1e-9);
