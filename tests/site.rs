@@ -791,13 +791,16 @@ fn only_the_ais_node_publishes_ships() {
     // The router logged the denials, naming who and what, a few a second at most: a
     // burst of forged puts, then one more each 1.1 s until one comes a second after the
     // burst's first (as the router saw them) and closes the count.
+    let closed = "more denied or refused in that second";
+    let counted = |log: &str| log.matches(closed).count();
+    // The forged puts above may have closed a count already: this burst must add one.
+    let before = counted(&std::fs::read_to_string(&router_log).unwrap());
     for _ in 0..200 {
         impostors[1].put(keys::vessel("211234560"), forged.clone()).wait().unwrap();
     }
-    let closed = "more denied or refused in that second";
     let deadline = Instant::now() + HUNG;
     let mut log = String::new();
-    while !log.contains(closed) && Instant::now() < deadline {
+    while counted(&log) <= before && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(1100));
         impostors[1].put(keys::vessel("211234560"), forged.clone()).wait().unwrap();
         std::thread::sleep(Duration::from_millis(300));
@@ -806,7 +809,7 @@ fn only_the_ais_node_publishes_ships() {
     let denied: Vec<&str> = log.lines().filter(|l| l.starts_with("apdl router: denied: ")).collect();
     assert!(denied.iter().any(|l| l.contains("observer") && l.contains("apdl/ais/vessels/211234560")), "{log}");
     assert!(denied.iter().any(|l| l.contains(&format!("station-{a}")) && l.contains("apdl/ais/vessels")), "{log}");
-    assert!(log.contains(closed), "the flood of forged puts was not rate-limited:\n{log}");
+    assert!(counted(&log) > before, "the flood of forged puts was not rate-limited:\n{log}");
 }
 
 /// The first status of `unit` that `ok` accepts, within `within`: (it, when).

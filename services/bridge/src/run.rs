@@ -789,6 +789,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
         edge.answer(&f.query, Some(&f.command), &closing);
     }
     let estop = estop_command();
-    std::mem::take(&mut *edge.estops.lock().expect("estops")).iter().for_each(|q| edge.answer(q, Some(&estop), &closing));
+    let estops = std::mem::take(&mut *edge.estops.lock().expect("estops"));
+    estops.iter().for_each(|q| edge.answer(q, Some(&estop), &closing));
     Ok(BridgeSummary { telemetry_published: published, wakeups, stages: vec![wake.stage("bridge wake"), publish.stage("bridge publish")] })
 }

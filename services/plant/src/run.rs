@@ -183,14 +183,14 @@ pub fn run(config: &PlantLoopConfig, driver: &mut dyn PlantDriver, shutdown: &Sh
         state.published_ns = monotonic_ns();
         ports.state.send(state, wake)?;
         // Recorded once answered: the controller, woken on this core, runs only once this
-        // process waits.
-        let sent_ns = monotonic_ns();
+        // process waits. (Lockstep may send the state again, with a new time.)
+        let (published_ns, sent_ns) = (state.published_ns, monotonic_ns());
         let answer = if config.lockstep {
             wait_lockstep(&ports, &mut state, config.wait, wake, shutdown)?
         } else {
             wait_until(&ports, k, deadline_ns + budget_ns, config.wait)?
         };
-        publish.record_ns(sent_ns.saturating_sub(state.published_ns));
+        publish.record_ns(sent_ns - published_ns);
         let answered = answer.is_some();
         match answer {
             Some(cmd) => {
