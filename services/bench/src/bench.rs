@@ -339,6 +339,10 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     row(format!("setpoint round trip ({queries})"), &c);
     row("bare Zenoh get, answered at once".into(), &bg);
     row(format!("telemetry latency ({} samples)", latency.count()), &l);
+    // Its part before Zenoh: the controller's sample waking the bridge, and the put.
+    for s in with_sub.stages.iter().filter(|s| s.name.starts_with("bridge")) {
+        row(format!("  of it: {}", s.name), &s.us);
+    }
     row(format!("bare Zenoh publication, 1 kHz ({})", bare_pub.count()), &bp);
     let period_us = 1e6 / rate;
     println!(
@@ -377,7 +381,7 @@ fn setpoint_round_trips(client: &apdl_bridge::client::Client, n: u64) -> anyhow:
     Ok(rtt)
 }
 
-/// Bare Zenoh on loopback TCP: `gets` round trips to a queryable that answers at once, and
+/// Bare Zenoh on loopback TCP: `gets` express round trips to a queryable that answers at once, and
 /// the latency of `samples` 200-byte publications at 1 kHz.
 fn bare_zenoh(gets: u64, samples: u64) -> anyhow::Result<(Histogram, Histogram)> {
     use zenoh::Wait;
@@ -399,7 +403,8 @@ fn bare_zenoh(gets: u64, samples: u64) -> anyhow::Result<(Histogram, Histogram)>
     let mut get = Histogram::new();
     for _ in 0..gets {
         let t0 = monotonic_ns();
-        let replies = client.get("bench/bare/q").timeout(Duration::from_secs(1)).wait().map_err(zerr)?;
+        // Express, as the station's client sends its gets.
+        let replies = client.get("bench/bare/q").express(true).timeout(Duration::from_secs(1)).wait().map_err(zerr)?;
         if replies.recv().is_ok() {
             get.record_ns(monotonic_ns() - t0);
         }

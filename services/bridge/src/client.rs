@@ -99,12 +99,14 @@ impl Client {
         self.query_as(key, payload, false)
     }
 
-    /// [`Self::query`]; `urgent`: at Zenoh's highest priority, not batched, and blocking
-    /// rather than dropped under congestion (its reply travels the same way).
+    /// [`Self::query`]; `urgent`: at Zenoh's highest priority, and blocking rather than
+    /// dropped under congestion. Every get is express (a lone request waiting for its
+    /// reply has nothing to batch with; a batch may wait for Zenoh's TX task up to
+    /// `queue.batching.time_limit`), and its reply travels the same way.
     fn query_as(&self, key: &str, payload: Option<Vec<u8>>, urgent: bool) -> Result<Vec<u8>, ClientError> {
-        let mut get = self.session.get(key).timeout(self.timeout).attachment(self.origin.clone());
+        let mut get = self.session.get(key).timeout(self.timeout).attachment(self.origin.clone()).express(true);
         if urgent {
-            get = get.priority(Priority::RealTime).express(true).congestion_control(CongestionControl::Block);
+            get = get.priority(Priority::RealTime).congestion_control(CongestionControl::Block);
         }
         if let Some(p) = payload {
             get = get.payload(p);
