@@ -795,12 +795,16 @@ fn only_the_ais_node_publishes_ships() {
     let counted = |log: &str| log.matches(closed).count();
     // The forged puts above may have closed a count already: this burst must add one.
     let before = counted(&std::fs::read_to_string(&router_log).unwrap());
+    // What the new count lines say were suppressed (the burst may straddle two windows).
+    let suppressed = |log: &str| -> u32 {
+        log.lines().filter(|l| l.ends_with(closed)).skip(before).filter_map(|l| l.strip_prefix("apdl router: ")?.split(' ').next()?.parse::<u32>().ok()).sum()
+    };
     for _ in 0..200 {
         impostors[1].put(keys::vessel("211234560"), forged.clone()).wait().unwrap();
     }
     let deadline = Instant::now() + HUNG;
     let mut log = String::new();
-    while counted(&log) <= before && Instant::now() < deadline {
+    while suppressed(&log) < 150 && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(1100));
         impostors[1].put(keys::vessel("211234560"), forged.clone()).wait().unwrap();
         std::thread::sleep(Duration::from_millis(300));
@@ -810,6 +814,8 @@ fn only_the_ais_node_publishes_ships() {
     assert!(denied.iter().any(|l| l.contains("observer") && l.contains("apdl/ais/vessels/211234560")), "{log}");
     assert!(denied.iter().any(|l| l.contains(&format!("station-{a}")) && l.contains("apdl/ais/vessels")), "{log}");
     assert!(counted(&log) > before, "the flood of forged puts was not rate-limited:\n{log}");
+    // 200 puts, at most 10 a second printed: the count lines hold most of the rest.
+    assert!(suppressed(&log) >= 150, "the count lines account for {} of the 200 forged puts:\n{log}", suppressed(&log));
 }
 
 /// The first status of `unit` that `ok` accepts, within `within`: (it, when).

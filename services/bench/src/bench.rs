@@ -339,9 +339,10 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     row(format!("setpoint round trip ({queries})"), &c);
     row("bare Zenoh get, answered at once".into(), &bg);
     row(format!("telemetry latency ({} samples)", latency.count()), &l);
-    // Its part before Zenoh: the controller's sample waking the bridge, and the put.
+    // The bridge's share: the controller's sample waking it, and its encoding and put
+    // (over the whole run, every sample published, not only those subscribed to).
     for s in with_sub.stages.iter().filter(|s| s.name.starts_with("bridge")) {
-        row(format!("  of it: {}", s.name), &s.us);
+        row(format!("  in it, whole run: {}", s.name), &s.us);
     }
     row(format!("bare Zenoh publication, 1 kHz ({})", bare_pub.count()), &bp);
     let period_us = 1e6 / rate;

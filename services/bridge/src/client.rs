@@ -99,10 +99,11 @@ impl Client {
         self.query_as(key, payload, false)
     }
 
-    /// [`Self::query`]; `urgent`: at Zenoh's highest priority, and blocking rather than
-    /// dropped under congestion. Every get is express (a lone request waiting for its
-    /// reply has nothing to batch with; a batch may wait for Zenoh's TX task up to
-    /// `queue.batching.time_limit`), and its reply travels the same way.
+    /// [`Self::query`]; `urgent`: at Zenoh's highest priority (a get blocks rather than
+    /// being dropped under congestion by default; `urgent` says so outright). Every get is
+    /// express (a lone request waiting for its reply has nothing to batch with; a batch may
+    /// wait for Zenoh's TX task up to `queue.batching.time_limit`), and its reply travels
+    /// the same way.
     fn query_as(&self, key: &str, payload: Option<Vec<u8>>, urgent: bool) -> Result<Vec<u8>, ClientError> {
         let mut get = self.session.get(key).timeout(self.timeout).attachment(self.origin.clone()).express(true);
         if urgent {
@@ -264,7 +265,7 @@ impl PendingReply {
 impl Client {
     /// Sends a command and returns at once (for bursts).
     pub fn start(&self, key: String, payload: Vec<u8>) -> Result<PendingReply, ClientError> {
-        let replies = match self.session.get(&key).payload(payload).attachment(self.origin.clone()).timeout(Duration::from_secs(10)).wait() {
+        let replies = match self.session.get(&key).payload(payload).attachment(self.origin.clone()).express(true).timeout(Duration::from_secs(10)).wait() {
             Ok(r) => r,
             Err(source) => return Err(ClientError::Request { key, source: ZenohError(source) }),
         };

@@ -46,7 +46,10 @@ impl Journal {
         };
         if let Some(f) = self.file.as_mut() {
             // An audit line that cannot be written must not stop the station; it says so once.
-            if writeln!(f, "{}", json_line(&entry)).is_err() {
+            // One write: one append to the page cache, never a line in pieces.
+            let mut line = json_line(&entry);
+            line.push('\n');
+            if f.write_all(line.as_bytes()).is_err() {
                 eprintln!("apdl bridge: the journal file cannot be written; journaling in memory only");
                 self.file = None;
             }

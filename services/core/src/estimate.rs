@@ -37,7 +37,7 @@ pub enum DifferentiatorConfig {
         bandwidth_rad_s: f64,
         /// Bandwidth of its estimate of ḋ, the rate of the unmodelled acceleration, rad/s:
         /// the fourth pole, at e^(-ω_d T). 0: d held constant (three states).
-        #[serde(default = "default_drift_bandwidth", skip_serializing_if = "is_zero")]
+        #[serde(default = "default_drift_bandwidth", skip_serializing_if = "is_default_drift")]
         drift_bandwidth_rad_s: f64,
         /// Use the observer's angle in the law instead of the raw encoder reading, which
         /// a count of quantisation and noise would otherwise feed into the loop's stiffest gain.
@@ -54,8 +54,9 @@ fn default_drift_bandwidth() -> f64 {
     DEFAULT_DRIFT_BANDWIDTH_RAD_S
 }
 
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
+/// Not written when it is the default, so a file read back gets the value it was written with.
+fn is_default_drift(v: &f64) -> bool {
+    *v == DEFAULT_DRIFT_BANDWIDTH_RAD_S
 }
 
 impl Default for DifferentiatorConfig {
@@ -83,7 +84,7 @@ impl DifferentiatorConfig {
 pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
 
 /// Default bandwidth of the observer's ḋ, rad/s: none, d held constant (README, Control).
-/// At 3 rad/s with the observer at 110 the study's `real` falls from 6.8e-6 rad to 5.7e-6,
+/// At 3 rad/s the study's `real` falls from 6.8e-6 rad to 6.0e-6 (5.7e-6 with the observer at 110),
 /// but under a tracked ship the pitch, at rest, hunts against stiction: in the hard loop
 /// (0.7x inertia) p99 1.35e-5 becomes 6.1-7.5e-5 rad, in `tests/ship_tracking.rs` (1x)
 /// 8.7e-6 becomes 8.3e-5. At 1 rad/s (observer at 120) nothing hunts and `real` gives
