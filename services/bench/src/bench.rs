@@ -329,9 +329,13 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     };
     let (rtt, commands, latency, with_sub) = run_station("sub", 27861, rate, true)?;
     let (_, _, _, without) = run_station("nosub", 27862, 1.0, false)?;
-    // The anchor, in the same run: bare Zenoh on the same transport and version.
-    let (bare_get, bare_pub) = bare_zenoh(queries, (duration.as_secs_f64() * 1000.0) as u64)?;
-    let (r, c, l, bg, bp) = (rtt.summary(), commands.summary(), latency.summary(), bare_get.summary(), bare_pub.summary());
+    // The anchor, in the same run: bare Zenoh on the same transport and version, on the
+    // idle machine and again beside a loop of the same rate (no bridge): the station's
+    // telemetry is only ever measured with its loop on the same two cores.
+    let samples = (duration.as_secs_f64() * 1000.0) as u64;
+    let (bare_get, bare_pub) = bare_zenoh(27864, queries, samples)?;
+    let (_, loaded_pub) = beside_a_loop(&exe, rate, duration, || bare_zenoh(27870, queries, samples))?;
+    let (r, c, l, bg, bp, lp) = (rtt.summary(), commands.summary(), latency.summary(), bare_get.summary(), bare_pub.summary(), loaded_pub.summary());
     println!("Zenoh on loopback, microseconds ({rate} Hz loop)");
     println!("  {:<40} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");
     let row = |name: String, x: &apdl_runtime::PercentileSummary| println!("  {name:<40} {:>9.1} {:>9.1} {:>9.1} {:>9.1}", x.p50, x.p99, x.p999, x.max);
@@ -345,13 +349,16 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
         row(format!("  in it, whole run: {}", s.name), &s.us);
     }
     row(format!("bare Zenoh publication, 1 kHz ({})", bare_pub.count()), &bp);
+    row(format!("the same beside a {rate} Hz loop ({})", loaded_pub.count()), &lp);
     let period_us = 1e6 / rate;
     println!(
-        "  ratios to bare: tune get {:.2}x / {:.2}x, telemetry {:.2}x / {:.2}x (p50 / p99); setpoint minus bare get: {:+.0} / {:+.0} us, against half a period / a period ({:.0} / {:.0} us)",
+        "  ratios to bare: tune get {:.2}x / {:.2}x, telemetry {:.2}x / {:.2}x, beside a loop {:.2}x / {:.2}x (p50 / p99); setpoint minus bare get: {:+.0} / {:+.0} us, against half a period / a period ({:.0} / {:.0} us)",
         r.p50 / bg.p50,
         r.p99 / bg.p99,
         l.p50 / bp.p50,
         l.p99 / bp.p99,
+        l.p50 / lp.p50,
+        l.p99 / lp.p99,
         c.p50 - bg.p50,
         c.p99 - bg.p99,
         period_us / 2.0,
@@ -365,6 +372,25 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
         count(without.figures.cycles)
     );
     Ok(())
+}
+
+/// `measure` run while a station's plant and controller run at `rate` (no bridge).
+fn beside_a_loop<T>(exe: &std::path::Path, rate: f64, duration: Duration, measure: impl FnOnce() -> anyhow::Result<T>) -> anyhow::Result<T> {
+    let unit = format!("bench-load-{}", std::process::id());
+    let mut up = Command::new(exe)
+        .args(["up", "--unit", &unit, "--no-bridge", "--rate", &rate.to_string(), "--for", &format!("{}ms", (duration + Duration::from_secs(30)).as_millis())])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()?;
+    // Its loop runs within a second or two of the start.
+    std::thread::sleep(Duration::from_secs(2));
+    let result = match up.try_wait()? {
+        None => measure(),
+        Some(status) => Err(anyhow::anyhow!("the loop to measure beside stopped at once ({status})")),
+    };
+    apdl_runtime::process::terminate(up.id());
+    let _ = up.wait();
+    result
 }
 
 /// `n` setpoint round trips, each a small move the controller takes (waiting for its cycle).
@@ -382,14 +408,14 @@ fn setpoint_round_trips(client: &apdl_bridge::client::Client, n: u64) -> anyhow:
     Ok(rtt)
 }
 
-/// Bare Zenoh on loopback TCP: `gets` express round trips to a queryable that answers at once, and
+/// Bare Zenoh on loopback TCP `port`: `gets` express round trips to a queryable that answers at once, and
 /// the latency of `samples` 200-byte publications at 1 kHz.
-fn bare_zenoh(gets: u64, samples: u64) -> anyhow::Result<(Histogram, Histogram)> {
+fn bare_zenoh(port: u16, gets: u64, samples: u64) -> anyhow::Result<(Histogram, Histogram)> {
     use zenoh::Wait;
     let zerr = |e: zenoh::Error| anyhow::anyhow!("{e}");
-    let endpoint = "tcp/127.0.0.1:27864";
-    let server = zenoh::open(apdl_bridge::config::listening(endpoint).map_err(zerr)?).wait().map_err(zerr)?;
-    let client = zenoh::open(apdl_bridge::config::connecting(endpoint).map_err(zerr)?).wait().map_err(zerr)?;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let server = zenoh::open(apdl_bridge::config::listening(&endpoint).map_err(zerr)?).wait().map_err(zerr)?;
+    let client = zenoh::open(apdl_bridge::config::connecting(&endpoint).map_err(zerr)?).wait().map_err(zerr)?;
     let _q = server
         .declare_queryable("bench/bare/q")
         .callback(|q| {
