@@ -123,6 +123,19 @@ fn bad_input_gets_a_clear_error() {
     let out = apdl().args(["up", "--for", "1h", "--summary"]).arg(dir.join("no-such-folder").join("s.json")).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("the folder") && err.contains("does not exist; nothing was started"), "{err}");
+    // A bench refuses what no station would run before it starts one (it would otherwise
+    // wait for a station that never came).
+    for (args, expected) in [
+        (&["bench", "api", "--rate", "0"][..], "--rate must be in (0, 100000] Hz"),
+        (&["bench", "api", "--rate", "1e6"], "--rate must be in (0, 100000] Hz"),
+        (&["bench", "api", "--queries", "0"], "--queries must be at least 1"),
+        (&["bench", "api", "--for", "10ms"], "--for must be at least 1s"),
+        (&["bench", "link", "--rate", "NaN"], "--rate must be in (0, 100000] Hz"),
+    ] {
+        let out = apdl().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(expected), "{args:?}: {err}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

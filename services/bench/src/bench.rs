@@ -39,14 +39,15 @@ enum What {
         #[arg(long, value_name = "CPU")]
         loop_cpu: Option<usize>,
     },
-    /// Zenoh command round trip and telemetry latency; deadline misses with and without a
-    /// full-rate telemetry subscriber.
+    /// Zenoh command round trip and telemetry latency beside bare Zenoh (idle, and beside a
+    /// loop of the same rate); deadline misses with and without a full-rate telemetry
+    /// subscriber.
     Api {
         #[arg(long, default_value_t = 1000.0)]
         rate: f64,
         #[arg(long, default_value_t = 1000)]
         queries: u64,
-        /// How long each of the two station runs lasts.
+        /// How long each of the two station runs lasts (and each bare publication).
         #[arg(long = "for", value_parser = humantime::parse_duration, default_value = "20s")]
         duration: Duration,
     },
@@ -149,7 +150,7 @@ fn wait_word(w: WaitMode) -> &'static str {
 /// their median. With `loop_cpu`, the ping-pong's two processes and the pair's run there.
 fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode, loop_cpu: Option<usize>) -> anyhow::Result<()> {
     anyhow::ensure!(runs >= 1, "--runs must be at least 1");
-    anyhow::ensure!(rate.is_finite() && rate > 0.0, "--rate must be a rate in Hz > 0");
+    check_rate(rate)?;
     if let Some(cpu) = loop_cpu {
         apdl_runtime::cpus::allowed_with(cpu).map_err(|e| anyhow::anyhow!("--loop-cpu {cpu}: {e}; nothing was started"))?;
         anyhow::ensure!(wait == WaitMode::Event, "--loop-cpu shares one core between the two sides, which requires `--wait event`; nothing was started");
@@ -291,12 +292,22 @@ fn pong(unit: &Unit, wait: WaitMode) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The loop rates a station takes (as `apdl up --rate` checks them), refused before
+/// anything starts.
+fn check_rate(rate: f64) -> anyhow::Result<()> {
+    anyhow::ensure!(rate.is_finite() && rate > 0.0 && rate <= 100_000.0, "--rate must be in (0, 100000] Hz");
+    Ok(())
+}
+
 /// `apdl bench api`: command round trip and telemetry latency over Zenoh on loopback, and
 /// the loop's deadline misses with and without a full-rate telemetry subscriber.
 pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     use apdl_api::{Message, keys, v1};
     use apdl_bridge::client::Client;
     use zenoh::Wait;
+    check_rate(rate)?;
+    anyhow::ensure!(queries >= 1, "--queries must be at least 1");
+    anyhow::ensure!(duration >= Duration::from_secs(1), "--for must be at least 1s (each station run and each bare publication lasts that long)");
     let exe = std::env::current_exe()?;
     let pid = std::process::id();
     let run_station = |name: &str, port: u16, telemetry_hz: f64, subscribe: bool| -> anyhow::Result<(Histogram, Histogram, Histogram, StationSummary)> {
