@@ -813,9 +813,8 @@ fn only_the_ais_node_publishes_ships() {
     let denied: Vec<&str> = log.lines().filter(|l| l.starts_with("apdl router: denied: ")).collect();
     assert!(denied.iter().any(|l| l.contains("observer") && l.contains("apdl/ais/vessels/211234560")), "{log}");
     assert!(denied.iter().any(|l| l.contains(&format!("station-{a}")) && l.contains("apdl/ais/vessels")), "{log}");
-    assert!(counted(&log) > before, "the flood of forged puts was not rate-limited:\n{log}");
-    // 200 puts, at most 10 a second printed: the count lines hold most of the rest.
-    assert!(suppressed(&log) >= 150, "the count lines account for {} of the 200 forged puts:\n{log}", suppressed(&log));
+    // 200 puts, at most 10 a second printed: new count lines hold most of the rest.
+    assert!(suppressed(&log) >= 150, "the flood of forged puts was not rate-limited (new count lines hold {} of 200):\n{log}", suppressed(&log));
 }
 
 /// The first status of `unit` that `ok` accepts, within `within`: (it, when).

@@ -150,7 +150,7 @@ fn wait_word(w: WaitMode) -> &'static str {
 /// their median. With `loop_cpu`, the ping-pong's two processes and the pair's run there.
 fn link(rate: f64, duration: Duration, runs: u32, wait: WaitMode, loop_cpu: Option<usize>) -> anyhow::Result<()> {
     anyhow::ensure!(runs >= 1, "--runs must be at least 1");
-    check_rate(rate)?;
+    apdl_station::loop_args::check_rate(rate)?;
     if let Some(cpu) = loop_cpu {
         apdl_runtime::cpus::allowed_with(cpu).map_err(|e| anyhow::anyhow!("--loop-cpu {cpu}: {e}; nothing was started"))?;
         anyhow::ensure!(wait == WaitMode::Event, "--loop-cpu shares one core between the two sides, which requires `--wait event`; nothing was started");
@@ -292,20 +292,13 @@ fn pong(unit: &Unit, wait: WaitMode) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The loop rates a station takes (as `apdl up --rate` checks them), refused before
-/// anything starts.
-fn check_rate(rate: f64) -> anyhow::Result<()> {
-    anyhow::ensure!(rate.is_finite() && rate > 0.0 && rate <= 100_000.0, "--rate must be in (0, 100000] Hz");
-    Ok(())
-}
-
 /// `apdl bench api`: command round trip and telemetry latency over Zenoh on loopback, and
 /// the loop's deadline misses with and without a full-rate telemetry subscriber.
 pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     use apdl_api::{Message, keys, v1};
     use apdl_bridge::client::Client;
     use zenoh::Wait;
-    check_rate(rate)?;
+    apdl_station::loop_args::check_rate(rate)?;
     anyhow::ensure!(queries >= 1, "--queries must be at least 1");
     anyhow::ensure!(duration >= Duration::from_secs(1), "--for must be at least 1s (each station run and each bare publication lasts that long)");
     let exe = std::env::current_exe()?;
@@ -345,7 +338,7 @@ pub fn api(rate: f64, queries: u64, duration: Duration) -> anyhow::Result<()> {
     // telemetry is only ever measured with its loop on the same two cores.
     let samples = (duration.as_secs_f64() * 1000.0) as u64;
     let (bare_get, bare_pub) = bare_zenoh(27864, queries, samples)?;
-    let (_, loaded_pub) = beside_a_loop(&exe, rate, duration, || bare_zenoh(27870, queries, samples))?;
+    let (_, loaded_pub) = beside_a_loop(&exe, rate, duration, || bare_zenoh(27870, 0, samples))?;
     let (r, c, l, bg, bp, lp) = (rtt.summary(), commands.summary(), latency.summary(), bare_get.summary(), bare_pub.summary(), loaded_pub.summary());
     println!("Zenoh on loopback, microseconds ({rate} Hz loop)");
     println!("  {:<40} {:>9} {:>9} {:>9} {:>9}", "", "p50", "p99", "p99.9", "max");

@@ -85,9 +85,15 @@ fn parse_unit(s: &str) -> Result<Unit, String> {
     Unit::new(s).map_err(|e| e.to_string())
 }
 
+/// The loop rates a station runs (`--rate`), for its processes and the benches alike.
+pub fn check_rate(rate: f64) -> anyhow::Result<()> {
+    anyhow::ensure!(rate.is_finite() && rate > 0.0 && rate <= 100_000.0, "--rate must be in (0, 100000] Hz");
+    Ok(())
+}
+
 impl LoopArgs {
     pub fn validate(&self) -> anyhow::Result<()> {
-        anyhow::ensure!(self.rate.is_finite() && self.rate > 0.0 && self.rate <= 100_000.0, "--rate must be in (0, 100000] Hz");
+        check_rate(self.rate)?;
         anyhow::ensure!(
             (1..=PAPER_INITIAL_STATES.len()).contains(&self.initial),
             "--initial must be 1..={}",
