@@ -425,6 +425,29 @@ fn the_summary_breaks_the_cycle_into_stages_and_the_bridge_keeps_off_the_loop() 
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The controller identifies the mechanism's inertia from its moves in the hard loop
+/// (`core::identify`): the simulated plant is Section 5's, 1.2x the model's, and the
+/// paper's first second of reference moves both axes hard enough.
+#[test]
+fn the_hard_loop_identifies_the_inertia_it_drives() {
+    use apdl_station::summary::StationSummary;
+    let dir = scratch("identify");
+    let path = dir.join("s.json");
+    let u = unit("identify");
+    let up = Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .args(["up", "--scenario", "paper", "--initial", "3", "--for", "4s", "--no-bridge", "--unit", &u, "--summary"])
+        .arg(&path)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&up.stderr);
+    assert!(up.status.success(), "{stderr}");
+    let s = StationSummary::read(&path).unwrap();
+    let found = s.identified_inertia_ratio.unwrap_or_else(|| panic!("nothing identified: {stderr}"));
+    assert!((found / 1.2 - 1.0).abs() < 0.05, "identified {found}, truly 1.2");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// The CPUs a process may run on, as /proc lists them.
 fn cpus_of(pid: u32) -> Option<String> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;

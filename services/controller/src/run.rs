@@ -43,6 +43,10 @@ pub struct ControllerSummary {
     /// Dropped unapplied: past their deadline.
     pub commands_expired: u64,
     pub gains_version: u64,
+    /// True over model inertia the laws used at the end: identified, or 1 (the model's).
+    pub inertia_ratio: f64,
+    /// The identified ratio, once a move excited it (None: off, or no move yet).
+    pub identified_inertia_ratio: Option<f64>,
     /// Replies, gains reports and telemetry samples that failed to send.
     pub send_failures: u64,
     /// Fault episodes, in order: (name, monotonic seconds since start), the newest kept.
@@ -152,6 +156,8 @@ pub fn run_observed(
         commands_rejected: 0,
         commands_expired: 0,
         gains_version: 1,
+        inertia_ratio: 1.0,
+        identified_inertia_ratio: None,
         send_failures: 0,
         faults: EpisodeLog::new(),
         fault_episodes: 0,
@@ -383,6 +389,8 @@ pub fn run_observed(
         stages.telemetry.stage("telemetry after the torque"),
     ];
     summary.gains_version = sup.gains_version();
+    summary.inertia_ratio = sup.inertia_ratio();
+    summary.identified_inertia_ratio = sup.identified_inertia_ratio();
     summary.fault_episodes = summary.faults.total();
     Ok(summary)
 }

@@ -445,6 +445,9 @@ pub struct ControllerOptions {
     /// supervisor from its feasible acceleration when `saturation_aware`; None: unbounded.
     #[serde(skip)]
     pub feasible_accel_rad_s2: Option<[f64; 2]>,
+    /// The inertia identified online and used by the laws, the observer and the stop law
+    /// ([`crate::identify`]). On by default; the paper's study turns it off.
+    pub inertia_identification: crate::identify::IdentificationConfig,
 }
 
 impl Default for ControllerOptions {
@@ -456,6 +459,7 @@ impl Default for ControllerOptions {
             actuator: crate::plant::ActuatorConfig::default(),
             saturation_aware: true,
             feasible_accel_rad_s2: None,
+            inertia_identification: crate::identify::IdentificationConfig::default(),
         }
     }
 }
@@ -464,6 +468,7 @@ impl ControllerOptions {
     pub fn validate(&self) -> Result<(), ConfigError> {
         positive(&self.torque_limit_nm, "torque_limit_nm")?;
         self.actuator.validate("actuator")?;
+        self.inertia_identification.validate()?;
         self.differentiator.validate()
     }
 }

@@ -35,6 +35,9 @@ pub enum DifferentiatorConfig {
     Observer {
         /// Bandwidth of the observer, rad/s: three of its error poles at e^(-ω T).
         bandwidth_rad_s: f64,
+        /// The pitch's own bandwidth, rad/s; none: `bandwidth_rad_s` for both axes.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pitch_bandwidth_rad_s: Option<f64>,
         /// Bandwidth of its estimate of ḋ, the rate of the unmodelled acceleration, rad/s:
         /// the fourth pole, at e^(-ω_d T). 0: d held constant (three states).
         #[serde(default = "default_drift_bandwidth", skip_serializing_if = "is_default_drift")]
@@ -61,14 +64,20 @@ fn is_default_drift(v: &f64) -> bool {
 
 impl Default for DifferentiatorConfig {
     fn default() -> Self {
-        Self::observer(DEFAULT_OBSERVER_BANDWIDTH_RAD_S)
+        Self::Observer {
+            bandwidth_rad_s: DEFAULT_OBSERVER_BANDWIDTH_RAD_S,
+            pitch_bandwidth_rad_s: Some(DEFAULT_PITCH_OBSERVER_BANDWIDTH_RAD_S),
+            filter_angle: true,
+            drift_bandwidth_rad_s: DEFAULT_DRIFT_BANDWIDTH_RAD_S,
+        }
     }
 }
 
 impl DifferentiatorConfig {
-    /// The observer at `bandwidth_rad_s`, its angle filtered, its ḋ at the default bandwidth.
+    /// The observer at `bandwidth_rad_s` on both axes, its angle filtered, its ḋ at the
+    /// default bandwidth.
     pub fn observer(bandwidth_rad_s: f64) -> Self {
-        Self::Observer { bandwidth_rad_s, filter_angle: true, drift_bandwidth_rad_s: DEFAULT_DRIFT_BANDWIDTH_RAD_S }
+        Self::Observer { bandwidth_rad_s, pitch_bandwidth_rad_s: None, filter_angle: true, drift_bandwidth_rad_s: DEFAULT_DRIFT_BANDWIDTH_RAD_S }
     }
 
     /// The scheduled, model-assisted Levant differentiator with its default L.
@@ -80,8 +89,16 @@ impl DifferentiatorConfig {
 /// Default bandwidth of the observer, rad/s (README, Control): of 50 to 400, the one with
 /// the least steady RMS for RNFTTSM's defaults under `real` (100: 7.7e-6 rad, 120: 6.8e-6,
 /// 150: 7.7e-6, before the saturation-aware surface; 6.8e-6 with it); the angle's noise
-/// through a wider one, the lag of a narrower one.
+/// through a wider one, the lag of a narrower one. The azimuth's; see the pitch's below.
 pub const DEFAULT_OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
+
+/// Default bandwidth of the pitch's observer, rad/s (README, Control). The pitch is 7x
+/// lighter than the azimuth, so the same torque disturbance is 7x the acceleration, and
+/// the observer's lag on its rate (3/ω late) dominates the pitch's steady error. With the
+/// inertia identified, worst of five under `real`: 120: 7.6e-6 rad, 160: 5.5e-6,
+/// 200: 4.9e-6, 250: 4.9e-6; the azimuth at 200 gains nothing and steps its torque by
+/// 28 N m at 1.5x inertia (120: 10 N m).
+pub const DEFAULT_PITCH_OBSERVER_BANDWIDTH_RAD_S: f64 = 200.0;
 
 /// Default bandwidth of the observer's ḋ, rad/s: none, d held constant (README, Control).
 /// At 3 rad/s the study's `real` falls from 6.8e-6 rad to 6.0e-6 (5.7e-6 with the observer at 110),
@@ -116,12 +133,17 @@ impl DifferentiatorConfig {
                     "must be finite, > 0 and at most lipschitz_rad_s3",
                 )
             }
-            Self::Observer { bandwidth_rad_s: w, drift_bandwidth_rad_s: wd, .. } => {
+            Self::Observer { bandwidth_rad_s: w, pitch_bandwidth_rad_s: wp, drift_bandwidth_rad_s: wd, .. } => {
                 crate::config::ensure(w.is_finite() && *w > 0.0, "differentiator.bandwidth_rad_s", "must be finite and > 0")?;
                 crate::config::ensure(
-                    wd.is_finite() && *wd >= 0.0 && wd <= w,
+                    wp.is_none_or(|wp| wp.is_finite() && wp > 0.0),
+                    "differentiator.pitch_bandwidth_rad_s",
+                    "must be finite and > 0",
+                )?;
+                crate::config::ensure(
+                    wd.is_finite() && *wd >= 0.0 && *wd <= w.min(wp.unwrap_or(*w)),
                     "differentiator.drift_bandwidth_rad_s",
-                    "must be finite, >= 0 and at most bandwidth_rad_s",
+                    "must be finite, >= 0 and at most the bandwidths",
                 )
             }
             Self::BackwardDifference => Ok(()),
@@ -209,9 +231,9 @@ impl Levant {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Observer {
     x: [[f64; 4]; 2],
-    /// ℓ and the (period, bandwidth, ḋ's bandwidth) it was computed for.
-    gain: [f64; 4],
-    made_for: (f64, f64, f64),
+    /// ℓ per axis and the (period, bandwidth, ḋ's bandwidth) it was computed for.
+    gain: [[f64; 4]; 2],
+    made_for: [(f64, f64, f64); 2],
     started: bool,
 }
 
@@ -235,12 +257,15 @@ impl Observer {
         [l[0], l[1] / t, l[2] / (t * t), l[3] / (t * t * t)]
     }
 
-    /// The angles sampled now; returns (θ, θ̇, d) estimated at this instant.
-    pub fn correct(&mut self, theta: &Axes, period_s: f64, bandwidth_rad_s: f64, drift_bandwidth_rad_s: f64) -> (Axes, Axes, Axes) {
-        let made_for = (period_s, bandwidth_rad_s, drift_bandwidth_rad_s);
-        if self.made_for != made_for {
-            self.gain = Self::gain(period_s, bandwidth_rad_s, drift_bandwidth_rad_s);
-            self.made_for = made_for;
+    /// The angles sampled now, each axis observed at its own bandwidth; returns (θ, θ̇, d)
+    /// estimated at this instant.
+    pub fn correct(&mut self, theta: &Axes, period_s: f64, bandwidth_rad_s: [f64; 2], drift_bandwidth_rad_s: f64) -> (Axes, Axes, Axes) {
+        for i in 0..2 {
+            let made_for = (period_s, bandwidth_rad_s[i], drift_bandwidth_rad_s);
+            if self.made_for[i] != made_for {
+                self.gain[i] = Self::gain(period_s, bandwidth_rad_s[i], drift_bandwidth_rad_s);
+                self.made_for[i] = made_for;
+            }
         }
         if !self.started {
             self.x = [[theta[0], 0.0, 0.0, 0.0], [theta[1], 0.0, 0.0, 0.0]];
@@ -248,7 +273,7 @@ impl Observer {
         }
         for i in 0..2 {
             let r = theta[i] - self.x[i][0];
-            for (x, l) in self.x[i].iter_mut().zip(self.gain) {
+            for (x, l) in self.x[i].iter_mut().zip(self.gain[i]) {
                 *x += l * r;
             }
         }
@@ -291,7 +316,7 @@ impl BackwardDifference {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RateEstimator {
     Levant { state: Levant, lipschitz: f64, steady: Option<f64>, model_input: bool, error_rad: Axes },
-    Observer { state: Observer, bandwidth_rad_s: f64, drift_bandwidth_rad_s: f64, filter_angle: bool, angle: Option<Axes> },
+    Observer { state: Observer, bandwidth_rad_s: [f64; 2], drift_bandwidth_rad_s: f64, filter_angle: bool, angle: Option<Axes> },
     BackwardDifference(BackwardDifference),
 }
 
@@ -305,9 +330,13 @@ impl RateEstimator {
                 model_input,
                 error_rad: Axes::from_element(f64::INFINITY),
             },
-            DifferentiatorConfig::Observer { bandwidth_rad_s, filter_angle, drift_bandwidth_rad_s } => {
-                Self::Observer { state: Observer::default(), bandwidth_rad_s, drift_bandwidth_rad_s, filter_angle, angle: None }
-            }
+            DifferentiatorConfig::Observer { bandwidth_rad_s, pitch_bandwidth_rad_s, filter_angle, drift_bandwidth_rad_s } => Self::Observer {
+                state: Observer::default(),
+                bandwidth_rad_s: [bandwidth_rad_s, pitch_bandwidth_rad_s.unwrap_or(bandwidth_rad_s)],
+                drift_bandwidth_rad_s,
+                filter_angle,
+                angle: None,
+            },
             DifferentiatorConfig::BackwardDifference => Self::BackwardDifference(BackwardDifference::default()),
         }
     }
@@ -423,7 +452,7 @@ mod tests {
             for k in 0..8000 {
                 let time = k as f64 * t;
                 let th = rate * time.powi(3) / 6.0;
-                last = obs.correct(&Axes::new(th, th), t, w, wd).2;
+                last = obs.correct(&Axes::new(th, th), t, [w; 2], wd).2;
                 obs.predict(&Axes::zeros(), t);
             }
             let d = rate * 7999.0 * t;
@@ -446,7 +475,7 @@ mod tests {
             let mut last = (Axes::zeros(), Axes::zeros(), Axes::zeros());
             for k in 0..8000 {
                 let (th, _) = truth(k as f64);
-                last = obs.correct(&Axes::new(th, -th), t, 120.0, drift);
+                last = obs.correct(&Axes::new(th, -th), t, [120.0; 2], drift);
                 obs.predict(&Axes::zeros(), t);
             }
             let (th, rate) = truth(7999.0);
@@ -473,7 +502,7 @@ mod tests {
         let (mut raw, mut filtered) = (0.0, 0.0);
         for k in 0..5000 {
             let reading = 1.0 + noise();
-            let (th, _, _) = obs.correct(&Axes::new(reading, reading), t, DEFAULT_OBSERVER_BANDWIDTH_RAD_S, DEFAULT_DRIFT_BANDWIDTH_RAD_S);
+            let (th, _, _) = obs.correct(&Axes::new(reading, reading), t, [DEFAULT_OBSERVER_BANDWIDTH_RAD_S; 2], DEFAULT_DRIFT_BANDWIDTH_RAD_S);
             obs.predict(&Axes::zeros(), t);
             if k >= 1000 {
                 raw += (reading - 1.0).powi(2);

@@ -8,6 +8,7 @@
 //! * [`control`]: RNFTTSM with its TDDO, NFTTSM, adaptive SOFNTSM and computed-torque PD
 //!   behind one [`control::Controller`] trait.
 //! * [`reference`]: desired trajectories with their first and second derivatives.
+//! * [`identify`]: the mechanism's inertia, identified online from torque and angles.
 //! * [`bounds`]: the fixed-time settling bounds of Theorems 1 and 2.
 //! * [`supervisor`]: modes, commands, references, limits and stops around a controller.
 //! * [`closed_loop`]: the supervisor and plant sampled together under zero-order hold.
@@ -21,6 +22,7 @@ pub mod control;
 pub mod estimate;
 pub mod faults;
 pub mod geodesy;
+pub mod identify;
 pub mod math;
 pub mod numbers;
 pub mod plant;

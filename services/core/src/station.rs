@@ -42,6 +42,10 @@ pub struct StationConfig {
     /// its default bandwidth; a noisier encoder wants a narrower one).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub differentiator: Option<crate::estimate::DifferentiatorConfig>,
+    /// The mechanism's inertia identified from its moves and used by the laws (default on;
+    /// `[inertia_identification] enabled = false` keeps the model's).
+    #[serde(default)]
+    pub inertia_identification: crate::identify::IdentificationConfig,
     #[serde(default)]
     pub supervision: Supervision,
     #[serde(default)]
@@ -244,6 +248,7 @@ impl StationConfig {
             ships: crate::vessel::ShipsConfig::default(),
             actuator: ActuatorConfig::default(),
             differentiator: None,
+            inertia_identification: crate::identify::IdentificationConfig::default(),
             supervision: Supervision::default(),
             network: Network::default(),
             simulation: Simulation::default(),
@@ -331,6 +336,7 @@ impl StationConfig {
         if let Some(d) = &self.differentiator {
             d.validate()?;
         }
+        self.inertia_identification.validate()?;
         let n = &self.network;
         ensure(
             n.telemetry_hz.is_finite() && n.telemetry_hz > 0.0 && n.telemetry_hz <= self.rate_hz,
@@ -402,7 +408,13 @@ impl StationConfig {
     /// The supervisor of this station, starting as `idle`.
     pub fn supervisor(&self, idle: Idle) -> SupervisorConfig {
         let period = 1.0 / self.rate_hz;
-        let mut options = ControllerOptions { torque_limit_nm: self.limits.torque_nm, actuator: self.actuator, saturation_aware: self.supervision.saturation_aware, ..ControllerOptions::default() };
+        let mut options = ControllerOptions {
+            torque_limit_nm: self.limits.torque_nm,
+            actuator: self.actuator,
+            saturation_aware: self.supervision.saturation_aware,
+            inertia_identification: self.inertia_identification,
+            ..ControllerOptions::default()
+        };
         if let Some(d) = self.differentiator {
             options.differentiator = d;
         }

@@ -71,7 +71,11 @@ fn tddo_recovers_the_lumped_disturbance() {
     let model = plant_cfg.nominal;
     let dist = plant_cfg.disturbance.clone();
     for source in [AccelerationSource::Measured, AccelerationSource::VelocityDifference] {
-        let options = ControllerOptions { acceleration_source: source, ..ControllerOptions::default() };
+        let options = ControllerOptions {
+            acceleration_source: source,
+            inertia_identification: apdl_core::identify::IdentificationConfig::OFF,
+            ..ControllerOptions::default()
+        };
         let paper_observer = apdl_core::config::Gains::Rnfttsm(apdl_core::config::FixedTimeGains { tddo_smoothing: 1.0, ..apdl_core::config::FixedTimeGains::paper_rnfttsm() });
         let mut c = Supervisor::new(&paper_observer, SupervisorConfig::new(1e-3, options, RigidBodyModel::paper(), Idle::Paper)).unwrap();
         let mut plant = Simulator::new(&plant_cfg, State4::new(0.2, 2.1, 0.0, -0.1));

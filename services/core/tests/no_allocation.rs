@@ -65,6 +65,24 @@ fn controller_steps_and_plant_periods_do_not_allocate() {
     }
 }
 
+/// The supervisor's cycle, with the inertia identified (on by default) while the paper's
+/// reference moves the mechanism and the estimate is solved each exciting period.
+#[test]
+fn supervisor_cycles_identifying_the_inertia_do_not_allocate() {
+    use apdl_core::supervisor::{Idle, Supervisor, SupervisorConfig};
+    let config = PlantConfig { encoder: Some(Default::default()), torque_limit_nm: Some([250.0, 120.0]), inertia_ratio: Some(0.7), ..PlantConfig::paper() };
+    let options = ControllerOptions::default();
+    assert!(options.inertia_identification.enabled);
+    let mut sup = Supervisor::new(&ControllerKind::Rnfttsm.paper_gains(), SupervisorConfig::new(1e-3, options, config.nominal, Idle::Paper)).unwrap();
+    let mut plant = Simulator::new(&config, State4::new(0.2, 2.1, 0.0, -0.1));
+    apdl_core::closed_loop::run(&mut sup, &mut plant, 1, |_| {});
+    let before = allocations();
+    apdl_core::closed_loop::run(&mut sup, &mut plant, 3000, |_| {});
+    let after = allocations();
+    assert_eq!(after - before, 0, "{} allocations in 3000 cycles", after - before);
+    assert!(sup.identified_inertia_ratio().is_some(), "the move excited the identification");
+}
+
 #[test]
 fn the_counter_counts() {
     let before = allocations();

@@ -10,8 +10,14 @@ use apdl_core::State4;
 
 const REAL_DRIVE: ActuatorConfig = ActuatorConfig { delay_periods: 1, torque_lag_s: 1.5e-3 };
 
+/// The law behind `drive`, its model's inertia as given (not identified).
 fn supervisor(gains: &Gains, drive: ActuatorConfig) -> Supervisor {
-    let options = ControllerOptions { actuator: drive, ..ControllerOptions::default() };
+    identifying(gains, drive, false)
+}
+
+fn identifying(gains: &Gains, drive: ActuatorConfig, identify: bool) -> Supervisor {
+    let mut options = ControllerOptions { actuator: drive, ..ControllerOptions::default() };
+    options.inertia_identification.enabled = identify;
     Supervisor::new(gains, SupervisorConfig::new(1e-3, options, apdl_core::plant::RigidBodyModel::paper(), Idle::Paper)).unwrap()
 }
 
@@ -91,13 +97,13 @@ fn a_station_file_with_gains_its_drive_cannot_hold_is_refused() {
 }
 
 /// With a 0.5x inertia the paper's observer (λ = 1) sits on time-delay control's limit and
-/// the loop rings; the default λ = 0.5 holds.
+/// the loop rings; the default λ = 0.5 holds. With the inertia identified, λ = 1 holds too.
 #[test]
 fn the_low_passed_observer_holds_a_mechanism_half_as_heavy_as_the_model() {
-    let run = |lambda: f64| {
+    let run = |lambda: f64, identify: bool| {
         let g = Gains::Rnfttsm(FixedTimeGains { tddo_smoothing: lambda, ..FixedTimeGains::paper_rnfttsm() });
         let plant = PlantConfig { inertia_ratio: Some(0.5), ..PlantConfig::paper() };
-        let mut sup = supervisor(&g, ActuatorConfig::default());
+        let mut sup = identifying(&g, ActuatorConfig::default(), identify);
         let mut sim = Simulator::new(&plant, State4::new(0.2, 2.1, 0.0, -0.1));
         let mut err: f64 = 0.0;
         closed_loop::run(&mut sup, &mut sim, 6000, |s| {
@@ -107,7 +113,8 @@ fn the_low_passed_observer_holds_a_mechanism_half_as_heavy_as_the_model() {
         });
         err
     };
-    let (paper, smoothed) = (run(1.0), run(0.5));
-    println!("true inertia 0.5x: steady |e1| with lambda 1: {paper:.2e}, 0.5: {smoothed:.2e}");
+    let (paper, smoothed, identified) = (run(1.0, false), run(0.5, false), run(1.0, true));
+    println!("true inertia 0.5x: steady |e1| with lambda 1: {paper:.2e}, 0.5: {smoothed:.2e}, 1 identified: {identified:.2e}");
     assert!(smoothed < 1e-5 && paper > 1e-4, "lambda 1: {paper}, 0.5: {smoothed}");
+    assert!(identified < 1e-5, "lambda 1, the inertia identified: {identified}");
 }

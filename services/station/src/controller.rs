@@ -93,7 +93,11 @@ pub fn run(mut a: Args) -> anyhow::Result<()> {
         (None, LoopScenario::Paper) => Idle::Paper,
         (None, LoopScenario::Hold) => Idle::Hold(Axes::new(x0[0], x0[1])),
     };
-    let supervision = station.supervisor(idle);
+    let mut supervision = station.supervisor(idle);
+    if a.common.lockstep && matches!(a.common.scenario, LoopScenario::Paper) {
+        // Step for step `apdl simulate --scenario paper`, whose model is the paper's, known.
+        supervision.options.inertia_identification.enabled = false;
+    }
     supervision.validate().context("invalid supervision")?;
     let config = ControllerLoopConfig {
         unit: a.common.unit.clone(),

@@ -38,6 +38,8 @@ pub struct ChildReport {
     pub wakeups: Option<u64>,
     /// The plant's, over EtherCAT: its bus's counters.
     pub bus: Option<apdl_plant::BusCounters>,
+    /// The controller's: the identified true-over-model inertia, once a move excited it.
+    pub identified_inertia_ratio: Option<f64>,
 }
 
 impl ChildReport {
@@ -82,6 +84,10 @@ pub struct StationSummary {
     /// The drives' bus, over EtherCAT: exchanges, timeouts, working counter errors, losses.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bus: Option<apdl_plant::BusCounters>,
+    /// True over model inertia as the controller identified it (`core::identify`); absent
+    /// until a move excited it, or with identification off.
+    #[serde(default)]
+    pub identified_inertia_ratio: Option<f64>,
 }
 
 /// The stages of one cycle in the order they happen. The round trip (the plant's latency)
@@ -117,7 +123,17 @@ impl StationSummary {
         let bridge_wakeups = bridge.wakeups;
         let all: Vec<Stage> = [plant.stages, controller.stages, bridge.stages].concat();
         let stages = STAGE_ORDER.iter().filter_map(|name| all.iter().find(|s| s.name == *name).cloned()).collect();
-        Self { rate_hz, figures, faults, fault_episodes: plant.fault_episodes + controller.fault_episodes, restarts, stages, bridge_wakeups, bus: plant.bus }
+        Self {
+            rate_hz,
+            figures,
+            faults,
+            fault_episodes: plant.fault_episodes + controller.fault_episodes,
+            restarts,
+            stages,
+            bridge_wakeups,
+            bus: plant.bus,
+            identified_inertia_ratio: controller.identified_inertia_ratio,
+        }
     }
 
     /// The stages as a table (µs), with the round trip they add up to.

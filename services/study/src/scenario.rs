@@ -130,6 +130,8 @@ impl Condition {
             _ => None,
         };
         c.inertia_ratios = if self == Self::Real { REAL_INERTIA_RATIOS.to_vec() } else { Vec::new() };
+        // A real scanner's controller identifies its inertia, as a station's does by default.
+        c.options.inertia_identification.enabled = self == Self::Real;
         c.condition = Some(self);
         c
     }
@@ -188,7 +190,12 @@ impl Default for StudyConfig {
             duration_s: 10.0,
             tolerance_rad: 1e-3,
             plant: PlantConfig::paper(),
-            options: ControllerOptions { torque_limit_nm: IDEAL_TORQUE_LIMIT_NM, ..ControllerOptions::default() },
+            // The paper's model is known to 20 % (Section 5): no identification.
+            options: ControllerOptions {
+                torque_limit_nm: IDEAL_TORQUE_LIMIT_NM,
+                inertia_identification: apdl_core::identify::IdentificationConfig::OFF,
+                ..ControllerOptions::default()
+            },
             controllers: ControllerKind::ALL.iter().map(|k| k.paper_gains()).collect(),
             initial_states: PAPER_INITIAL_STATES.to_vec(),
             inertia_ratios: Vec::new(),
@@ -303,6 +310,9 @@ pub struct Run {
     pub initial_state: [f64; 4],
     pub period_s: f64,
     pub samples: Vec<LoopSample>,
+    /// True over model inertia as the controller identified it by the run's end (None:
+    /// identification off, or never excited).
+    pub identified_inertia_ratio: Option<f64>,
 }
 
 impl Run {
@@ -329,7 +339,15 @@ pub fn run_one(config: &StudyConfig, gains: &Gains, initial: usize, steps: u64) 
     let mut plant = Simulator::new(&plant_config, State4::from(x0));
     let mut samples = Vec::with_capacity(steps as usize);
     closed_loop::run(&mut supervisor, &mut plant, steps, |s| samples.push(*s));
-    Ok(Run { controller: gains.kind(), condition: config.condition(), initial, initial_state: x0, period_s: config.period_s(), samples })
+    Ok(Run {
+        controller: gains.kind(),
+        condition: config.condition(),
+        initial,
+        initial_state: x0,
+        period_s: config.period_s(),
+        samples,
+        identified_inertia_ratio: supervisor.identified_inertia_ratio(),
+    })
 }
 
 /// Runs `jobs` (gain set, 1-based initial state) spread over the machine's cores.

@@ -149,9 +149,13 @@ impl Problem<'_> {
         let diff = self.search_bandwidth.then(|| {
             let bandwidth_rad_s = x[x.len() - 1].clamp(1.0, 8.0).exp();
             match self.config.options.differentiator {
-                DifferentiatorConfig::Observer { filter_angle, drift_bandwidth_rad_s, .. } => {
-                    DifferentiatorConfig::Observer { bandwidth_rad_s: bandwidth_rad_s.max(drift_bandwidth_rad_s), filter_angle, drift_bandwidth_rad_s }
-                }
+                // The pitch's bandwidth keeps its ratio to the azimuth's.
+                DifferentiatorConfig::Observer { bandwidth_rad_s: start, pitch_bandwidth_rad_s, filter_angle, drift_bandwidth_rad_s } => DifferentiatorConfig::Observer {
+                    bandwidth_rad_s: bandwidth_rad_s.max(drift_bandwidth_rad_s),
+                    pitch_bandwidth_rad_s: pitch_bandwidth_rad_s.map(|p| (p / start * bandwidth_rad_s).max(drift_bandwidth_rad_s)),
+                    filter_angle,
+                    drift_bandwidth_rad_s,
+                },
                 _ => DifferentiatorConfig::observer(bandwidth_rad_s),
             }
         });

@@ -24,12 +24,11 @@ fn rnfttsm_default_under(condition: Condition) -> Vec<RunMetrics> {
 }
 
 /// The real loop: settling, torque limits and steps as on the scanner; the steady error
-/// within 8e-6 rad with the defaults (6.8e-6 measured) and with the tuned set (6.8e-6, its
-/// observer bandwidth searched), not the 5e-6, which no setting we found reaches
-/// behind the delay with a count of encoder noise (README, Control).
+/// within 5e-6 rad with the defaults and with the tuned set (README, Control: the inertia
+/// identified, the pitch's observer at 200 rad/s).
 #[test]
 fn rnfttsm_on_the_real_loop_settles_within_limits_with_default_and_tuned_gains() {
-    for (what, metrics, rms) in [("default gains", rnfttsm_default_under(Condition::Real), 8e-6), ("tuned gains", rnfttsm_under(Condition::Real), 8e-6)] {
+    for (what, metrics, rms) in [("default gains", rnfttsm_default_under(Condition::Real), 5e-6), ("tuned gains", rnfttsm_under(Condition::Real), 5e-6)] {
         for (i, m) in metrics.iter().enumerate() {
             for axis in 0..2 {
                 let ts = m.settling_time_s[axis].unwrap_or(f64::INFINITY);
@@ -192,8 +191,28 @@ fn under_torque_limits_the_surface_brakes_within_the_torque() {
             }
         }
     }
+    // The contrast shows with the pitch observed at 120 rad/s (the default before the
+    // pitch had its own): at 200 its faster estimate brakes the paper's surface in time.
     let mut paper_surface = Condition::Both.scanner(&StudyConfig::default());
     paper_surface.options.saturation_aware = false;
+    paper_surface.options.differentiator = apdl_core::estimate::DifferentiatorConfig::observer(120.0);
     let m = RunMetrics::of(&run_one(&paper_surface, &gains, 4, paper_surface.steps()).unwrap(), 1e-3);
     assert!(m.overshoot_rad[1] > 2e-3, "the paper's surface under both, x(0) no. 4: {m:?}");
+}
+
+/// The inertia behind the real drive, identified from each run's own first move, within
+/// 3 % of the truth (-30 % to +50 % off the model's).
+#[test]
+fn the_real_loop_identifies_its_inertia() {
+    let config = Condition::Real.scanner(&StudyConfig::default());
+    let gains = ControllerKind::Rnfttsm.paper_gains();
+    for ic in 1..=5 {
+        let truth = apdl_study::scenario::REAL_INERTIA_RATIOS[ic - 1];
+        let run = run_one(&config, &gains, ic, 2000).unwrap();
+        let found = run.identified_inertia_ratio.expect("the first move excites the inertia");
+        assert!((found / truth - 1.0).abs() < 0.03, "x(0) no. {ic}: identified {found}, truly {truth}");
+    }
+    // The paper's study knows its model: nothing is identified.
+    let paper = StudyConfig::default();
+    assert_eq!(run_one(&paper, &gains, 1, 2000).unwrap().identified_inertia_ratio, None);
 }

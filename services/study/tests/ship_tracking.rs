@@ -69,7 +69,7 @@ fn a_ship_behind_the_real_drive_is_tracked_within_3e_5_rad_in_simulated_time() {
 #[test]
 fn estimating_the_disturbances_rate_fast_hunts_against_stiction_at_rest() {
     let with = |drift: f64, bandwidth: f64| {
-        track(DifferentiatorConfig::Observer { bandwidth_rad_s: bandwidth, filter_angle: true, drift_bandwidth_rad_s: drift }, 1.0, ACROSS_MPS)
+        track(DifferentiatorConfig::Observer { bandwidth_rad_s: bandwidth, pitch_bandwidth_rad_s: None, filter_angle: true, drift_bandwidth_rad_s: drift }, 1.0, ACROSS_MPS)
     };
     let (held, _) = with(0.0, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);
     let (slow, _) = with(1.0, DEFAULT_OBSERVER_BANDWIDTH_RAD_S);

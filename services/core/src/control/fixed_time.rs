@@ -133,4 +133,8 @@ impl Controller for FixedTimeSlidingMode {
             t.reset();
         }
     }
+
+    fn set_model(&mut self, model: &RigidBodyModel) {
+        self.model = *model;
+    }
 }

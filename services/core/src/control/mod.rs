@@ -85,6 +85,9 @@ pub trait Controller: Send + std::fmt::Debug {
     fn step(&mut self, input: &StepInput) -> ControlOutput;
     /// Forget all memory (observer history, adapted gains).
     fn reset(&mut self);
+    /// The model the law computes with from the next step on (an identified inertia);
+    /// memory is kept.
+    fn set_model(&mut self, model: &RigidBodyModel);
 }
 
 /// Build the control law for `gains` after validating them and `options`, without a
@@ -174,6 +177,11 @@ impl RateStage {
         self.rates.reset();
         self.synced = false;
     }
+
+    /// The model the observer predicts with from now on.
+    pub fn set_model(&mut self, model: &RigidBodyModel) {
+        self.model = *model;
+    }
 }
 
 /// A control law behind a [`RateStage`].
@@ -211,6 +219,11 @@ impl Controller for Estimating {
     fn reset(&mut self) {
         self.law.reset();
         self.rates.reset();
+    }
+
+    fn set_model(&mut self, model: &RigidBodyModel) {
+        self.law.set_model(model);
+        self.rates.set_model(model);
     }
 }
 

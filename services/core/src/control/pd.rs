@@ -82,4 +82,8 @@ impl Controller for ComputedTorquePd {
             t.reset();
         }
     }
+
+    fn set_model(&mut self, model: &RigidBodyModel) {
+        self.model = *model;
+    }
 }

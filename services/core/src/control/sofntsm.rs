@@ -113,4 +113,8 @@ impl Controller for AdaptiveSofntsm {
         self.z = Axes::zeros();
         self.k_integral = Axes::from(self.gains.k_integral_initial);
     }
+
+    fn set_model(&mut self, model: &RigidBodyModel) {
+        self.model = *model;
+    }
 }

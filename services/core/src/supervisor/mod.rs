@@ -13,6 +13,7 @@ pub use command::{Applied, Command, Mode, Refusal, Reply, TargetSpec};
 use crate::config::{ConfigError, ControllerKind, ControllerOptions, Gains, PdGains};
 use crate::control::{self, ComputedTorquePd, ControlOutput, Controller, RateStage, StepInput};
 use crate::faults;
+use crate::identify::InertiaIdentifier;
 use crate::plant::kinematics::Geometry;
 use crate::plant::{Measurement, RigidBodyModel};
 use crate::pointing::{JointLimits, TargetTrack};
@@ -205,6 +206,10 @@ pub struct Supervisor {
     feasible_rad_s2: [f64; 2],
     /// The drive's faults last seen ([`Supervisor::plant_faults`]).
     drive_faults: u32,
+    /// The inertia identified online, when the options ask for it.
+    identifier: Option<InertiaIdentifier>,
+    /// The ratio the laws' model carries.
+    model_ratio: f64,
 }
 
 fn wrap_pi(a: f64) -> f64 {
@@ -252,6 +257,12 @@ impl Supervisor {
             stable_laws: None,
             feasible_rad_s2: config.feasible_accel_rad_s2(),
             drive_faults: 0,
+            identifier: config
+                .options
+                .inertia_identification
+                .enabled
+                .then(|| InertiaIdentifier::new(config.options.inertia_identification, config.inertia_ratio_range, config.period_s)),
+            model_ratio: 1.0,
             config,
         })
     }
@@ -270,6 +281,30 @@ impl Supervisor {
     }
     pub fn gains_version(&self) -> u64 {
         self.gains_version
+    }
+
+    /// True over model inertia the laws use now: identified, or 1 (the model's).
+    pub fn inertia_ratio(&self) -> f64 {
+        self.model_ratio
+    }
+
+    /// The identified ratio, once enough motion has excited it.
+    pub fn identified_inertia_ratio(&self) -> Option<f64> {
+        self.identifier.as_ref().and_then(|id| id.estimate())
+    }
+
+    /// Feeds the identifier one sample; the laws, the observer and the stop law take the
+    /// model it gives ([`crate::identify`]).
+    fn identify(&mut self, measured: &Measurement, estimated: &Measurement) {
+        let Some(id) = self.identifier.as_mut() else { return };
+        let ratio = id.update(&self.config.model, measured.t_s, &measured.theta_rad, &estimated.theta_dot_rad_s, &estimated.theta_ddot_rad_s2, &measured.applied_torque_nm);
+        if (ratio - self.model_ratio).abs() > 1e-6 * self.model_ratio {
+            self.model_ratio = ratio;
+            let model = self.config.model.scaled_parts(ratio, 1.0);
+            self.law.set_model(&model);
+            self.stop_law.set_model(&model);
+            self.rates.set_model(&model);
+        }
     }
 
     /// How far the tracked target is at plant time `t_s`, m (None: not tracking one).
@@ -749,6 +784,9 @@ impl Supervisor {
         self.law.reset();
         self.stop_law.reset();
         self.rates.reset();
+        if let Some(id) = self.identifier.as_mut() {
+            id.restart();
+        }
         self.last_input = None;
     }
 
@@ -762,9 +800,13 @@ impl Supervisor {
             self.law.reset();
             self.stop_law.reset();
             self.rates.reset();
+            if let Some(id) = self.identifier.as_mut() {
+                id.restart();
+            }
         }
         let mut input = self.rates.fill(&StepInput { measurement: *m, reference: Reference::default(), period_s: dt });
         let meas = input.measurement;
+        self.identify(m, &meas);
         let first = self.last_input.is_none();
         if first || resumed {
             // Bumpless: every plan restarts from where the mechanism is, at rest.
