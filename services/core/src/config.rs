@@ -446,7 +446,9 @@ pub struct ControllerOptions {
     #[serde(skip)]
     pub feasible_accel_rad_s2: Option<[f64; 2]>,
     /// The inertia identified online and used by the laws, the observer and the stop law
-    /// ([`crate::identify`]). On by default; the paper's study turns it off.
+    /// ([`crate::identify`]). On by default (a station's); off where a file's options leave
+    /// it out, as a study file's do (the paper's study knows its model).
+    #[serde(default = "crate::identify::IdentificationConfig::off")]
     pub inertia_identification: crate::identify::IdentificationConfig,
 }
 

@@ -13,10 +13,12 @@
 //! is linear in p = [ρ, γ, v, c, b]. Both sides are passed through the same third-order
 //! low-pass F = a³/(s + a)³, discretised exactly under zero-order hold on the samples, so θ̈
 //! comes from F's states (s²F θ), never from differencing counts, and the torque and the
-//! angles carry the same lag. Least squares over the samples where an axis accelerates
+//! angles carry the same filter's lag (to within half a period: the reported torque acted
+//! over the period before its sample). Least squares over the samples where an axis accelerates
 //! (|s²F θ| above a threshold) gives ρ̂; M and C of the model times ρ̂ are the controller's
 //! model from then on (G stays the model's: its error is the TDDO's to reject).
-//! Approximation: F[M θ̈] is taken as M(θ) F[θ̈], M changing little over 3/a.
+//! Approximations: F[M θ̈ + C θ̇] is taken as M(F θ) s²F θ + C(F θ, sF θ) sF θ, M and C
+//! changing little over 3/a.
 //!
 //! The gains envelope checks the loop for a true-over-model inertia anywhere in the
 //! station's range (default 0.6 to 2.0); with the model at ρ̂ M that holds while ρ̂ is within
@@ -32,7 +34,8 @@ use crate::plant::RigidBodyModel;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IdentificationConfig {
-    /// Identify the inertia and use it. Off: the model's inertia, always (the paper's).
+    /// Identify the inertia and use it. Off: the model's inertia, always (the paper's);
+    /// the pitch's observer then does better at 120 rad/s than at its default 200 (README).
     pub enabled: bool,
     /// Corner a of the regression's filter, rad/s: low enough that the encoder's counts
     /// vanish from s²F θ, high enough that M(θ) is constant over 3/a.
@@ -52,13 +55,18 @@ impl Default for IdentificationConfig {
 }
 
 impl IdentificationConfig {
+    /// Off (for serde's default).
+    pub fn off() -> Self {
+        Self::OFF
+    }
+
     /// Off: the paper's known model.
     pub const OFF: Self = Self { enabled: false, filter_rad_s: 60.0, excitation_rad_s2: 2.0, min_samples: 200, follow_s: 0.05 };
 
     pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
         use crate::config::ensure;
         let f = "inertia_identification";
-        ensure(self.filter_rad_s.is_finite() && self.filter_rad_s > 0.0, format!("{f}.filter_rad_s"), "must be finite and > 0")?;
+        ensure(self.filter_rad_s.is_finite() && (1.0..=1000.0).contains(&self.filter_rad_s), format!("{f}.filter_rad_s"), "must be in [1, 1000] rad/s")?;
         ensure(self.excitation_rad_s2.is_finite() && self.excitation_rad_s2 > 0.0, format!("{f}.excitation_rad_s2"), "must be finite and > 0")?;
         ensure(self.min_samples >= 10, format!("{f}.min_samples"), "must be >= 10")?;
         ensure(self.follow_s.is_finite() && self.follow_s >= 0.0, format!("{f}.follow_s"), "must be finite and >= 0")
@@ -105,8 +113,8 @@ impl Filter3 {
 const WARMUP_S: f64 = 0.03;
 
 /// F's start is a guess (the angle on a parabola, the torque constant); the guess's error
-/// decays as (a t)² e^(-a t), 5 % of its size at t = 6/a. Samples before that are not used:
-/// taken from t = 0, they put the study's ρ̂ 15 % to 30 % off (README, Control).
+/// decays as (a t)²/2 e^(-a t), 4.5 % of its size at t = 6/a. Samples before that are not
+/// used: taken from t = 0, they put the study's ρ̂ 15 % to 30 % off (README, Control).
 const START_TRANSIENT_CORNERS: f64 = 6.0;
 
 /// Signals through F: θ, τ, G of the model, sgn θ̇, 1, per axis.
@@ -242,17 +250,20 @@ impl InertiaIdentifier {
         let theta = Axes::new(th0, th1);
         let rate = Axes::new(w0, w1);
         let inertial = model.mass(&theta) * Axes::new(a0, a1) + model.coriolis(&theta, &rate) * rate;
-        for i in 0..2 {
+        let row = |i: usize| {
             let mut phi = SVector::<f64, P>::zeros();
             phi[0] = inertial[i];
             phi[1] = out(i, 2).0;
             phi[2 + 3 * i] = out(i, 0).1;
             phi[3 + 3 * i] = out(i, 3).0;
             phi[4 + 3 * i] = out(i, 4).0;
-            let y = out(i, 1).0;
-            if !(y.is_finite() && phi.iter().all(|v| v.is_finite())) {
-                return;
-            }
+            (phi, out(i, 1).0)
+        };
+        let rows = [row(0), row(1)];
+        if !rows.iter().all(|(phi, y)| y.is_finite() && phi.iter().all(|v| v.is_finite())) {
+            return;
+        }
+        for (phi, y) in rows {
             self.normal += phi * phi.transpose();
             self.rhs += phi * y;
         }
@@ -270,7 +281,8 @@ impl InertiaIdentifier {
         if let Some(ch) = regularised.cholesky() {
             let p = ch.solve(&self.rhs);
             if p[0].is_finite() {
-                self.estimate = Some(p[0].clamp(self.range[0], self.range[1]));
+                // max then min: no panic on a range that validation would refuse.
+                self.estimate = Some(p[0].max(self.range[0]).min(self.range[1]));
             }
         }
     }
@@ -291,7 +303,8 @@ mod tests {
 
     /// The real loop's plant (encoders with a count of noise, the drive's delay and torque
     /// loop, friction, the paper's disturbance) at `ratio` of the model's inertia, driven
-    /// open loop by a torque that swings both axes around holding gravity, from `x0`.
+    /// open loop by a torque that swings both axes around holding gravity (1.2x the
+    /// model's: τ = G of (2.10) holds it), from `x0`.
     /// Every `missed`-th sample never reaches the identifier (a late cycle of the hard loop).
     fn identify_open_loop(ratio: f64, x0: [f64; 4], swing: f64, missed: Option<u64>) -> InertiaIdentifier {
         let config = PlantConfig {
@@ -313,7 +326,7 @@ mod tests {
             if missed.is_none_or(|n| k % n != 0) {
                 id.update(&model, m.t_s, &m.theta_rad, &rate, &Axes::zeros(), &m.applied_torque_nm);
             }
-            let hold = -model.gravity(&m.theta_rad) * 1.2;
+            let hold = model.gravity(&m.theta_rad) * 1.2;
             let tau = hold + Axes::new(60.0 * swing * (3.0 * swing * t).sin(), 15.0 * swing * (4.0 * swing * t).sin());
             plant.advance_to(&tau, (k + 1) as f64 * T);
         }
@@ -349,7 +362,7 @@ mod tests {
         let model = RigidBodyModel::paper();
         let mut id = InertiaIdentifier::new(IdentificationConfig::default(), [0.5, 2.0], T);
         let theta = Axes::new(0.2, 1.0);
-        let hold = -model.gravity(&theta);
+        let hold = model.gravity(&theta);
         for k in 0..5000 {
             assert_eq!(id.update(&model, k as f64 * T, &theta, &Axes::zeros(), &Axes::zeros(), &hold), 1.0);
         }

@@ -10,7 +10,8 @@ use crate::Axes;
 /// The fixed-time terminal sliding mode controller of Section 4.
 ///
 /// Symbols: β = `gains.beta`, k1, k2, m, n, p, q, h as named, δ̄ (RNFTTSM) or Ξ (NFTTSM)
-/// = `gains.switching_gain`, f and g of (2.16) from the nominal `model`.
+/// = `gains.switching_gain`, f and g of (2.16) from `model` (the nominal M0, C0, G0, or M0
+/// and C0 scaled by an identified inertia: [`Controller::set_model`]).
 ///
 /// With `gains.literal` the law is the paper's. Otherwise (the default) it is the
 /// sampled-time-safe law: the surface's root is smoothed below |e1| = ε

@@ -85,8 +85,9 @@ pub trait Controller: Send + std::fmt::Debug {
     fn step(&mut self, input: &StepInput) -> ControlOutput;
     /// Forget all memory (observer history, adapted gains).
     fn reset(&mut self);
-    /// The model the law computes with from the next step on (an identified inertia);
-    /// memory is kept.
+    /// The model the law computes with from the next step on; memory is kept. Departure
+    /// from the paper, whose f, g (2.16), TDDO (4.37) and laws use the nominal M0, C0: the
+    /// supervisor puts in M0 and C0 scaled by the inertia it identified ([`crate::identify`]).
     fn set_model(&mut self, model: &RigidBodyModel);
 }
 

@@ -6,7 +6,8 @@
 //!
 //! * fast nonsingular terminal surface s = e1 + α sig^γ1(e1) + λ sig^γ2(e2), 1 < γ2 < 2,
 //!   γ1 > γ2 (nonsingular: the equivalent control has |e2|^(2-γ2), never a negative power);
-//! * equivalent control making ṡ = 0 for the nominal model:
+//! * equivalent control making ṡ = 0 for the controller's model (the nominal one, or its
+//!   inertia identified):
 //!   v_eq = -(λγ2)⁻¹ sig^(2-γ2)(e2) (1 + αγ1 |e1|^(γ1-1));
 //! * second-order (super-twisting) reaching term, continuous in u:
 //!   v_st = -k_P sig^½(s) + z, ż = -k_I sgn(s);
