@@ -372,19 +372,9 @@ fn systemd_sees_ready_and_a_watchdog_fed_by_the_loop() {
 /// rate (and on commands), not at every cycle of the loop.
 #[test]
 fn the_summary_breaks_the_cycle_into_stages_and_the_bridge_keeps_off_the_loop() {
-    use apdl_station::summary::{STAGE_ORDER, StationSummary};
-    let dir = scratch("stages");
-    let path = dir.join("s.json");
-    let u = unit("stages");
-    let up = Command::new(env!("CARGO_BIN_EXE_apdl"))
-        .args(["up", "--rate", "1000", "--for", "3s", "--telemetry-hz", "50", "--unit", &u, "--endpoint", &kit::free_endpoint(), "--summary"])
-        .arg(&path)
-        .stdin(std::process::Stdio::null())
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&up.stderr);
-    assert!(up.status.success(), "{stderr}");
-    let s = StationSummary::read(&path).unwrap();
+    use apdl_station::summary::STAGE_ORDER;
+    let endpoint = kit::free_endpoint();
+    let (s, stderr) = up_with_summary("stages", &["--rate", "1000", "--for", "3s", "--telemetry-hz", "50", "--endpoint", &endpoint]);
     let names: Vec<&str> = s.stages.iter().map(|s| s.name.as_str()).collect();
     // Every stage but an EtherCAT driver's.
     let simulator: Vec<&str> = STAGE_ORDER.into_iter().filter(|n| *n != "bus round trip").collect();
@@ -422,7 +412,26 @@ fn the_summary_breaks_the_cycle_into_stages_and_the_bridge_keeps_off_the_loop() 
     let woke = s.bridge_wakeups.unwrap();
     assert!(woke * 3 < cycles, "the bridge woke {woke} times in {cycles} cycles");
     assert!(stderr.contains("state to controller"), "the table is printed with --summary: {stderr}");
+}
+
+/// `apdl up ARGS` on its own unit, to its end: the summary it wrote, and its stderr.
+fn up_with_summary(name: &str, args: &[&str]) -> (apdl_station::summary::StationSummary, String) {
+    let dir = scratch(name);
+    let path = dir.join("s.json");
+    let u = unit(name);
+    let up = Command::new(env!("CARGO_BIN_EXE_apdl"))
+        .arg("up")
+        .args(args)
+        .args(["--unit", &u, "--summary"])
+        .arg(&path)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&up.stderr).into_owned();
+    assert!(up.status.success(), "{stderr}");
+    let s = apdl_station::summary::StationSummary::read(&path).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
+    (s, stderr)
 }
 
 /// The controller identifies the mechanism's inertia from its moves in the hard loop
@@ -430,22 +439,9 @@ fn the_summary_breaks_the_cycle_into_stages_and_the_bridge_keeps_off_the_loop() 
 /// paper's first second of reference moves both axes hard enough.
 #[test]
 fn the_hard_loop_identifies_the_inertia_it_drives() {
-    use apdl_station::summary::StationSummary;
-    let dir = scratch("identify");
-    let path = dir.join("s.json");
-    let u = unit("identify");
-    let up = Command::new(env!("CARGO_BIN_EXE_apdl"))
-        .args(["up", "--scenario", "paper", "--initial", "3", "--for", "4s", "--no-bridge", "--unit", &u, "--summary"])
-        .arg(&path)
-        .stdin(std::process::Stdio::null())
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&up.stderr);
-    assert!(up.status.success(), "{stderr}");
-    let s = StationSummary::read(&path).unwrap();
+    let (s, stderr) = up_with_summary("identify", &["--scenario", "paper", "--initial", "3", "--for", "4s", "--no-bridge"]);
     let found = s.identified_inertia_ratio.unwrap_or_else(|| panic!("nothing identified: {stderr}"));
     assert!((found / 1.2 - 1.0).abs() < 0.05, "identified {found}, truly 1.2");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The CPUs a process may run on, as /proc lists them.

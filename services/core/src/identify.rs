@@ -50,7 +50,7 @@ pub struct IdentificationConfig {
 
 impl Default for IdentificationConfig {
     fn default() -> Self {
-        Self { enabled: true, filter_rad_s: 60.0, excitation_rad_s2: 2.0, min_samples: 200, follow_s: 0.05 }
+        Self::ON
     }
 }
 
@@ -60,8 +60,11 @@ impl IdentificationConfig {
         Self::OFF
     }
 
+    /// On, with the settings README, Control measured.
+    pub const ON: Self = Self { enabled: true, filter_rad_s: 60.0, excitation_rad_s2: 2.0, min_samples: 200, follow_s: 0.05 };
+
     /// Off: the paper's known model.
-    pub const OFF: Self = Self { enabled: false, filter_rad_s: 60.0, excitation_rad_s2: 2.0, min_samples: 200, follow_s: 0.05 };
+    pub const OFF: Self = Self { enabled: false, ..Self::ON };
 
     pub fn validate(&self) -> Result<(), crate::config::ConfigError> {
         use crate::config::ensure;
