@@ -290,8 +290,13 @@ fn a_flood_of_noise_is_counted_and_lists_no_wrong_ship() {
         }
     }
     let rate = sent as f64 / start.elapsed().as_secs_f64();
-    std::thread::sleep(Duration::from_millis(500));
-    let ships = s.client.ships(0.0).unwrap();
+    // The node works through what the flood left in its socket's buffer.
+    let deadline = Instant::now() + HUNG;
+    let mut ships = s.client.ships(0.0).unwrap();
+    while ships.vessels.iter().filter(|v| v.vessel.is_some()).count() < 4 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+        ships = s.client.ships(0.0).unwrap();
+    }
     let mut decoder = apdl_ais::decode::Decoder::new();
     let mut genuine = std::collections::BTreeSet::new();
     for l in &good {
@@ -393,14 +398,17 @@ fn the_view_shows_the_ships_on_the_map() {
             .spawn()
             .unwrap()
     };
-    let recorder = record(&[]);
-    // Once it listens (it makes the file right after its subscribers), the ships report again.
+    let mut recorder = record(&[]);
+    // Once it listens (it makes the file right after its subscribers, which reach the
+    // node's session a little later), the ships report again, until it ends.
     let deadline = Instant::now() + HUNG;
     while !mcap.exists() && Instant::now() < deadline {
         std::thread::sleep(Duration::from_millis(50));
     }
-    std::thread::sleep(Duration::from_millis(500));
-    send_paced(port, &feed("harbour.nmea")[8..12]);
+    while recorder.try_wait().unwrap().is_none() && Instant::now() < deadline {
+        send_paced(port, &feed("harbour.nmea")[8..12]);
+        std::thread::sleep(Duration::from_millis(200));
+    }
     let out = recorder.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let bytes = std::fs::read(&mcap).unwrap();

@@ -411,6 +411,11 @@ fn the_summary_breaks_the_cycle_into_stages_and_the_bridge_keeps_off_the_loop() 
     // than the loop's 1000 (it woke on every cycle before).
     let woke = s.bridge_wakeups.unwrap();
     assert!(woke * 3 < cycles, "the bridge woke {woke} times in {cycles} cycles");
+    // Due samples looked for around their expected arrival (the default 200 µs): most of
+    // them on an idle machine (a sleep that overshoots the window's start is woken by the
+    // sample instead, as a loaded machine's often are).
+    let polls = s.bridge_polls.unwrap();
+    assert!(polls > 0 && polls <= woke, "{polls} polls, {woke} wake-ups, {} samples", count("bridge wake"));
     assert!(stderr.contains("state to controller"), "the table is printed with --summary: {stderr}");
 }
 

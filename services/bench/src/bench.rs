@@ -386,15 +386,26 @@ fn beside_a_loop<T>(exe: &std::path::Path, rate: f64, duration: Duration, measur
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()?;
-    // Its loop runs within a second or two of the start.
-    std::thread::sleep(Duration::from_secs(2));
-    let result = match up.try_wait()? {
-        None => measure(),
-        Some(status) => Err(anyhow::anyhow!("the loop to measure beside stopped at once ({status})")),
-    };
+    let result = first_torque(&unit, &mut up).and_then(|()| measure());
     apdl_runtime::process::terminate(up.id());
     let _ = up.wait();
     result
+}
+
+/// Waits for the first torque of `unit`'s controller: its loop runs, plant and controller
+/// (30 s at most, or until `up` ends).
+fn first_torque(unit: &str, up: &mut std::process::Child) -> anyhow::Result<()> {
+    let node = services::node(&format!("apdl-bench-watch-{}", std::process::id()))?;
+    let torques = services::torque_receiver(&node, &Unit::new(unit)?)?;
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    while torques.try_next()?.is_none() {
+        if let Some(status) = up.try_wait()? {
+            anyhow::bail!("the loop to measure beside stopped at once ({status})");
+        }
+        anyhow::ensure!(std::time::Instant::now() < deadline, "the loop to measure beside answered no state in 30 s");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Ok(())
 }
 
 /// `n` setpoint round trips, each a small move the controller takes (waiting for its cycle).

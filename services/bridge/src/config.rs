@@ -16,6 +16,8 @@ pub struct BridgeConfig {
     pub zenoh: zenoh::Config,
     /// Telemetry publication rate, Hz (at most the loop rate).
     pub telemetry_hz: f64,
+    /// The poll around each due sample's expected arrival, ns (0: sleep only).
+    pub telemetry_poll_ns: u64,
     pub limits: JointLimits,
     pub geometry: Geometry,
     /// The station's surveyed WGS84 position (needed for geodetic targets).

@@ -3,6 +3,7 @@
 //! go out as protobuf. Nothing here can delay the hard loop: the bridge only reads the
 //! controller's telemetry and writes commands that the controller takes between cycles.
 
+mod arrival;
 pub mod checks;
 pub mod client;
 pub mod config;

@@ -607,6 +607,8 @@ pub struct BridgeSummary {
     pub telemetry_published: u64,
     /// Times its loop woke (at the telemetry rate, on commands and replies; not per cycle).
     pub wakeups: u64,
+    /// Of those, how many polled around a due sample's expected arrival.
+    pub polls: u64,
     pub stages: Vec<Stage>,
 }
 
@@ -689,6 +691,14 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
     // bridge reading it, and its encoding and put.
     let (mut wake, mut publish) = (Histogram::new(), Histogram::new());
     let mut wakeups = 0u64;
+    // Where the next due sample should arrive; polled for at most a quarter of its period.
+    let mut arrivals = crate::arrival::Arrivals::new(config.telemetry_hz, config.telemetry_poll_ns);
+    let poll_ns = config.telemetry_poll_ns.min(arrivals.period_ns() / 4);
+    if poll_ns > 0 {
+        apdl_runtime::clock::set_timer_slack_ns(1);
+    }
+    let (mut polls, mut last_due_ns) = (0u64, 0u64);
+    let mut bridge_faults = 0u32;
     // Under systemd: ready once it serves, and the watchdog fed by this loop.
     let mut systemd = apdl_runtime::notify::Notifier::from_env();
     systemd.as_ref().inspect(|n| n.ready());
@@ -735,10 +745,8 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
                 }
             }
         }
-        settle(&edge, &reply_rx, &gains_rx, &mut waiting, &mut estop_groups, &mut follower)?;
-        keep_following(&edge, &mut follower, &mut waiting, &mut next_id, &command_tx, &mode_tx);
-        site.check(&session);
-        let bridge_faults = follower.fault_bits() | site.fault_bits();
+        // Telemetry next, before the replies' and the following's bookkeeping (its faults
+        // beside the bridge's own as of the last round, brought up to date below).
         while let Some(t) = telemetry_rx.try_next()? {
             let now = Instant::now();
             recent.observe(t.faults | bridge_faults, t.t_s, now);
@@ -750,10 +758,19 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
                 published += 1;
                 let woken = monotonic_ns();
                 wake.record_ns(woken.saturating_sub(t.published_ns));
+                arrivals.observe(t.published_ns);
+                last_due_ns = t.published_ns;
                 let _ = telemetry_pub.put(telemetry_to_proto(&t, published).encode_to_vec()).wait();
                 publish.record_ns(monotonic_ns() - woken);
             }
             latest = Some((t, now));
+        }
+        settle(&edge, &reply_rx, &gains_rx, &mut waiting, &mut estop_groups, &mut follower)?;
+        keep_following(&edge, &mut follower, &mut waiting, &mut next_id, &command_tx, &mode_tx);
+        site.check(&session);
+        bridge_faults = follower.fault_bits() | site.fault_bits();
+        if let Some((t, _)) = &latest {
+            recent.observe(t.faults | bridge_faults, t.t_s, Instant::now());
         }
         let (t, age) = match latest {
             Some((t, at)) => (t, at.elapsed()),
@@ -772,7 +789,26 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
         // faults, or a reply: each goes out at once), by a command Zenoh's callbacks queued
         // (it goes to the controller at once), or at the telemetry rate (at least every
         // 10 ms) for the ESTOP resends, the timeouts and the following: never every cycle.
-        edge.wakeup.wait_with(telemetry_rx.raw_fd(), idle);
+        // Around a due sample's expected arrival it polls instead, yielding the core at each
+        // look: a sleeper woken costs tens of µs here (a vCPU woken from idle), a look one
+        // system call. At most a quarter of the telemetry period, only while samples come.
+        let now = monotonic_ns();
+        let window = (poll_ns > 0 && now < last_due_ns.saturating_add(arrivals.period_ns().saturating_mul(4)))
+            .then(|| arrivals.next_after(now.max(last_due_ns.saturating_add(arrivals.period_ns() / 2))))
+            .flatten()
+            .map(|next| (next.saturating_sub(poll_ns / 4), next.saturating_sub(poll_ns / 4) + poll_ns));
+        match window {
+            Some((from, until)) if from < now + idle.as_nanos() as u64 => {
+                let woken = from > now && edge.wakeup.wait_with(telemetry_rx.raw_fd(), Duration::from_nanos(from - now));
+                if !woken {
+                    polls += 1;
+                    edge.wakeup.poll_with(telemetry_rx.raw_fd(), until);
+                }
+            }
+            _ => {
+                edge.wakeup.wait_with(telemetry_rx.raw_fd(), idle);
+            }
+        }
         wakeups += 1;
         telemetry_rx.wait(Duration::ZERO)?;
     }
@@ -791,5 +827,5 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
     let estop = estop_command();
     let estops = std::mem::take(&mut *edge.estops.lock().expect("estops"));
     estops.iter().for_each(|q| edge.answer(q, Some(&estop), &closing));
-    Ok(BridgeSummary { telemetry_published: published, wakeups, stages: vec![wake.stage("bridge wake"), publish.stage("bridge publish")] })
+    Ok(BridgeSummary { telemetry_published: published, wakeups, polls, stages: vec![wake.stage("bridge wake"), publish.stage("bridge publish")] })
 }

@@ -147,6 +147,9 @@ impl Default for Supervision {
     }
 }
 
+/// The bridge's poll around each due telemetry sample, µs ([`Network::telemetry_poll_us`]).
+pub const DEFAULT_TELEMETRY_POLL_US: u64 = 200;
+
 /// How the bridge reaches clients.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -158,6 +161,10 @@ pub struct Network {
     pub endpoint: String,
     /// Telemetry publication rate, Hz (at most the control rate).
     pub telemetry_hz: f64,
+    /// How long the bridge polls, µs, around each due sample's expected arrival instead of
+    /// sleeping until the controller wakes it (0: it only sleeps). At most a quarter of
+    /// the telemetry period is polled.
+    pub telemetry_poll_us: u64,
     /// The command journal's file (JSON lines, appended); without it the bridge keeps the
     /// newest commands in memory only.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -166,7 +173,7 @@ pub struct Network {
 
 impl Default for Network {
     fn default() -> Self {
-        Self { zenoh_config: None, endpoint: "tcp/127.0.0.1:7447".into(), telemetry_hz: 100.0, journal: None }
+        Self { zenoh_config: None, endpoint: "tcp/127.0.0.1:7447".into(), telemetry_hz: 100.0, telemetry_poll_us: DEFAULT_TELEMETRY_POLL_US, journal: None }
     }
 }
 
@@ -343,6 +350,7 @@ impl StationConfig {
             "network.telemetry_hz",
             "must be > 0 and at most rate_hz",
         )?;
+        ensure(n.telemetry_poll_us <= 10_000, "network.telemetry_poll_us", "must be at most 10000 µs")?;
         if let Some(c) = self.simulation.encoder_counts {
             ensure((16..=1 << 32).contains(&c), "simulation.encoder_counts", "must be in 16..=2^32")?;
         }
@@ -464,6 +472,9 @@ mod tests {
         let mut s = StationConfig::named("x");
         s.network.telemetry_hz = 5000.0;
         assert!(s.validate().unwrap_err().to_string().starts_with("network.telemetry_hz"));
+        let mut s = StationConfig::named("x");
+        s.network.telemetry_poll_us = 20_000;
+        assert_eq!(s.validate().unwrap_err().to_string(), "network.telemetry_poll_us: must be at most 10000 µs");
         let e = toml::from_str::<StationConfig>("unit = \"x\"\n[limits]\ntorque = [1, 2]\n").unwrap_err();
         assert!(e.to_string().contains("unknown field `torque`"), "{e}");
     }

@@ -29,15 +29,34 @@ impl Wakeup {
     }
 
     /// Sleeps until `other` is readable, a [`Self::notify`], or `timeout`; then clears the
-    /// wake-ups (not `other`: its owner drains it).
-    pub fn wait_with(&self, other: RawFd, timeout: Duration) {
-        let mut fds = [
-            libc::pollfd { fd: self.fd.as_raw_fd(), events: libc::POLLIN, revents: 0 },
-            libc::pollfd { fd: other, events: libc::POLLIN, revents: 0 },
-        ];
-        let ts = libc::timespec { tv_sec: timeout.as_secs() as libc::time_t, tv_nsec: timeout.subsec_nanos() as libc::c_long };
-        // SAFETY: two live pollfds and a live timespec; no signal mask is changed.
-        unsafe { libc::ppoll(fds.as_mut_ptr(), 2, &ts, std::ptr::null()) };
+    /// wake-ups (not `other`: its owner drains it). True if either woke it.
+    pub fn wait_with(&self, other: RawFd, timeout: Duration) -> bool {
+        let woken = wait_any(&[self.fd.as_raw_fd(), other], timeout) != 0;
+        self.clear();
+        woken
+    }
+
+    /// As [`Self::wait_with`], but looking without a sleep until `until_ns` (monotonic),
+    /// yielding the core between looks: a wake-up is seen within a system call rather than
+    /// a scheduler's wake-up, and a task woken on this core still runs at once. True if
+    /// either woke it.
+    pub fn poll_with(&self, other: RawFd, until_ns: u64) -> bool {
+        let fds = [self.fd.as_raw_fd(), other];
+        let woken = loop {
+            if wait_any(&fds, Duration::ZERO) != 0 {
+                break true;
+            }
+            if crate::monotonic_ns() >= until_ns {
+                break false;
+            }
+            // SAFETY: takes no arguments.
+            unsafe { libc::sched_yield() };
+        };
+        self.clear();
+        woken
+    }
+
+    fn clear(&self) {
         let mut count = 0u64;
         // SAFETY: reads 8 bytes into a live u64 from our own non-blocking eventfd.
         let _ = unsafe { libc::read(self.fd.as_raw_fd(), (&mut count as *mut u64).cast(), 8) };
@@ -74,18 +93,33 @@ mod tests {
         let w = std::sync::Arc::new(Wakeup::new().unwrap());
         let other = Wakeup::new().unwrap();
         let t = Instant::now();
-        w.wait_with(other.fd.as_raw_fd(), Duration::from_millis(30));
+        assert!(!w.wait_with(other.fd.as_raw_fd(), Duration::from_millis(30)));
         assert!(t.elapsed() >= Duration::from_millis(25), "slept {:?} with nothing to wake it", t.elapsed());
         let from = std::sync::Arc::clone(&w);
         let h = std::thread::spawn(move || from.notify());
         h.join().unwrap();
         let t = Instant::now();
-        w.wait_with(other.fd.as_raw_fd(), Duration::from_secs(5));
+        assert!(w.wait_with(other.fd.as_raw_fd(), Duration::from_secs(5)));
         assert!(t.elapsed() < Duration::from_secs(4), "a notify did not wake it");
         // Cleared: the next sleep lasts its timeout again.
         let t = Instant::now();
         w.wait_with(other.fd.as_raw_fd(), Duration::from_millis(30));
         assert!(t.elapsed() >= Duration::from_millis(25));
+    }
+
+    #[test]
+    fn a_poll_ends_at_its_time_or_at_once_on_a_wake_up() {
+        let (w, other) = (Wakeup::new().unwrap(), Wakeup::new().unwrap());
+        let until = crate::monotonic_ns() + 2_000_000;
+        assert!(!w.poll_with(other.fd.as_raw_fd(), until));
+        assert!(crate::monotonic_ns() >= until);
+        other.notify();
+        let later = crate::monotonic_ns() + 5_000_000_000;
+        assert!(w.poll_with(other.fd.as_raw_fd(), later), "the other's wake-up ends it");
+        w.notify();
+        assert!(w.poll_with(Wakeup::new().unwrap().fd.as_raw_fd(), later), "its own ends it");
+        // Its own was cleared; the other's is its owner's to drain.
+        assert!(!w.poll_with(Wakeup::new().unwrap().fd.as_raw_fd(), crate::monotonic_ns()));
     }
 
     #[test]

@@ -52,6 +52,7 @@ pub fn bridge(a: BridgeArgs) -> anyhow::Result<()> {
         unit,
         zenoh,
         telemetry_hz: n.telemetry_hz,
+        telemetry_poll_ns: n.telemetry_poll_us * 1000,
         limits: station.joint_limits(),
         geometry: station.geometry,
         station: station.position,

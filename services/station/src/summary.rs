@@ -34,8 +34,9 @@ pub struct ChildReport {
     pub faults: Vec<(String, f64)>,
     pub fault_episodes: u64,
     pub stages: Vec<Stage>,
-    /// The bridge's: how often its loop woke.
+    /// The bridge's: how often its loop woke, and how often of those it polled.
     pub wakeups: Option<u64>,
+    pub polls: Option<u64>,
     /// The plant's, over EtherCAT: its bus's counters.
     pub bus: Option<apdl_plant::BusCounters>,
     /// The controller's: the identified true-over-model inertia, once a move excited it.
@@ -81,6 +82,9 @@ pub struct StationSummary {
     /// How often the bridge woke (absent without a bridge summary).
     #[serde(default)]
     pub bridge_wakeups: Option<u64>,
+    /// Of those, how many polled around a due sample's expected arrival.
+    #[serde(default)]
+    pub bridge_polls: Option<u64>,
     /// The drives' bus, over EtherCAT: exchanges, timeouts, working counter errors, losses.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub bus: Option<apdl_plant::BusCounters>,
@@ -120,7 +124,7 @@ impl StationSummary {
         // The controller's own figures from the controller, all others from the plant.
         let c = controller.figures;
         let figures = LoopFigures { compute_us: c.compute_us, stale_periods: c.stale_periods, send_failures: c.send_failures, ..plant.figures };
-        let bridge_wakeups = bridge.wakeups;
+        let (bridge_wakeups, bridge_polls) = (bridge.wakeups, bridge.polls);
         let all: Vec<Stage> = [plant.stages, controller.stages, bridge.stages].concat();
         let stages = STAGE_ORDER.iter().filter_map(|name| all.iter().find(|s| s.name == *name).cloned()).collect();
         Self {
@@ -131,6 +135,7 @@ impl StationSummary {
             restarts,
             stages,
             bridge_wakeups,
+            bridge_polls,
             bus: plant.bus,
             identified_inertia_ratio: controller.identified_inertia_ratio,
         }
@@ -154,7 +159,8 @@ impl StationSummary {
             }
         }
         if let (Some(w), Some(n)) = (self.bridge_wakeups, self.figures.cycles) {
-            let _ = writeln!(out, "  the bridge woke {w} times in {n} cycles ({:.0} a second)", w as f64 * self.rate_hz / n.max(1) as f64);
+            let polled = self.bridge_polls.map_or_else(String::new, |p| format!(", {p} of them to poll for a due sample"));
+            let _ = writeln!(out, "  the bridge woke {w} times in {n} cycles ({:.0} a second{polled})", w as f64 * self.rate_hz / n.max(1) as f64);
         }
         out
     }

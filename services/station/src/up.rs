@@ -134,7 +134,12 @@ fn station_of(a: &mut Args) -> anyhow::Result<StationConfig> {
 }
 
 pub fn run(mut a: Args) -> anyhow::Result<()> {
-    let station = station_of(&mut a)?;
+    let mut station = station_of(&mut a)?;
+    // A spinning process holds its core for whole slices, and a bridge polling beside it
+    // (yielding) would wait behind them: its bridge only sleeps.
+    if a.spin != Spin::None {
+        station.network.telemetry_poll_us = 0;
+    }
     if a.print_config {
         print!("{}", station_file::to_text(&station)?);
         return Ok(());
