@@ -18,6 +18,8 @@ pub struct Arrivals {
     grid_ns: Option<u64>,
     /// Whether the last round kept to the grid's phase (none before a round).
     regular: bool,
+    /// The last due sample's publication, monotonic ns.
+    last_ns: u64,
     /// This round's offsets from the grid, ns.
     offsets: [i64; ROUND],
     seen: usize,
@@ -27,7 +29,7 @@ impl Arrivals {
     /// Samples due at `telemetry_hz` (at least one in 1000 s), regular within `tolerance_ns`.
     pub fn new(telemetry_hz: f64, tolerance_ns: u64) -> Self {
         let period_ns = (1e9 / telemetry_hz).round().clamp(1.0, 1e12) as u64;
-        Self { period_ns, tolerance_ns: tolerance_ns.min(period_ns) as i64, grid_ns: None, regular: false, offsets: [0; ROUND], seen: 0 }
+        Self { period_ns, tolerance_ns: tolerance_ns.min(period_ns) as i64, grid_ns: None, regular: false, last_ns: 0, offsets: [0; ROUND], seen: 0 }
     }
 
     pub fn period_ns(&self) -> u64 {
@@ -36,6 +38,7 @@ impl Arrivals {
 
     /// A due sample that the controller published at `published_ns`.
     pub fn observe(&mut self, published_ns: u64) {
+        self.last_ns = published_ns;
         let Some(grid) = self.grid_ns else {
             self.grid_ns = Some(published_ns);
             return;
@@ -57,8 +60,21 @@ impl Arrivals {
         }
     }
 
+    /// Where to look for the next due sample with a window of `poll_ns`: from a quarter of
+    /// it before the sample's expected arrival (None: none expected, or no sample in the
+    /// last four periods).
+    pub fn window(&self, now_ns: u64, poll_ns: u64) -> Option<(u64, u64)> {
+        if poll_ns == 0 || now_ns >= self.last_ns.saturating_add(self.period_ns.saturating_mul(4)) {
+            return None;
+        }
+        // Not the one just seen, if it came early.
+        let next = self.next_after(now_ns.max(self.last_ns.saturating_add(self.period_ns / 2)))?;
+        let from = next.saturating_sub(poll_ns / 4);
+        Some((from, from.saturating_add(poll_ns)))
+    }
+
     /// The first grid time after `now_ns` (None: no regular round yet).
-    pub fn next_after(&self, now_ns: u64) -> Option<u64> {
+    fn next_after(&self, now_ns: u64) -> Option<u64> {
         let grid = self.grid_ns.filter(|_| self.regular)?;
         if now_ns < grid {
             return Some(grid);
@@ -85,6 +101,12 @@ mod tests {
         }
         assert_eq!(a.next_after(40 * MS + 500_000), Some(41 * MS + 20_000));
         assert_eq!(a.next_after(41 * MS + 20_000), Some(42 * MS + 20_000), "strictly after now");
+        // The window: from a quarter of it before; the sample just seen is not looked for
+        // again; none once samples stop for four periods.
+        let last = 26 * MS + 60_000;
+        assert_eq!(a.window(last + 1000, 200_000), Some((27 * MS - 30_000, 27 * MS + 170_000)));
+        assert_eq!(a.window(last + 1000, 0), None);
+        assert_eq!(a.window(last + 4 * MS, 200_000), None);
     }
 
     #[test]

@@ -697,7 +697,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
     if poll_ns > 0 {
         apdl_runtime::clock::set_timer_slack_ns(1);
     }
-    let (mut polls, mut last_due_ns) = (0u64, 0u64);
+    let mut polls = 0u64;
     let mut bridge_faults = 0u32;
     // Under systemd: ready once it serves, and the watchdog fed by this loop.
     let mut systemd = apdl_runtime::notify::Notifier::from_env();
@@ -759,7 +759,6 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
                 let woken = monotonic_ns();
                 wake.record_ns(woken.saturating_sub(t.published_ns));
                 arrivals.observe(t.published_ns);
-                last_due_ns = t.published_ns;
                 let _ = telemetry_pub.put(telemetry_to_proto(&t, published).encode_to_vec()).wait();
                 publish.record_ns(monotonic_ns() - woken);
             }
@@ -793,11 +792,7 @@ pub fn run(config: &BridgeConfig, shutdown: &Shutdown) -> Result<BridgeSummary, 
         // look: a sleeper woken costs tens of µs here (a vCPU woken from idle), a look one
         // system call. At most a quarter of the telemetry period, only while samples come.
         let now = monotonic_ns();
-        let window = (poll_ns > 0 && now < last_due_ns.saturating_add(arrivals.period_ns().saturating_mul(4)))
-            .then(|| arrivals.next_after(now.max(last_due_ns.saturating_add(arrivals.period_ns() / 2))))
-            .flatten()
-            .map(|next| (next.saturating_sub(poll_ns / 4), next.saturating_sub(poll_ns / 4) + poll_ns));
-        match window {
+        match arrivals.window(now, poll_ns) {
             Some((from, until)) if from < now + idle.as_nanos() as u64 => {
                 let woken = from > now && edge.wakeup.wait_with(telemetry_rx.raw_fd(), Duration::from_nanos(from - now));
                 if !woken {

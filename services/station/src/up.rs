@@ -135,14 +135,14 @@ fn station_of(a: &mut Args) -> anyhow::Result<StationConfig> {
 
 pub fn run(mut a: Args) -> anyhow::Result<()> {
     let mut station = station_of(&mut a)?;
-    // A spinning process holds its core for whole slices, and a bridge polling beside it
-    // (yielding) would wait behind them: its bridge only sleeps.
-    if a.spin != Spin::None {
-        station.network.telemetry_poll_us = 0;
-    }
     if a.print_config {
         print!("{}", station_file::to_text(&station)?);
         return Ok(());
+    }
+    // A spinning process holds its core for whole slices, and a bridge polling beside it
+    // (yielding) would wait behind them: this run's bridge only sleeps.
+    if a.spin != Spin::None {
+        station.network.telemetry_poll_us = 0;
     }
     let placement = Placement::of(a.loop_cpu, a.spin)?;
     // A summary that could not be written is refused now, not after the run.
